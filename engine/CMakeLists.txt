@@ -1,0 +1,11 @@
+# femrad::engine — the numerical engine. Public headers carry no JSON, HTTP or CGAL.
+add_library(femrad_engine STATIC
+  src/basis.cpp
+  src/mesher.cpp
+  src/quadrature.cpp
+  src/scene.cpp
+  src/scenes.cpp
+)
+add_library(femrad::engine ALIAS femrad_engine)
+target_include_directories(femrad_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(femrad_engine PUBLIC glm::glm PRIVATE femrad_warnings)

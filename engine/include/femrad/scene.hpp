@@ -1,0 +1,84 @@
+// femrad — the scene model: planar one-sided polygons with constant emission and
+// reflectance, as in Troutman & Max 1993 §3.1 ("E and ρ constant across each surface").
+#pragma once
+
+#include <array>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <glm/vec3.hpp>
+
+namespace femrad {
+
+using Vec3 = glm::dvec3;
+using Rgb = std::array<double, 3>;
+
+// One input surface s: a simple planar polygon (convex or concave, no holes). Its front
+// side, the only side that emits, reflects and receives, is given by the right-hand rule
+// on the vertex order.
+struct Surface {
+    std::string name;             // optional; "" when not given
+    std::vector<Vec3> vertices;   // ≥ 3, coplanar, not self-intersecting
+    Rgb emission{0.0, 0.0, 0.0};  // E_s, radiosity units (W/m² or the scene's), ≥ 0
+    Rgb reflectance{0.0, 0.0, 0.0};  // ρ_s in [0, 1)
+};
+
+// An optional pinhole camera for previews.
+struct Camera {
+    Vec3 position{0.0, 0.0, 0.0};
+    Vec3 look_at{0.0, 0.0, -1.0};
+    Vec3 up{0.0, 1.0, 0.0};
+    double fov_y_degrees = 40.0;  // vertical field of view, in (0, 180)
+    int width = 512;
+    int height = 512;
+};
+
+struct Scene {
+    std::string name;
+    std::vector<Surface> surfaces;
+    std::optional<Camera> camera;
+};
+
+// Geometric facts about one polygon, computed by `polygon_frame`.
+struct PolygonFrame {
+    Vec3 normal{0.0};    // unit front normal (Newell's method, right-hand rule)
+    Vec3 centroid{0.0};  // area centroid
+    double area = 0.0;
+    double diameter = 0.0;        // largest vertex-to-vertex distance
+    double max_plane_distance = 0.0;  // largest vertex distance from the fitted plane
+};
+
+// Newell normal, area, centroid and planarity of a polygon (any vertex count ≥ 3).
+PolygonFrame polygon_frame(const std::vector<Vec3>& vertices);
+
+// Relative tolerances used by validation; documented in docs/scenes.md.
+struct ValidationTolerances {
+    double planarity = 1e-5;  // max plane distance / polygon diameter
+    double min_area = 1e-10;  // polygon area / (scene bounding-box diagonal)²
+    double coincident = 1e-9;  // vertex distance / polygon diameter
+};
+
+// Problems that do not stop a scene from being solved (e.g. no emitter: every
+// radiosity is then exactly zero, which is a valid if dull answer).
+struct SceneWarning {
+    std::string pointer;
+    std::string message;
+};
+
+// Checks every rule of docs/scenes.md and throws InputError("scene", pointer, reason)
+// at the first violation. Returns the warnings.
+std::vector<SceneWarning> validate(const Scene& scene, const ValidationTolerances& tol = {});
+
+// Built-in scenes (engine/src/scenes.cpp): cornell, fig1, furnace, plates,
+// perpendicular. Each is documented in docs/scenes.md.
+struct BuiltinSceneInfo {
+    std::string name;
+    std::string units;
+    std::string description;
+};
+const std::vector<BuiltinSceneInfo>& builtin_scenes();
+// Throws InputError("scene", "", ...) for an unknown name.
+Scene builtin_scene(const std::string& name);
+
+}  // namespace femrad

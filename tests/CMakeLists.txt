@@ -1,0 +1,38 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Engine tests: link the engine only, never the service.
+add_executable(engine_tests
+  engine/basis_test.cpp
+  engine/mesher_test.cpp
+  engine/quadrature_test.cpp
+  engine/scene_test.cpp
+  engine/scenes_test.cpp
+)
+target_link_libraries(engine_tests PRIVATE femrad::engine GTest::gtest_main femrad_warnings)
+target_compile_definitions(engine_tests PRIVATE
+  FEMRAD_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+gtest_discover_tests(engine_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+
+# io-layer tests: JSON and OBJ, no sockets.
+add_subdirectory(io)
+
+# The command-line program, run as a user would.
+add_test(NAME cli.scenes COMMAND femrad scenes)
+add_test(NAME cli.mesh_default COMMAND femrad mesh --scene cornell --degree 2 --max-edge 100)
+add_test(NAME cli.mesh_bad_scene COMMAND femrad mesh --scene no-such-scene)
+set_tests_properties(cli.mesh_bad_scene PROPERTIES WILL_FAIL TRUE)
+set_tests_properties(cli.scenes cli.mesh_default cli.mesh_bad_scene PROPERTIES LABELS unit)
+
+# Formatting of engine/, server/ and tests/ (clang-format 14, --dry-run -Werror).
+find_program(CLANG_FORMAT NAMES clang-format-14 clang-format)
+if(CLANG_FORMAT)
+  add_test(NAME format.check
+    COMMAND ${CMAKE_COMMAND} -DCLANG_FORMAT=${CLANG_FORMAT}
+            -DROOT=${PROJECT_SOURCE_DIR} -P ${PROJECT_SOURCE_DIR}/cmake/format_check.cmake)
+  set_tests_properties(format.check PROPERTIES LABELS unit)
+endif()
+
+if(FEMRAD_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()
