@@ -1,6 +1,7 @@
 # femrad::engine — the numerical engine. Public headers carry no JSON, HTTP or CGAL.
 add_library(femrad_engine STATIC
   src/basis.cpp
+  src/mesh.cpp
   src/mesher.cpp
   src/quadrature.cpp
   src/scene.cpp

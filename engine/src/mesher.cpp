@@ -1,1 +1,361 @@
-// placeholder
+// femrad — the uniform mesher.
+//
+// Each surface polygon is ear-clipped into coarse triangles, and every coarse triangle
+// is split into n × n congruent sub-triangles with one n per surface, n = ⌈L_max / h⌉
+// (L_max: the surface's longest coarse edge). Coarse triangles of a surface share their
+// edges, and with one n per surface the subdivision points of a shared edge coincide,
+// so the elements of a surface conform (no hanging nodes) and every edge is ≤ h.
+// This is the paper's "uniform mesh" [TM93, §5.2]; its discontinuity mesh is a separate
+// mesher.
+//
+// Degree-p nodes are the points of the lattice of resolution R = n p on each coarse
+// triangle; lattice points on coarse vertices and coarse edges are shared through
+// per-surface tables, which gives C0 continuity inside a surface [TM93, §2.2]. Nodes
+// are never shared between surfaces (C−1 boundaries).
+#include <femrad/mesher.hpp>
+
+#include <femrad/error.hpp>
+
+#include <glm/geometric.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <numbers>
+#include <sstream>
+#include <utility>
+
+namespace femrad {
+namespace {
+
+// Relative tolerance for "collinear with both neighbours": |sin| of the turning angle.
+constexpr double kCollinearSine = 1e-10;
+// Relative slack so that L / h = 3 exactly does not become n = 4 by rounding.
+constexpr double kCeilSlack = 1e-12;
+
+struct Vec2 {
+    double x, y;
+};
+
+double cross2(const Vec2& o, const Vec2& a, const Vec2& b) {
+    return (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x);
+}
+
+double min_angle_cos(const Vec2& a, const Vec2& b, const Vec2& c) {
+    // The largest cosine of the three angles (the smallest angle's cosine).
+    auto cosine = [](const Vec2& o, const Vec2& p, const Vec2& q) {
+        const double ux = p.x - o.x, uy = p.y - o.y, vx = q.x - o.x, vy = q.y - o.y;
+        return (ux * vx + uy * vy) / std::sqrt((ux * ux + uy * uy) * (vx * vx + vy * vy));
+    };
+    return std::max({cosine(a, b, c), cosine(b, c, a), cosine(c, a, b)});
+}
+
+// Is p inside or on the boundary of the counter-clockwise triangle (a, b, c)?
+bool in_triangle(const Vec2& p, const Vec2& a, const Vec2& b, const Vec2& c, double eps) {
+    return cross2(a, b, p) >= -eps && cross2(b, c, p) >= -eps && cross2(c, a, p) >= -eps;
+}
+
+int subdivisions(double longest_edge, double h) {
+    return std::max(1, static_cast<int>(std::ceil(longest_edge / h * (1.0 - kCeilSlack))));
+}
+
+double longest_edge(const std::vector<Vec3>& v, const std::vector<std::array<int, 3>>& tris) {
+    double longest = 0.0;
+    for (const auto& t : tris)
+        for (int k = 0; k < 3; ++k)
+            longest = std::max(longest, glm::length(v[t[(k + 1) % 3]] - v[t[k]]));
+    return longest;
+}
+
+double scene_diagonal(const Scene& scene) {
+    Vec3 lo(std::numeric_limits<double>::infinity()), hi(-lo);
+    for (const Surface& s : scene.surfaces)
+        for (const Vec3& p : s.vertices) {
+            lo = glm::min(lo, p);
+            hi = glm::max(hi, p);
+        }
+    return glm::length(hi - lo);
+}
+
+std::string format_count(std::int64_t n) {
+    std::ostringstream os;
+    os << n;
+    return os.str();
+}
+
+// The coarse triangulation of every surface, computed once per mesh call.
+struct CoarseSurface {
+    Vec3 normal;
+    std::vector<std::array<int, 3>> triangles;
+    double longest = 0.0;
+};
+
+std::vector<CoarseSurface> coarse_triangulation(const Scene& scene) {
+    std::vector<CoarseSurface> out;
+    out.reserve(scene.surfaces.size());
+    for (const Surface& s : scene.surfaces) {
+        CoarseSurface c;
+        c.normal = polygon_frame(s.vertices).normal;
+        c.triangles = triangulate_polygon(s.vertices, c.normal);
+        c.longest = longest_edge(s.vertices, c.triangles);
+        out.push_back(std::move(c));
+    }
+    return out;
+}
+
+std::int64_t element_count(const std::vector<CoarseSurface>& coarse, double h) {
+    std::int64_t count = 0;
+    for (const CoarseSurface& c : coarse) {
+        const std::int64_t n = subdivisions(c.longest, h);
+        count += static_cast<std::int64_t>(c.triangles.size()) * n * n;
+    }
+    return count;
+}
+
+// The h whose element count is closest to `target` (ties: the finer mesh).
+double edge_for_target(const std::vector<CoarseSurface>& coarse, std::int64_t target) {
+    double coarsest = 0.0;
+    for (const CoarseSurface& c : coarse) coarsest = std::max(coarsest, c.longest);
+    if (element_count(coarse, coarsest) >= target) return coarsest;
+    // Bisect in log h between a fine h (count ≥ target) and a coarse one (< target).
+    double fine = coarsest, coarse_h = coarsest;
+    while (element_count(coarse, fine) < target) fine *= 0.5;
+    for (int it = 0; it < 200 && coarse_h / fine > 1.0 + 1e-13; ++it) {
+        const double mid = std::sqrt(fine * coarse_h);
+        (element_count(coarse, mid) >= target ? fine : coarse_h) = mid;
+    }
+    const std::int64_t above = element_count(coarse, fine);
+    const std::int64_t below = element_count(coarse, coarse_h);
+    return (above - target <= target - below) ? fine : coarse_h;
+}
+
+// Meshes one surface into `mesh`, appending its nodes and elements.
+void mesh_surface(const Surface& surface, int surface_index, const CoarseSurface& coarse,
+                  int n, Mesh& mesh) {
+    const int p = mesh.degree;
+    const auto local = lattice(p);
+    const std::vector<Vec3>& V = surface.vertices;
+
+    auto add_node = [&](const Vec3& position) {
+        mesh.nodes.push_back({position, surface_index});
+        return static_cast<int>(mesh.nodes.size()) - 1;
+    };
+
+    if (p == 0) {
+        // One node per element at its centroid [TM93, §4.1: classic hemicube patch].
+        for (const auto& t : coarse.triangles) {
+            const Vec3 &A = V[t[0]], &B = V[t[1]], &C = V[t[2]];
+            auto at = [&](int i, int j) {
+                return A + (static_cast<double>(i) / n) * (B - A) +
+                       (static_cast<double>(j) / n) * (C - A);
+            };
+            auto emit = [&](const Vec3& a, const Vec3& b, const Vec3& c) {
+                Element e;
+                e.surface = surface_index;
+                e.vertices = {a, b, c};
+                e.area = 0.5 * glm::length(glm::cross(b - a, c - a));
+                e.nodes[0] = add_node((a + b + c) / 3.0);
+                mesh.elements.push_back(e);
+            };
+            for (int j = 0; j < n; ++j)
+                for (int i = 0; i + j < n; ++i) {
+                    emit(at(i, j), at(i + 1, j), at(i, j + 1));
+                    if (i + j + 2 <= n) emit(at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
+                }
+        }
+        return;
+    }
+
+    const int R = n * p;  // node lattice resolution on a coarse triangle
+    std::vector<int> corner_node(V.size(), -1);
+    std::map<std::pair<int, int>, int> edge_base;  // first node id of a coarse edge
+
+    auto corner = [&](int v) {
+        if (corner_node[v] < 0) corner_node[v] = add_node(V[v]);
+        return corner_node[v];
+    };
+    // The s-th of the R − 1 interior lattice points of coarse edge (a, b), counted from a.
+    auto edge_node = [&](int a, int b, int s) {
+        const bool forward = a < b;
+        const int lo = forward ? a : b, hi = forward ? b : a;
+        const int t = forward ? s : R - s;  // position counted from lo
+        auto [it, inserted] = edge_base.try_emplace({lo, hi}, -1);
+        if (inserted) {
+            it->second = static_cast<int>(mesh.nodes.size());
+            for (int k = 1; k < R; ++k)
+                add_node(V[lo] + (static_cast<double>(k) / R) * (V[hi] - V[lo]));
+        }
+        return it->second + t - 1;
+    };
+
+    std::vector<int> ids;
+    for (const auto& t : coarse.triangles) {
+        const int a = t[0], b = t[1], c = t[2];
+        const Vec3 &A = V[a], &B = V[b], &C = V[c];
+        // Lattice point (i, j) = A + i/R (B − A) + j/R (C − A), 0 ≤ i + j ≤ R, stored
+        // row by row in j.
+        auto row_start = [R](int j) { return j * (R + 1) - j * (j - 1) / 2; };
+        ids.assign(static_cast<size_t>(row_start(R + 1)), -1);
+        for (int j = 0; j <= R; ++j)
+            for (int i = 0; i + j <= R; ++i) {
+                int id;
+                if (i == 0 && j == 0)
+                    id = corner(a);
+                else if (i == R)
+                    id = corner(b);
+                else if (j == R)
+                    id = corner(c);
+                else if (j == 0)
+                    id = edge_node(a, b, i);
+                else if (i == 0)
+                    id = edge_node(a, c, j);
+                else if (i + j == R)
+                    id = edge_node(b, c, j);
+                else
+                    id = add_node(A + (static_cast<double>(i) / R) * (B - A) +
+                                  (static_cast<double>(j) / R) * (C - A));
+                ids[row_start(j) + i] = id;
+            }
+        auto lattice_id = [&](int i, int j) { return ids[row_start(j) + i]; };
+
+        // Sub-triangles of the n-grid; corners in lattice units (i, j) × p.
+        auto emit = [&](std::array<std::array<int, 2>, 3> P) {
+            Element e;
+            e.surface = surface_index;
+            for (size_t k = 0; k < local.size(); ++k) {
+                const auto& m = local[k];  // local node (x, y, z)/p
+                const int i = (m[0] * P[0][0] + m[1] * P[1][0] + m[2] * P[2][0]) / p;
+                const int j = (m[0] * P[0][1] + m[1] * P[1][1] + m[2] * P[2][1]) / p;
+                e.nodes[k] = lattice_id(i, j);
+            }
+            for (int k = 0; k < 3; ++k) e.vertices[k] = mesh.nodes[e.nodes[k]].position;
+            e.area = 0.5 * glm::length(glm::cross(e.vertices[1] - e.vertices[0],
+                                                  e.vertices[2] - e.vertices[0]));
+            mesh.elements.push_back(e);
+        };
+        for (int j = 0; j < n; ++j)
+            for (int i = 0; i + j < n; ++i) {
+                const int I = i * p, J = j * p;
+                emit({{{I, J}, {I + p, J}, {I, J + p}}});
+                if (i + j + 2 <= n) emit({{{I + p, J}, {I + p, J + p}, {I, J + p}}});
+            }
+    }
+}
+
+}  // namespace
+
+std::vector<std::array<int, 3>> triangulate_polygon(const std::vector<Vec3>& vertices,
+                                                    const Vec3& normal) {
+    // Project onto the polygon's plane, counter-clockwise about the normal.
+    const Vec3 n = glm::normalize(normal);
+    const Vec3 helper = std::abs(n.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
+    const Vec3 u = glm::normalize(glm::cross(helper, n));
+    const Vec3 v = glm::cross(n, u);
+    std::vector<Vec2> q(vertices.size());
+    double extent = 0.0;
+    for (size_t i = 0; i < vertices.size(); ++i) {
+        const Vec3 d = vertices[i] - vertices[0];
+        q[i] = {glm::dot(d, u), glm::dot(d, v)};
+        extent = std::max({extent, std::abs(q[i].x), std::abs(q[i].y)});
+    }
+    const double area_eps = kCollinearSine * extent * extent;
+
+    std::vector<int> ring(vertices.size());
+    for (size_t i = 0; i < ring.size(); ++i) ring[i] = static_cast<int>(i);
+    // Drop vertices collinear with both neighbours: they would make zero-area ears.
+    for (bool changed = true; changed && ring.size() > 3;) {
+        changed = false;
+        for (size_t k = 0; k < ring.size() && ring.size() > 3; ++k) {
+            const size_t m = ring.size();
+            const Vec2 &a = q[ring[(k + m - 1) % m]], &b = q[ring[k]], &c = q[ring[(k + 1) % m]];
+            const double len = std::hypot(c.x - a.x, c.y - a.y);
+            if (std::abs(cross2(a, b, c)) <= kCollinearSine * len * len) {
+                ring.erase(ring.begin() + static_cast<long>(k));
+                changed = true;
+            }
+        }
+    }
+
+    std::vector<std::array<int, 3>> triangles;
+    triangles.reserve(ring.size() - 2);
+    while (ring.size() > 3) {
+        const size_t m = ring.size();
+        size_t best = m;
+        double best_cos = 2.0;
+        for (size_t k = 0; k < m; ++k) {
+            const int ia = ring[(k + m - 1) % m], ib = ring[k], ic = ring[(k + 1) % m];
+            const Vec2 &a = q[ia], &b = q[ib], &c = q[ic];
+            if (cross2(a, b, c) <= area_eps) continue;  // reflex or flat: not an ear
+            bool empty = true;
+            for (size_t l = 0; l < m && empty; ++l) {
+                const int il = ring[l];
+                if (il == ia || il == ib || il == ic) continue;
+                empty = !in_triangle(q[il], a, b, c, area_eps);
+            }
+            if (!empty) continue;
+            const double cmin = min_angle_cos(a, b, c);
+            if (cmin < best_cos) {
+                best_cos = cmin;
+                best = k;
+            }
+        }
+        if (best == m)
+            throw InternalError("triangulate_polygon: no ear found (polygon not simple?)");
+        triangles.push_back({ring[(best + m - 1) % m], ring[best], ring[(best + 1) % m]});
+        ring.erase(ring.begin() + static_cast<long>(best));
+    }
+    triangles.push_back({ring[0], ring[1], ring[2]});
+    return triangles;
+}
+
+std::int64_t uniform_element_count(const Scene& scene, double h) {
+    return element_count(coarse_triangulation(scene), h);
+}
+
+Mesh uniform_mesh(const Scene& scene, const UniformMeshOptions& options) {
+    if (options.degree < 0 || options.degree > kMaxDegree)
+        throw InputError("job", "/basis/degree",
+                         std::to_string(options.degree) + " is not in [0, 3]");
+    if (!(std::isfinite(options.max_edge) && options.max_edge >= 0.0))
+        throw InputError("job", "/mesh/max_edge", "must be a positive finite length");
+    if (options.target_elements < 0)
+        throw InputError("job", "/mesh/target_elements", "must be positive");
+    if (options.max_edge > 0.0 && options.target_elements > 0)
+        throw InputError("job", "/mesh",
+                         "give max_edge or target_elements, not both");
+    if (options.target_elements > options.max_elements)
+        throw InputError("job", "/mesh/target_elements",
+                         format_count(options.target_elements) + " is above the limit of " +
+                             format_count(options.max_elements) + " elements");
+    if (scene.surfaces.empty()) throw InputError("scene", "/surfaces", "the scene is empty");
+
+    const std::vector<CoarseSurface> coarse = coarse_triangulation(scene);
+    double h = options.max_edge;
+    if (options.target_elements > 0)
+        h = edge_for_target(coarse, options.target_elements);
+    else if (h == 0.0)
+        h = kDefaultRelativeEdge * scene_diagonal(scene);
+
+    const std::int64_t count = element_count(coarse, h);
+    if (count > options.max_elements)
+        throw InputError("job", "/mesh/max_edge",
+                         "an edge length of " + std::to_string(h) + " gives " +
+                             format_count(count) + " elements, above the limit of " +
+                             format_count(options.max_elements));
+
+    Mesh mesh;
+    mesh.degree = options.degree;
+    mesh.max_edge = h;
+    mesh.elements.reserve(static_cast<size_t>(count));
+    const double per_element = options.degree == 0 ? 1.0 : options.degree * options.degree / 2.0;
+    mesh.nodes.reserve(static_cast<size_t>(count * per_element + 3.0 * coarse.size()));
+    for (size_t s = 0; s < scene.surfaces.size(); ++s) {
+        mesh.surface_normals.push_back(coarse[s].normal);
+        mesh_surface(scene.surfaces[s], static_cast<int>(s), coarse[s],
+                     subdivisions(coarse[s].longest, h), mesh);
+    }
+    build_adjacency(mesh);
+    return mesh;
+}
+
+}  // namespace femrad

@@ -1,1 +1,208 @@
-int main() { return 0; }
+// femrad — the command-line program.
+//
+//   femrad scenes [--json] [--export NAME]
+//   femrad mesh --scene NAME|FILE [--degree P] [--max-edge H | --target-elements N]
+//               [--out mesh.json] [--json]
+//
+// Exit codes: 0 success, 1 bad input (scene, options), 2 usage error, 3 internal error.
+#include <femrad/error.hpp>
+#include <femrad/io/mesh_json.hpp>
+#include <femrad/io/scene_json.hpp>
+#include <femrad/mesher.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace {
+
+constexpr int kExitInput = 1;
+constexpr int kExitUsage = 2;
+constexpr int kExitInternal = 3;
+
+const char* kUsage =
+    "usage: femrad <command> [options]\n"
+    "\n"
+    "commands:\n"
+    "  scenes [--json] [--export NAME]\n"
+    "      list the built-in scenes, or print one as a scene JSON document\n"
+    "  mesh --scene NAME|FILE [--degree P] [--max-edge H | --target-elements N]\n"
+    "       [--out FILE] [--json]\n"
+    "      mesh a scene uniformly with degree-P Lagrange triangles (P in 0..3, default 1)\n"
+    "      and print its statistics; --out writes the mesh as JSON\n"
+    "\n"
+    "exit codes: 0 success, 1 bad input, 2 usage error, 3 internal error\n";
+
+struct UsageError : std::runtime_error {
+    using std::runtime_error::runtime_error;
+};
+
+// --name value pairs and bare --flags, in any order.
+class Args {
+public:
+    Args(int argc, char** argv, int first, const std::vector<std::string>& with_value,
+         const std::vector<std::string>& flags) {
+        for (int i = first; i < argc; ++i) {
+            const std::string a = argv[i];
+            if (std::find(flags.begin(), flags.end(), a) != flags.end()) {
+                m_values[a] = "";
+            } else if (std::find(with_value.begin(), with_value.end(), a) != with_value.end()) {
+                if (i + 1 >= argc) throw UsageError(a + " needs a value");
+                m_values[a] = argv[++i];
+            } else {
+                throw UsageError("unknown option '" + a + "'");
+            }
+        }
+    }
+    bool has(const std::string& k) const { return m_values.count(k) > 0; }
+    std::optional<std::string> get(const std::string& k) const {
+        auto it = m_values.find(k);
+        if (it == m_values.end()) return std::nullopt;
+        return it->second;
+    }
+    template <typename T>
+    std::optional<T> number(const std::string& k) const {
+        const auto v = get(k);
+        if (!v) return std::nullopt;
+        size_t used = 0;
+        T out{};
+        try {
+            if constexpr (std::is_floating_point_v<T>)
+                out = static_cast<T>(std::stod(*v, &used));
+            else
+                out = static_cast<T>(std::stoll(*v, &used));
+        } catch (const std::exception&) {
+            used = 0;
+        }
+        if (used == 0 || used != v->size())
+            throw UsageError(k + ": '" + *v + "' is not a number");
+        return out;
+    }
+
+private:
+    std::map<std::string, std::string> m_values;
+};
+
+int cmd_scenes(const Args& args) {
+    if (const auto name = args.get("--export")) {
+        std::cout << femrad::io::scene_to_json(femrad::builtin_scene(*name)).dump(2) << "\n";
+        return 0;
+    }
+    if (args.has("--json")) {
+        nlohmann::json list = nlohmann::json::array();
+        for (const auto& s : femrad::builtin_scenes())
+            list.push_back({{"name", s.name}, {"units", s.units}, {"description", s.description}});
+        std::cout << list.dump(2) << "\n";
+        return 0;
+    }
+    for (const auto& s : femrad::builtin_scenes())
+        std::printf("%-14s %-12s %s\n", s.name.c_str(), s.units.c_str(), s.description.c_str());
+    return 0;
+}
+
+int cmd_mesh(const Args& args) {
+    const auto scene_name = args.get("--scene");
+    if (!scene_name) throw UsageError("mesh: --scene NAME|FILE is required");
+    std::vector<femrad::SceneWarning> warnings;
+    const femrad::Scene scene = femrad::io::resolve_scene(*scene_name, &warnings);
+
+    femrad::UniformMeshOptions options;
+    options.degree = args.number<int>("--degree").value_or(1);
+    options.max_edge = args.number<double>("--max-edge").value_or(0.0);
+    options.target_elements = args.number<std::int64_t>("--target-elements").value_or(0);
+    if (args.has("--max-edge") && !(options.max_edge > 0.0))
+        throw femrad::InputError("job", "/mesh/max_edge", "must be a positive length");
+    if (args.has("--target-elements") && options.target_elements <= 0)
+        throw femrad::InputError("job", "/mesh/target_elements", "must be positive");
+
+    const auto t0 = std::chrono::steady_clock::now();
+    const femrad::Mesh mesh = femrad::uniform_mesh(scene, options);
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const femrad::MeshStats st = femrad::mesh_stats(mesh);
+
+    if (const auto out = args.get("--out")) {
+        std::ofstream f(*out);
+        if (!f) throw femrad::InputError("job", "", "cannot write " + *out);
+        f << femrad::io::mesh_to_json(mesh, scene).dump() << "\n";
+        if (!f) throw femrad::InputError("job", "", "failed writing " + *out);
+    }
+
+    // The same elements carry 1, 3, 6 or 10 nodes per element at degrees 0..3.
+    std::vector<int> nodes_per_degree;
+    for (int p = 0; p <= femrad::kMaxDegree; ++p) {
+        if (p == mesh.degree) {
+            nodes_per_degree.push_back(st.nodes);
+            continue;
+        }
+        femrad::UniformMeshOptions o = options;
+        o.degree = p;
+        o.max_edge = mesh.max_edge;
+        o.target_elements = 0;
+        nodes_per_degree.push_back(static_cast<int>(femrad::uniform_mesh(scene, o).nodes.size()));
+    }
+
+    if (args.has("--json")) {
+        nlohmann::json j = {{"scene", scene.name},
+                            {"stats", femrad::io::mesh_stats_to_json(st)},
+                            {"nodes_per_degree", nodes_per_degree},
+                            {"mesh_seconds", seconds}};
+        for (const auto& w : warnings)
+            j["warnings"].push_back({{"pointer", w.pointer}, {"message", w.message}});
+        std::cout << j.dump(2) << "\n";
+        return 0;
+    }
+    for (const auto& w : warnings)
+        std::printf("warning: %s: %s\n", w.pointer.c_str(), w.message.c_str());
+    std::printf("scene      %s (%d surfaces)\n", scene.name.c_str(), st.surfaces);
+    std::printf("mesh       uniform, degree %d, max edge %g\n", st.degree, st.max_edge_requested);
+    std::printf("elements   %d\n", st.elements);
+    std::printf("nodes      %d\n", st.nodes);
+    std::printf("nodes by degree (same elements):");
+    for (int p = 0; p <= femrad::kMaxDegree; ++p) std::printf("  p=%d: %d", p, nodes_per_degree[p]);
+    std::printf("\n");
+    std::printf("area       %.10g\n", st.total_area);
+    std::printf("edges      %.6g .. %.6g, smallest angle %.2f deg\n", st.min_edge, st.max_edge,
+                st.min_angle_degrees);
+    std::printf("time       %.3f s\n", seconds);
+    return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    if (argc < 2) {
+        std::fputs(kUsage, stderr);
+        return kExitUsage;
+    }
+    const std::string cmd = argv[1];
+    try {
+        if (cmd == "--help" || cmd == "-h" || cmd == "help") {
+            std::fputs(kUsage, stdout);
+            return 0;
+        }
+        if (cmd == "scenes") return cmd_scenes(Args(argc, argv, 2, {"--export"}, {"--json"}));
+        if (cmd == "mesh")
+            return cmd_mesh(Args(argc, argv, 2,
+                                 {"--scene", "--degree", "--max-edge", "--target-elements",
+                                  "--out"},
+                                 {"--json"}));
+        throw UsageError("unknown command '" + cmd + "'");
+    } catch (const UsageError& e) {
+        std::fprintf(stderr, "femrad: %s\n\n%s", e.what(), kUsage);
+        return kExitUsage;
+    } catch (const femrad::InputError& e) {
+        std::fprintf(stderr, "femrad: %s\n", e.what());
+        return kExitInput;
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "femrad: internal error: %s\n", e.what());
+        return kExitInternal;
+    }
+}

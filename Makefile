@@ -1,0 +1,68 @@
+# femrad — the two commands a user needs: `make run` and `make test`.
+# Everything else (deps, build, bench, format) is here too; see README.md.
+
+BUILD_DIR ?= build
+BUILD_TYPE ?= RelWithDebInfo
+JOBS ?= 2
+# CI builds with warnings as errors.
+WERROR ?= $(if $(CI),ON,OFF)
+
+# Debian 12 packages the build and the tests need.
+DEB_PACKAGES := cmake g++ make pkg-config clang-format \
+	libglm-dev nlohmann-json3-dev libtinyobjloader-dev libeigen3-dev libtbb-dev \
+	libcpp-httplib-dev libopenexr-dev libcgal-dev libgmp-dev libpng-dev \
+	libgtest-dev libbenchmark-dev python3-jsonschema
+
+CMAKE_FLAGS := -DCMAKE_BUILD_TYPE=$(BUILD_TYPE) -DFEMRAD_WERROR=$(WERROR)
+
+.PHONY: all deps configure build test test-all slow bench run format format-check clean
+
+all: build
+
+# Install whatever is missing; apt-get update only when something is.
+deps:
+	@missing=$$(for p in $(DEB_PACKAGES); do \
+	    dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q '^install ok installed$$' \
+	      || echo $$p; done); \
+	if [ -z "$$missing" ]; then echo "deps: all Debian packages present"; exit 0; fi; \
+	echo "deps: missing Debian packages:" $$missing; \
+	if [ "$$(id -u)" != 0 ]; then \
+	    echo "deps: run 'sudo make deps' (or as root) to install them with apt-get" >&2; \
+	    exit 1; fi; \
+	export DEBIAN_FRONTEND=noninteractive; \
+	apt-get update -q && apt-get install -y -q --no-install-recommends $$missing
+
+configure: deps
+	cmake -S . -B $(BUILD_DIR) $(CMAKE_FLAGS)
+
+build: configure
+	cmake --build $(BUILD_DIR) -j$(JOBS)
+
+# Every test but the slow sweeps.
+test: build
+	cd $(BUILD_DIR) && ctest --output-on-failure -j$(JOBS) -LE slow
+
+# The slow sweeps alone.
+slow: build
+	cd $(BUILD_DIR) && ctest --output-on-failure -L slow
+
+bench: build
+	$(BUILD_DIR)/tests/bench/femrad_bench
+
+# The main job. Until the service exists: mesh the default scene and print its
+# statistics.
+run: build
+	$(BUILD_DIR)/server/femrad scenes
+	$(BUILD_DIR)/server/femrad mesh --scene cornell --degree 2 --max-edge 50
+
+FORMAT_FILES = $$(git ls-files 'engine/*.cpp' 'engine/*.hpp' 'server/*.cpp' \
+	'server/*.hpp' 'tests/*.cpp' 'tests/*.hpp')
+
+format:
+	clang-format -i $(FORMAT_FILES)
+
+format-check:
+	clang-format --dry-run -Werror $(FORMAT_FILES)
+
+clean:
+	rm -rf $(BUILD_DIR)

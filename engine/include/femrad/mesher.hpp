@@ -1,0 +1,40 @@
+// femrad — the uniform mesher: triangulate each surface, then subdivide uniformly.
+#pragma once
+
+#include <femrad/mesh.hpp>
+#include <femrad/scene.hpp>
+
+#include <cstdint>
+
+namespace femrad {
+
+struct UniformMeshOptions {
+    int degree = 1;  // basis degree p in [0, 3]
+    // Maximum element edge length in scene units. 0 = not given.
+    double max_edge = 0.0;
+    // Target total element count; the mesher picks the h whose count is closest.
+    // 0 = not given. At most one of max_edge and target_elements may be given; with
+    // neither, max_edge defaults to kDefaultRelativeEdge × the scene's bounding-box
+    // diagonal.
+    std::int64_t target_elements = 0;
+    // Refuse meshes larger than this many elements (memory guard).
+    std::int64_t max_elements = 50'000'000;
+};
+
+constexpr double kDefaultRelativeEdge = 0.1;
+
+// Meshes every surface of a validated scene. Throws InputError("job", pointer, reason)
+// for bad options, with pointers into the job document ("/basis/degree",
+// "/mesh/max_edge", "/mesh/target_elements").
+Mesh uniform_mesh(const Scene& scene, const UniformMeshOptions& options);
+
+// The element count uniform_mesh would produce for an edge length h, without meshing.
+std::int64_t uniform_element_count(const Scene& scene, double h);
+
+// Triangulation of one simple polygon (concave allowed) by ear clipping, choosing at
+// each step the ear with the largest minimum angle. Returns vertex index triples,
+// counter-clockwise about `normal`. Vertices collinear with both neighbours are skipped.
+std::vector<std::array<int, 3>> triangulate_polygon(const std::vector<Vec3>& vertices,
+                                                    const Vec3& normal);
+
+}  // namespace femrad
