@@ -2,6 +2,7 @@
 add_library(femrad_engine STATIC
   src/basis.cpp
   src/mesh.cpp
+  src/memory.cpp
   src/mesher.cpp
   src/quadrature.cpp
   src/scene.cpp

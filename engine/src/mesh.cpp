@@ -1,6 +1,8 @@
 // femrad — mesh adjacency and statistics.
 #include <femrad/mesh.hpp>
 
+#include "memory.hpp"
+
 #include <glm/geometric.hpp>
 
 #include <algorithm>
@@ -13,12 +15,16 @@ namespace femrad {
 void build_adjacency(Mesh& mesh) {
     const int n_nodes = static_cast<int>(mesh.nodes.size());
     const int per = mesh.nodes_per_element();
-    std::vector<int> offsets(n_nodes + 1, 0);
+    std::vector<int> offsets;
+    detail::reserve_large(offsets, n_nodes + 1);
+    offsets.assign(n_nodes + 1, 0);
     for (const Element& e : mesh.elements)
         for (int k = 0; k < per; ++k) ++offsets[e.nodes[k] + 1];
     for (int i = 0; i < n_nodes; ++i) offsets[i + 1] += offsets[i];
     std::vector<int> fill(offsets.begin(), offsets.end() - 1);
-    std::vector<int> adjacent(offsets.back());
+    std::vector<int> adjacent;
+    detail::reserve_large(adjacent, offsets.back());
+    adjacent.resize(offsets.back());
     for (int e = 0; e < static_cast<int>(mesh.elements.size()); ++e)
         for (int k = 0; k < per; ++k) adjacent[fill[mesh.elements[e].nodes[k]]++] = e;
     mesh.node_element_offsets = std::move(offsets);

@@ -16,6 +16,8 @@
 
 #include <femrad/error.hpp>
 
+#include "memory.hpp"
+
 #include <glm/geometric.hpp>
 
 #include <algorithm>
@@ -346,9 +348,10 @@ Mesh uniform_mesh(const Scene& scene, const UniformMeshOptions& options) {
     Mesh mesh;
     mesh.degree = options.degree;
     mesh.max_edge = h;
-    mesh.elements.reserve(static_cast<size_t>(count));
+    detail::reserve_large(mesh.elements, static_cast<size_t>(count));
     const double per_element = options.degree == 0 ? 1.0 : options.degree * options.degree / 2.0;
-    mesh.nodes.reserve(static_cast<size_t>(count * per_element + 3.0 * coarse.size()));
+    detail::reserve_large(mesh.nodes,
+                          static_cast<size_t>(count * per_element + 3.0 * coarse.size()));
     for (size_t s = 0; s < scene.surfaces.size(); ++s) {
         mesh.surface_normals.push_back(coarse[s].normal);
         mesh_surface(scene.surfaces[s], static_cast<int>(s), coarse[s],

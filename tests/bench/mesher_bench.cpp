@@ -1,0 +1,38 @@
+// Mesher throughput: elements per second at degree 3 (target ≥ 10⁶ elements/s), for
+// meshes of about 10⁴ and 10⁶ elements, adjacency included.
+#include <femrad/mesher.hpp>
+
+#include <benchmark/benchmark.h>
+
+namespace {
+
+void BM_UniformMeshDegree3(benchmark::State& state, const char* scene_name) {
+    const femrad::Scene scene = femrad::builtin_scene(scene_name);
+    femrad::UniformMeshOptions options;
+    options.degree = 3;
+    options.target_elements = state.range(0);
+    std::int64_t elements = 0;
+    for (auto _ : state) {
+        const femrad::Mesh mesh = femrad::uniform_mesh(scene, options);
+        elements += static_cast<std::int64_t>(mesh.elements.size());
+        benchmark::DoNotOptimize(mesh.nodes.data());
+    }
+    state.counters["elements"] = static_cast<double>(elements) / state.iterations();
+    state.counters["elements_per_s"] =
+        benchmark::Counter(static_cast<double>(elements), benchmark::Counter::kIsRate);
+}
+
+BENCHMARK_CAPTURE(BM_UniformMeshDegree3, plates, "plates")
+    ->Arg(10'000)
+    ->Arg(1'000'000)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_UniformMeshDegree3, cornell, "cornell")
+    ->Arg(10'000)
+    ->Arg(1'000'000)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
+}  // namespace
+
+BENCHMARK_MAIN();
