@@ -9,7 +9,7 @@ add_library(femrad::io ALIAS femrad_io)
 target_include_directories(femrad_io PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(femrad_io
   PUBLIC femrad::engine nlohmann_json::nlohmann_json
-  PRIVATE tinyobjloader::tinyobjloader femrad_warnings)
+  PRIVATE tinyobjloader::tinyobjloader_double femrad_warnings)
 
 # The `femrad` executable: subcommands scenes, mesh (and later solve, serve).
 add_executable(femrad src/main.cpp)

@@ -38,9 +38,9 @@ constexpr std::array<Index, 10> kLattice3{{{3, 0, 0},
 
 void check_degree(int p) {
     if (p < 0 || p > kMaxDegree)
-        throw InputError("basis", "/basis/degree",
-                         std::to_string(p) + " is not in [0, " + std::to_string(kMaxDegree) +
-                             "]");
+        throw InputError(
+            "basis", "/basis/degree",
+            std::to_string(p) + " is not in [0, " + std::to_string(kMaxDegree) + "]");
 }
 
 // P_m(t) and its derivative for m = 0..p.
@@ -101,13 +101,15 @@ Poly univariate_poly(int p, int m) {
 Poly multiply(const Poly& a, const Poly& b) {
     Poly c(a.size() + b.size() - 1);
     for (size_t i = 0; i < a.size(); ++i)
-        for (size_t j = 0; j < b.size(); ++j) c[i + j] = c[i + j] + a[i] * b[j];
+        for (size_t j = 0; j < b.size(); ++j)
+            c[i + j] = c[i + j] + a[i] * b[j];
     return c;
 }
 
 std::int64_t factorial(int n) {
     std::int64_t f = 1;
-    for (int k = 2; k <= n; ++k) f *= k;
+    for (int k = 2; k <= n; ++k)
+        f *= k;
     return f;
 }
 
@@ -123,9 +125,10 @@ Rational separable_integral(const Poly& f1, const Poly& f2, const Poly& f3) {
     for (size_t a = 0; a < f1.size(); ++a)
         for (size_t b = 0; b < f2.size(); ++b)
             for (size_t c = 0; c < f3.size(); ++c)
-                sum = sum + f1[a] * f2[b] * f3[c] *
-                                monomial_integral(static_cast<int>(a), static_cast<int>(b),
-                                                  static_cast<int>(c));
+                sum =
+                    sum + f1[a] * f2[b] * f3[c] *
+                              monomial_integral(static_cast<int>(a), static_cast<int>(b),
+                                                static_cast<int>(c));
     return sum;
 }
 
@@ -138,7 +141,8 @@ ReferenceConstants compute_reference_constants(int p) {
     const auto nodes = lattice(p);
     const int n = static_cast<int>(nodes.size());
     std::vector<Poly> P(p + 1);
-    for (int m = 0; m <= p; ++m) P[m] = univariate_poly(p, m);
+    for (int m = 0; m <= p; ++m)
+        P[m] = univariate_poly(p, m);
     ReferenceConstants rc;
     rc.V.resize(n);
     rc.M.resize(static_cast<size_t>(n) * n);
@@ -163,7 +167,8 @@ const ReferenceConstants& reference_constants(int p) {
     check_degree(p);
     static const std::array<ReferenceConstants, kMaxDegree + 1> table = [] {
         std::array<ReferenceConstants, kMaxDegree + 1> t;
-        for (int q = 0; q <= kMaxDegree; ++q) t[q] = compute_reference_constants(q);
+        for (int q = 0; q <= kMaxDegree; ++q)
+            t[q] = compute_reference_constants(q);
         return t;
     }();
     return table[p];
@@ -188,7 +193,8 @@ std::span<const std::array<int, 3>> lattice(int p) {
 std::array<double, 3> node_barycentric(int p, int k) {
     const auto nodes = lattice(p);
     FEMRAD_CHECK(k >= 0 && k < static_cast<int>(nodes.size()));
-    if (p == 0) return {1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0};
+    if (p == 0)
+        return {1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0};
     return {static_cast<double>(nodes[k][0]) / p, static_cast<double>(nodes[k][1]) / p,
             static_cast<double>(nodes[k][2]) / p};
 }
@@ -197,7 +203,8 @@ void shape_functions(int p, const std::array<double, 3>& L, std::span<double> N)
     const auto nodes = lattice(p);
     FEMRAD_CHECK_GE(N.size(), nodes.size());
     std::array<std::array<double, kMaxDegree + 1>, 3> P, dP;
-    for (int c = 0; c < 3; ++c) univariate(p, L[c], P[c], dP[c]);
+    for (int c = 0; c < 3; ++c)
+        univariate(p, L[c], P[c], dP[c]);
     for (size_t k = 0; k < nodes.size(); ++k)
         N[k] = P[0][nodes[k][0]] * P[1][nodes[k][1]] * P[2][nodes[k][2]];
 }
@@ -208,7 +215,8 @@ void shape_gradients(int p, const std::array<double, 3>& L, std::span<double> dN
     FEMRAD_CHECK_GE(dN_dxi.size(), nodes.size());
     FEMRAD_CHECK_GE(dN_deta.size(), nodes.size());
     std::array<std::array<double, kMaxDegree + 1>, 3> P, dP;
-    for (int c = 0; c < 3; ++c) univariate(p, L[c], P[c], dP[c]);
+    for (int c = 0; c < 3; ++c)
+        univariate(p, L[c], P[c], dP[c]);
     for (size_t k = 0; k < nodes.size(); ++k) {
         const auto [i, j, l] = nodes[k];
         // Chain rule with L1 = 1 − ξ − η, L2 = ξ, L3 = η.
@@ -220,7 +228,11 @@ void shape_gradients(int p, const std::array<double, 3>& L, std::span<double> dN
     }
 }
 
-std::span<const double> reference_V(int p) { return reference_constants(p).V; }
-std::span<const double> reference_M(int p) { return reference_constants(p).M; }
+std::span<const double> reference_V(int p) {
+    return reference_constants(p).V;
+}
+std::span<const double> reference_M(int p) {
+    return reference_constants(p).M;
+}
 
 }  // namespace femrad

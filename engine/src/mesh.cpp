@@ -19,14 +19,17 @@ void build_adjacency(Mesh& mesh) {
     detail::reserve_large(offsets, n_nodes + 1);
     offsets.assign(n_nodes + 1, 0);
     for (const Element& e : mesh.elements)
-        for (int k = 0; k < per; ++k) ++offsets[e.nodes[k] + 1];
-    for (int i = 0; i < n_nodes; ++i) offsets[i + 1] += offsets[i];
+        for (int k = 0; k < per; ++k)
+            ++offsets[e.nodes[k] + 1];
+    for (int i = 0; i < n_nodes; ++i)
+        offsets[i + 1] += offsets[i];
     std::vector<int> fill(offsets.begin(), offsets.end() - 1);
     std::vector<int> adjacent;
     detail::reserve_large(adjacent, offsets.back());
     adjacent.resize(offsets.back());
     for (int e = 0; e < static_cast<int>(mesh.elements.size()); ++e)
-        for (int k = 0; k < per; ++k) adjacent[fill[mesh.elements[e].nodes[k]]++] = e;
+        for (int k = 0; k < per; ++k)
+            adjacent[fill[mesh.elements[e].nodes[k]]++] = e;
     mesh.node_element_offsets = std::move(offsets);
     mesh.node_elements = std::move(adjacent);
 }
@@ -38,7 +41,8 @@ MeshStats mesh_stats(const Mesh& mesh) {
     s.elements = static_cast<int>(mesh.elements.size());
     s.nodes = static_cast<int>(mesh.nodes.size());
     s.max_edge_requested = mesh.max_edge;
-    if (mesh.elements.empty()) return s;
+    if (mesh.elements.empty())
+        return s;
     s.min_edge = std::numeric_limits<double>::infinity();
     double max_cos = -1.0;  // the smallest angle has the largest cosine
     for (const Element& e : mesh.elements) {
@@ -53,7 +57,8 @@ MeshStats mesh_stats(const Mesh& mesh) {
             max_cos = std::max(max_cos, c);
         }
     }
-    s.min_angle_degrees = std::acos(std::clamp(max_cos, -1.0, 1.0)) * 180.0 / std::numbers::pi;
+    s.min_angle_degrees =
+        std::acos(std::clamp(max_cos, -1.0, 1.0)) * 180.0 / std::numbers::pi;
     return s;
 }
 

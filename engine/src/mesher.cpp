@@ -58,10 +58,12 @@ bool in_triangle(const Vec2& p, const Vec2& a, const Vec2& b, const Vec2& c, dou
 }
 
 int subdivisions(double longest_edge, double h) {
-    return std::max(1, static_cast<int>(std::ceil(longest_edge / h * (1.0 - kCeilSlack))));
+    return std::max(1,
+                    static_cast<int>(std::ceil(longest_edge / h * (1.0 - kCeilSlack))));
 }
 
-double longest_edge(const std::vector<Vec3>& v, const std::vector<std::array<int, 3>>& tris) {
+double longest_edge(const std::vector<Vec3>& v,
+                    const std::vector<std::array<int, 3>>& tris) {
     double longest = 0.0;
     for (const auto& t : tris)
         for (int k = 0; k < 3; ++k)
@@ -117,11 +119,14 @@ std::int64_t element_count(const std::vector<CoarseSurface>& coarse, double h) {
 // The h whose element count is closest to `target` (ties: the finer mesh).
 double edge_for_target(const std::vector<CoarseSurface>& coarse, std::int64_t target) {
     double coarsest = 0.0;
-    for (const CoarseSurface& c : coarse) coarsest = std::max(coarsest, c.longest);
-    if (element_count(coarse, coarsest) >= target) return coarsest;
+    for (const CoarseSurface& c : coarse)
+        coarsest = std::max(coarsest, c.longest);
+    if (element_count(coarse, coarsest) >= target)
+        return coarsest;
     // Bisect in log h between a fine h (count ≥ target) and a coarse one (< target).
     double fine = coarsest, coarse_h = coarsest;
-    while (element_count(coarse, fine) < target) fine *= 0.5;
+    while (element_count(coarse, fine) < target)
+        fine *= 0.5;
     for (int it = 0; it < 200 && coarse_h / fine > 1.0 + 1e-13; ++it) {
         const double mid = std::sqrt(fine * coarse_h);
         (element_count(coarse, mid) >= target ? fine : coarse_h) = mid;
@@ -162,7 +167,8 @@ void mesh_surface(const Surface& surface, int surface_index, const CoarseSurface
             for (int j = 0; j < n; ++j)
                 for (int i = 0; i + j < n; ++i) {
                     emit(at(i, j), at(i + 1, j), at(i, j + 1));
-                    if (i + j + 2 <= n) emit(at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
+                    if (i + j + 2 <= n)
+                        emit(at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
                 }
         }
         return;
@@ -173,10 +179,12 @@ void mesh_surface(const Surface& surface, int surface_index, const CoarseSurface
     std::map<std::pair<int, int>, int> edge_base;  // first node id of a coarse edge
 
     auto corner = [&](int v) {
-        if (corner_node[v] < 0) corner_node[v] = add_node(V[v]);
+        if (corner_node[v] < 0)
+            corner_node[v] = add_node(V[v]);
         return corner_node[v];
     };
-    // The s-th of the R − 1 interior lattice points of coarse edge (a, b), counted from a.
+    // The s-th of the R − 1 interior lattice points of coarse edge (a, b), counted from
+    // a.
     auto edge_node = [&](int a, int b, int s) {
         const bool forward = a < b;
         const int lo = forward ? a : b, hi = forward ? b : a;
@@ -230,7 +238,8 @@ void mesh_surface(const Surface& surface, int surface_index, const CoarseSurface
                 const int j = (m[0] * P[0][1] + m[1] * P[1][1] + m[2] * P[2][1]) / p;
                 e.nodes[k] = lattice_id(i, j);
             }
-            for (int k = 0; k < 3; ++k) e.vertices[k] = mesh.nodes[e.nodes[k]].position;
+            for (int k = 0; k < 3; ++k)
+                e.vertices[k] = mesh.nodes[e.nodes[k]].position;
             e.area = 0.5 * glm::length(glm::cross(e.vertices[1] - e.vertices[0],
                                                   e.vertices[2] - e.vertices[0]));
             mesh.elements.push_back(e);
@@ -239,7 +248,8 @@ void mesh_surface(const Surface& surface, int surface_index, const CoarseSurface
             for (int i = 0; i + j < n; ++i) {
                 const int I = i * p, J = j * p;
                 emit({{{I, J}, {I + p, J}, {I, J + p}}});
-                if (i + j + 2 <= n) emit({{{I + p, J}, {I + p, J + p}, {I, J + p}}});
+                if (i + j + 2 <= n)
+                    emit({{{I + p, J}, {I + p, J + p}, {I, J + p}}});
             }
     }
 }
@@ -263,13 +273,15 @@ std::vector<std::array<int, 3>> triangulate_polygon(const std::vector<Vec3>& ver
     const double area_eps = kCollinearSine * extent * extent;
 
     std::vector<int> ring(vertices.size());
-    for (size_t i = 0; i < ring.size(); ++i) ring[i] = static_cast<int>(i);
+    for (size_t i = 0; i < ring.size(); ++i)
+        ring[i] = static_cast<int>(i);
     // Drop vertices collinear with both neighbours: they would make zero-area ears.
     for (bool changed = true; changed && ring.size() > 3;) {
         changed = false;
         for (size_t k = 0; k < ring.size() && ring.size() > 3; ++k) {
             const size_t m = ring.size();
-            const Vec2 &a = q[ring[(k + m - 1) % m]], &b = q[ring[k]], &c = q[ring[(k + 1) % m]];
+            const Vec2 &a = q[ring[(k + m - 1) % m]], &b = q[ring[k]],
+                       &c = q[ring[(k + 1) % m]];
             const double len = std::hypot(c.x - a.x, c.y - a.y);
             if (std::abs(cross2(a, b, c)) <= kCollinearSine * len * len) {
                 ring.erase(ring.begin() + static_cast<long>(k));
@@ -287,14 +299,17 @@ std::vector<std::array<int, 3>> triangulate_polygon(const std::vector<Vec3>& ver
         for (size_t k = 0; k < m; ++k) {
             const int ia = ring[(k + m - 1) % m], ib = ring[k], ic = ring[(k + 1) % m];
             const Vec2 &a = q[ia], &b = q[ib], &c = q[ic];
-            if (cross2(a, b, c) <= area_eps) continue;  // reflex or flat: not an ear
+            if (cross2(a, b, c) <= area_eps)
+                continue;  // reflex or flat: not an ear
             bool empty = true;
             for (size_t l = 0; l < m && empty; ++l) {
                 const int il = ring[l];
-                if (il == ia || il == ib || il == ic) continue;
+                if (il == ia || il == ib || il == ic)
+                    continue;
                 empty = !in_triangle(q[il], a, b, c, area_eps);
             }
-            if (!empty) continue;
+            if (!empty)
+                continue;
             const double cmin = min_angle_cos(a, b, c);
             if (cmin < best_cos) {
                 best_cos = cmin;
@@ -302,7 +317,8 @@ std::vector<std::array<int, 3>> triangulate_polygon(const std::vector<Vec3>& ver
             }
         }
         if (best == m)
-            throw InternalError("triangulate_polygon: no ear found (polygon not simple?)");
+            throw InternalError(
+                "triangulate_polygon: no ear found (polygon not simple?)");
         triangles.push_back({ring[(best + m - 1) % m], ring[best], ring[(best + 1) % m]});
         ring.erase(ring.begin() + static_cast<long>(best));
     }
@@ -323,13 +339,14 @@ Mesh uniform_mesh(const Scene& scene, const UniformMeshOptions& options) {
     if (options.target_elements < 0)
         throw InputError("job", "/mesh/target_elements", "must be positive");
     if (options.max_edge > 0.0 && options.target_elements > 0)
-        throw InputError("job", "/mesh",
-                         "give max_edge or target_elements, not both");
+        throw InputError("job", "/mesh", "give max_edge or target_elements, not both");
     if (options.target_elements > options.max_elements)
         throw InputError("job", "/mesh/target_elements",
-                         format_count(options.target_elements) + " is above the limit of " +
+                         format_count(options.target_elements) +
+                             " is above the limit of " +
                              format_count(options.max_elements) + " elements");
-    if (scene.surfaces.empty()) throw InputError("scene", "/surfaces", "the scene is empty");
+    if (scene.surfaces.empty())
+        throw InputError("scene", "/surfaces", "the scene is empty");
 
     const std::vector<CoarseSurface> coarse = coarse_triangulation(scene);
     double h = options.max_edge;
@@ -349,7 +366,8 @@ Mesh uniform_mesh(const Scene& scene, const UniformMeshOptions& options) {
     mesh.degree = options.degree;
     mesh.max_edge = h;
     detail::reserve_large(mesh.elements, static_cast<size_t>(count));
-    const double per_element = options.degree == 0 ? 1.0 : options.degree * options.degree / 2.0;
+    const double per_element =
+        options.degree == 0 ? 1.0 : options.degree * options.degree / 2.0;
     detail::reserve_large(mesh.nodes,
                           static_cast<size_t>(count * per_element + 3.0 * coarse.size()));
     for (size_t s = 0; s < scene.surfaces.size(); ++s) {

@@ -1,1 +1,306 @@
-// placeholder
+// femrad — polygon geometry and scene validation (docs/scenes.md, "Validation rules").
+//
+// A surface must be a simple planar polygon with constant E and ρ, as Troutman & Max
+// 1993 §3.1 assume; everything the later stages (mesher, hemicube, assembly) rely on
+// about a surface is checked here, once, with a JSON pointer to the offending value.
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include <glm/common.hpp>
+#include <glm/geometric.hpp>
+#include <glm/vec2.hpp>
+
+#include "femrad/error.hpp"
+#include "femrad/scene.hpp"
+
+namespace femrad {
+namespace {
+
+// Largest accepted preview width or height, in pixels: keeps a typo (or a hostile job)
+// from asking for a multi-gigabyte framebuffer.
+constexpr int kMaxImageSide = 16384;
+
+// Smallest accepted sine of the angle between the camera's up vector and its view
+// direction (1e-6 rad ≈ 5.7e-5°); below it the image's roll is undefined.
+constexpr double kMinUpSine = 1e-6;
+
+// An input value, in the shortest decimal form that reads back to the same double
+// ("1.2", "0.99999999999", "nan"): the user sees exactly the number they gave.
+std::string fmt(double x) {
+    char buf[32];
+    const auto res = std::to_chars(buf, buf + sizeof buf, x);
+    return std::string(buf, res.ptr);
+}
+
+// A derived quantity (distance, area, tolerance) to 6 significant digits.
+std::string approx(double x) {
+    char buf[32];
+    const auto res =
+        std::to_chars(buf, buf + sizeof buf, x, std::chars_format::general, 6);
+    return std::string(buf, res.ptr);
+}
+
+std::string index_pointer(std::size_t i) {
+    return "/surfaces/" + std::to_string(i);
+}
+
+[[noreturn]] void fail(const std::string& pointer, const std::string& reason) {
+    throw InputError("scene", pointer, reason);
+}
+
+void check_finite(double x, const std::string& pointer) {
+    if (!std::isfinite(x))
+        fail(pointer, fmt(x) + " is not a finite number");
+}
+
+void check_finite(const Vec3& v, const std::string& pointer) {
+    for (int c = 0; c < 3; ++c)
+        check_finite(v[c], pointer + "/" + std::to_string(c));
+}
+
+double distance_point_segment(const glm::dvec2& p, const glm::dvec2& a,
+                              const glm::dvec2& b) {
+    const glm::dvec2 ab = b - a;
+    const double len2 = glm::dot(ab, ab);
+    const double t = len2 > 0.0 ? std::clamp(glm::dot(p - a, ab) / len2, 0.0, 1.0) : 0.0;
+    return glm::length(p - (a + t * ab));
+}
+
+double cross2(const glm::dvec2& a, const glm::dvec2& b) {
+    return a.x * b.y - a.y * b.x;
+}
+
+// Whether the closed segments ab and cd share a point, counting as shared any endpoint
+// within `eps` of the other segment.
+bool segments_meet(const glm::dvec2& a, const glm::dvec2& b, const glm::dvec2& c,
+                   const glm::dvec2& d, double eps) {
+    if (distance_point_segment(a, c, d) <= eps ||
+        distance_point_segment(b, c, d) <= eps ||
+        distance_point_segment(c, a, b) <= eps || distance_point_segment(d, a, b) <= eps)
+        return true;
+    // No endpoint lies on the other segment: only a proper crossing remains.
+    const double d1 = cross2(b - a, c - a), d2 = cross2(b - a, d - a);
+    const double d3 = cross2(d - c, a - c), d4 = cross2(d - c, b - c);
+    return d1 * d2 < 0.0 && d3 * d4 < 0.0;
+}
+
+// Geometry rules for surface i (its numbers are already known to be finite).
+void validate_polygon(const Surface& s, std::size_t i, double scene_diagonal,
+                      const ValidationTolerances& tol) {
+    const std::vector<Vec3>& v = s.vertices;
+    const std::size_t n = v.size();
+    const std::string ptr = index_pointer(i) + "/vertices";
+    const PolygonFrame frame = polygon_frame(v);
+
+    // Repeated vertices: any two closer than coincident × diameter.
+    const double coincident = tol.coincident * frame.diameter;
+    for (std::size_t k = 1; k < n; ++k)
+        for (std::size_t j = 0; j < k; ++j) {
+            const double d = glm::distance(v[j], v[k]);
+            if (d <= coincident)
+                fail(ptr + "/" + std::to_string(k),
+                     "vertex " + std::to_string(k) + " repeats vertex " +
+                         std::to_string(j) + " (distance " + approx(d) + ", tolerance " +
+                         fmt(tol.coincident) + " x diameter " + approx(frame.diameter) +
+                         ")");
+        }
+
+    // Collinear: every vertex within coincident × diameter of the line through the two
+    // vertices farthest apart.
+    std::size_t a = 0, b = 1;
+    for (std::size_t k = 0; k < n; ++k)
+        for (std::size_t j = k + 1; j < n; ++j)
+            if (glm::distance(v[k], v[j]) > glm::distance(v[a], v[b]))
+                a = k, b = j;
+    const Vec3 axis = glm::normalize(v[b] - v[a]);
+    double off_line = 0.0;
+    for (const Vec3& p : v) {
+        const Vec3 r = p - v[a];
+        off_line = std::max(off_line, glm::length(r - glm::dot(r, axis) * axis));
+    }
+    if (off_line <= coincident)
+        fail(ptr, "all " + std::to_string(n) +
+                      " vertices are collinear: the polygon has " + "no area");
+
+    // Area relative to the scene's size.
+    const double relative_area = frame.area / (scene_diagonal * scene_diagonal);
+    if (!(relative_area >= tol.min_area))
+        fail(ptr, "the polygon's area " + approx(frame.area) +
+                      " is too small: area / (scene bounding-box diagonal)^2 = " +
+                      approx(relative_area) + " < " + fmt(tol.min_area));
+
+    // Planarity: the worst vertex's distance from the plane through the centroid.
+    const double flat = tol.planarity * frame.diameter;
+    std::size_t worst = 0;
+    double worst_distance = -1.0;
+    for (std::size_t k = 0; k < n; ++k) {
+        const double d = std::abs(glm::dot(v[k] - frame.centroid, frame.normal));
+        if (d > worst_distance)
+            worst = k, worst_distance = d;
+    }
+    if (worst_distance > flat)
+        fail(ptr + "/" + std::to_string(worst),
+             "vertex " + std::to_string(worst) + " lies " + approx(worst_distance) +
+                 " off the polygon's plane; the tolerance is " + fmt(tol.planarity) +
+                 " x diameter " + approx(frame.diameter) + " = " + approx(flat));
+
+    // Self-intersection: project onto the polygon's plane and test every pair of
+    // non-adjacent edges; edge k runs from vertex k to vertex k+1 (mod n).
+    const Vec3 helper = std::abs(frame.normal.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
+    const Vec3 u = glm::normalize(glm::cross(helper, frame.normal));
+    const Vec3 w = glm::cross(frame.normal, u);
+    std::vector<glm::dvec2> q(n);
+    for (std::size_t k = 0; k < n; ++k)
+        q[k] = {glm::dot(v[k] - frame.centroid, u), glm::dot(v[k] - frame.centroid, w)};
+    for (std::size_t e = 0; e < n; ++e)
+        for (std::size_t f = e + 2; f < n; ++f) {
+            if (e == 0 && f == n - 1)
+                continue;  // adjacent through vertex 0
+            if (segments_meet(q[e], q[e + 1], q[f], q[(f + 1) % n], coincident))
+                fail(ptr, "edge " + std::to_string(e) + " (vertex " + std::to_string(e) +
+                              " to " + std::to_string(e + 1) + ") and edge " +
+                              std::to_string(f) + " (vertex " + std::to_string(f) +
+                              " to " + std::to_string((f + 1) % n) +
+                              ") intersect: the polygon is not simple");
+        }
+}
+
+void validate_camera(const Camera& cam, double scene_diagonal,
+                     const ValidationTolerances& tol) {
+    check_finite(cam.position, "/camera/position");
+    check_finite(cam.look_at, "/camera/look_at");
+    check_finite(cam.up, "/camera/up");
+    check_finite(cam.fov_y_degrees, "/camera/fov_y");
+    if (!(cam.fov_y_degrees > 0.0 && cam.fov_y_degrees < 180.0))
+        fail("/camera/fov_y", fmt(cam.fov_y_degrees) + " is not in (0, 180) degrees");
+    const auto check_side = [](int side, const std::string& pointer) {
+        if (side <= 0)
+            fail(pointer, std::to_string(side) + " is not a positive integer");
+        if (side > kMaxImageSide)
+            fail(pointer, std::to_string(side) + " is larger than the maximum " +
+                              std::to_string(kMaxImageSide) + " pixels");
+    };
+    check_side(cam.width, "/camera/width");
+    check_side(cam.height, "/camera/height");
+
+    const Vec3 view = cam.look_at - cam.position;
+    const double view_length = glm::length(view);
+    if (view_length <= tol.coincident * scene_diagonal)
+        fail("/camera/look_at", "look_at coincides with position (distance " +
+                                    approx(view_length) +
+                                    "): the view direction is undefined");
+    const double up_length = glm::length(cam.up);
+    if (up_length == 0.0)
+        fail("/camera/up", "up is the zero vector");
+    const double sine = glm::length(glm::cross(view / view_length, cam.up / up_length));
+    if (sine < kMinUpSine)
+        fail("/camera/up", "up is parallel to the view direction (sine of the angle " +
+                               approx(sine) + " < " + fmt(kMinUpSine) + ")");
+}
+
+}  // namespace
+
+PolygonFrame polygon_frame(const std::vector<Vec3>& vertices) {
+    PolygonFrame frame;
+    const std::size_t n = vertices.size();
+    if (n == 0)
+        return frame;
+    const Vec3& o = vertices[0];
+
+    // Newell's vector area, summed as a fan of triangles about vertex 0 (the same sum,
+    // better conditioned far from the origin): N = ½ Σ (v_k − o) × (v_{k+1} − o).
+    Vec3 vector_area(0.0);
+    for (std::size_t k = 1; k + 1 < n; ++k)
+        vector_area += 0.5 * glm::cross(vertices[k] - o, vertices[k + 1] - o);
+    frame.area = glm::length(vector_area);
+
+    if (frame.area > 0.0) {
+        frame.normal = vector_area / frame.area;
+        // Area centroid: fan triangles weighted by their signed area along the normal,
+        // which stays exact for concave polygons.
+        Vec3 weighted(0.0);
+        double total = 0.0;
+        for (std::size_t k = 1; k + 1 < n; ++k) {
+            const double a =
+                0.5 *
+                glm::dot(glm::cross(vertices[k] - o, vertices[k + 1] - o), frame.normal);
+            weighted += a * (o + vertices[k] + vertices[k + 1]) / 3.0;
+            total += a;
+        }
+        frame.centroid = weighted / total;
+    } else {
+        // Degenerate: no plane; the vertex mean stands in for the centroid.
+        for (const Vec3& p : vertices)
+            frame.centroid += p;
+        frame.centroid /= static_cast<double>(n);
+    }
+
+    for (std::size_t k = 0; k < n; ++k)
+        for (std::size_t j = k + 1; j < n; ++j)
+            frame.diameter =
+                std::max(frame.diameter, glm::distance(vertices[k], vertices[j]));
+
+    for (const Vec3& p : vertices)
+        frame.max_plane_distance =
+            std::max(frame.max_plane_distance,
+                     std::abs(glm::dot(p - frame.centroid, frame.normal)));
+    return frame;
+}
+
+std::vector<SceneWarning> validate(const Scene& scene, const ValidationTolerances& tol) {
+    if (scene.surfaces.empty())
+        fail("/surfaces", "the scene has no surfaces");
+
+    // Pass 1, numbers: finiteness, vertex count, emission and reflectance ranges.
+    bool any_emitter = false;
+    for (std::size_t i = 0; i < scene.surfaces.size(); ++i) {
+        const Surface& s = scene.surfaces[i];
+        const std::string ptr = index_pointer(i);
+        for (std::size_t k = 0; k < s.vertices.size(); ++k)
+            check_finite(s.vertices[k], ptr + "/vertices/" + std::to_string(k));
+        if (s.vertices.size() < 3)
+            fail(ptr + "/vertices", "a polygon needs at least 3 vertices, got " +
+                                        std::to_string(s.vertices.size()));
+        for (int c = 0; c < 3; ++c) {
+            const std::string p = ptr + "/emission/" + std::to_string(c);
+            check_finite(s.emission[c], p);
+            if (s.emission[c] < 0.0)
+                fail(p, fmt(s.emission[c]) + " is negative");
+            if (s.emission[c] > 0.0)
+                any_emitter = true;
+        }
+        for (int c = 0; c < 3; ++c) {
+            const std::string p = ptr + "/reflectance/" + std::to_string(c);
+            check_finite(s.reflectance[c], p);
+            if (!(s.reflectance[c] >= 0.0 && s.reflectance[c] < 1.0))
+                fail(p, fmt(s.reflectance[c]) + " is not in [0, 1)");
+        }
+    }
+
+    // The scene's scale: its bounding-box diagonal.
+    Vec3 lo = scene.surfaces[0].vertices[0], hi = lo;
+    for (const Surface& s : scene.surfaces)
+        for (const Vec3& p : s.vertices)
+            lo = glm::min(lo, p), hi = glm::max(hi, p);
+    const double diagonal = glm::distance(lo, hi);
+
+    // Pass 2, shapes.
+    for (std::size_t i = 0; i < scene.surfaces.size(); ++i)
+        validate_polygon(scene.surfaces[i], i, diagonal, tol);
+
+    // Pass 3, the camera.
+    if (scene.camera)
+        validate_camera(*scene.camera, diagonal, tol);
+
+    std::vector<SceneWarning> warnings;
+    if (!any_emitter)
+        warnings.push_back(
+            {"/surfaces", "no surface emits light: every radiosity is zero"});
+    return warnings;
+}
+
+}  // namespace femrad

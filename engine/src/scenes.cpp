@@ -40,8 +40,10 @@ std::vector<Vec3> horizontal(double x0, double x1, double z0, double z1, double 
 void add_ceiling_with_opening(Scene& scene, const std::string& name, double x0, double x1,
                               double z0, double z1, double y, double hx0, double hx1,
                               double hz0, double hz1, Rgb rho) {
-    scene.surfaces.push_back(polygon(name + "-front", horizontal(x0, x1, z0, hz0, y, false), rho));
-    scene.surfaces.push_back(polygon(name + "-back", horizontal(x0, x1, hz1, z1, y, false), rho));
+    scene.surfaces.push_back(
+        polygon(name + "-front", horizontal(x0, x1, z0, hz0, y, false), rho));
+    scene.surfaces.push_back(
+        polygon(name + "-back", horizontal(x0, x1, hz1, z1, y, false), rho));
     scene.surfaces.push_back(
         polygon(name + "-low-x", horizontal(x0, hx0, hz0, hz1, y, false), rho));
     scene.surfaces.push_back(
@@ -54,15 +56,16 @@ void add_ceiling_with_opening(Scene& scene, const std::string& name, double x0, 
 void add_box_on_floor(Scene& scene, const std::string& name, double x0, double x1,
                       double z0, double z1, double h, Rgb rho) {
     const double dx = x1 - x0, dz = z1 - z0;
-    scene.surfaces.push_back(polygon(name + "-top", horizontal(x0, x1, z0, z1, h, true), rho));
     scene.surfaces.push_back(
-        polygon(name + "-low-x", rectangle({x0, 0, z0}, {0, h, 0}, {0, 0, dz}, {-1, 0, 0}), rho));
-    scene.surfaces.push_back(
-        polygon(name + "-high-x", rectangle({x1, 0, z0}, {0, h, 0}, {0, 0, dz}, {1, 0, 0}), rho));
-    scene.surfaces.push_back(
-        polygon(name + "-low-z", rectangle({x0, 0, z0}, {dx, 0, 0}, {0, h, 0}, {0, 0, -1}), rho));
-    scene.surfaces.push_back(
-        polygon(name + "-high-z", rectangle({x0, 0, z1}, {dx, 0, 0}, {0, h, 0}, {0, 0, 1}), rho));
+        polygon(name + "-top", horizontal(x0, x1, z0, z1, h, true), rho));
+    scene.surfaces.push_back(polygon(
+        name + "-low-x", rectangle({x0, 0, z0}, {0, h, 0}, {0, 0, dz}, {-1, 0, 0}), rho));
+    scene.surfaces.push_back(polygon(
+        name + "-high-x", rectangle({x1, 0, z0}, {0, h, 0}, {0, 0, dz}, {1, 0, 0}), rho));
+    scene.surfaces.push_back(polygon(
+        name + "-low-z", rectangle({x0, 0, z0}, {dx, 0, 0}, {0, h, 0}, {0, 0, -1}), rho));
+    scene.surfaces.push_back(polygon(
+        name + "-high-z", rectangle({x0, 0, z1}, {dx, 0, 0}, {0, h, 0}, {0, 0, 1}), rho));
 }
 
 // The Cornell box, from ../shared/data/cornell-box.md (millimetres).
@@ -78,26 +81,26 @@ Scene cornell() {
 
     Scene s;
     s.name = "cornell";
-    s.surfaces.push_back(polygon("floor",
-                                 {{552.8, 0, 0}, {0, 0, 0}, {0, 0, 559.2}, {549.6, 0, 559.2}},
-                                 white));
-    add_ceiling_with_opening(s, "ceiling", 0.0, 556.0, 0.0, 559.2, 548.8, 213.0, 343.0, 227.0,
-                             332.0, white);
-    const double yl = 548.8 - kLightDrop;
-    s.surfaces.push_back(polygon("light",
-                                 {{343, yl, 227}, {343, yl, 332}, {213, yl, 332}, {213, yl, 227}},
-                                 light_rho, light_emission));
     s.surfaces.push_back(polygon(
-        "back", {{549.6, 0, 559.2}, {0, 0, 559.2}, {0, 548.8, 559.2}, {556, 548.8, 559.2}},
+        "floor", {{552.8, 0, 0}, {0, 0, 0}, {0, 0, 559.2}, {549.6, 0, 559.2}}, white));
+    add_ceiling_with_opening(s, "ceiling", 0.0, 556.0, 0.0, 559.2, 548.8, 213.0, 343.0,
+                             227.0, 332.0, white);
+    const double yl = 548.8 - kLightDrop;
+    s.surfaces.push_back(
+        polygon("light", {{343, yl, 227}, {343, yl, 332}, {213, yl, 332}, {213, yl, 227}},
+                light_rho, light_emission));
+    s.surfaces.push_back(polygon(
+        "back",
+        {{549.6, 0, 559.2}, {0, 0, 559.2}, {0, 548.8, 559.2}, {556, 548.8, 559.2}},
         white));
     s.surfaces.push_back(polygon(
         "right", {{0, 0, 559.2}, {0, 0, 0}, {0, 548.8, 0}, {0, 548.8, 559.2}}, green));
     // The left wall's fourth vertex is 3.2 mm off the plane of the first three: two
     // triangles.
-    s.surfaces.push_back(
-        polygon("left-lower", {{552.8, 0, 0}, {549.6, 0, 559.2}, {556, 548.8, 559.2}}, red));
-    s.surfaces.push_back(
-        polygon("left-upper", {{552.8, 0, 0}, {556, 548.8, 559.2}, {556, 548.8, 0}}, red));
+    s.surfaces.push_back(polygon(
+        "left-lower", {{552.8, 0, 0}, {549.6, 0, 559.2}, {556, 548.8, 559.2}}, red));
+    s.surfaces.push_back(polygon(
+        "left-upper", {{552.8, 0, 0}, {556, 548.8, 559.2}, {556, 548.8, 0}}, red));
     const std::vector<std::vector<Vec3>> short_block = {
         {{130, 165, 65}, {82, 165, 225}, {240, 165, 272}, {290, 165, 114}},
         {{290, 0, 114}, {290, 165, 114}, {240, 165, 272}, {240, 0, 272}},
@@ -135,24 +138,26 @@ Scene cornell() {
 // the floor off-centre, so that the floor carries soft shadows with umbra and penumbra
 // and a contact edge around the box.
 Scene fig1() {
-    const Rgb floor_rho{0.6, 0.6, 0.6}, wall_rho{0.5, 0.5, 0.5}, ceiling_rho{0.7, 0.7, 0.7},
-        box_rho{0.5, 0.5, 0.5};
+    const Rgb floor_rho{0.6, 0.6, 0.6}, wall_rho{0.5, 0.5, 0.5},
+        ceiling_rho{0.7, 0.7, 0.7}, box_rho{0.5, 0.5, 0.5};
     constexpr double kLightDrop = 1e-3;  // m below the ceiling plane
     Scene s;
     s.name = "fig1";
     s.surfaces.push_back(polygon("floor", horizontal(0, 1, 0, 1, 0, true), floor_rho));
-    add_ceiling_with_opening(s, "ceiling", 0, 1, 0, 1, 1, 0.35, 0.65, 0.35, 0.65, ceiling_rho);
+    add_ceiling_with_opening(s, "ceiling", 0, 1, 0, 1, 1, 0.35, 0.65, 0.35, 0.65,
+                             ceiling_rho);
     // 10 W/m² over 0.09 m²: the light emits 0.9 W.
-    s.surfaces.push_back(polygon("light", horizontal(0.35, 0.65, 0.35, 0.65, 1 - kLightDrop, false),
-                                 {0, 0, 0}, {10, 10, 10}));
     s.surfaces.push_back(
-        polygon("wall-x0", rectangle({0, 0, 0}, {0, 1, 0}, {0, 0, 1}, {1, 0, 0}), wall_rho));
-    s.surfaces.push_back(
-        polygon("wall-x1", rectangle({1, 0, 0}, {0, 1, 0}, {0, 0, 1}, {-1, 0, 0}), wall_rho));
-    s.surfaces.push_back(
-        polygon("wall-z0", rectangle({0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}), wall_rho));
-    s.surfaces.push_back(
-        polygon("wall-z1", rectangle({0, 0, 1}, {1, 0, 0}, {0, 1, 0}, {0, 0, -1}), wall_rho));
+        polygon("light", horizontal(0.35, 0.65, 0.35, 0.65, 1 - kLightDrop, false),
+                {0, 0, 0}, {10, 10, 10}));
+    s.surfaces.push_back(polygon(
+        "wall-x0", rectangle({0, 0, 0}, {0, 1, 0}, {0, 0, 1}, {1, 0, 0}), wall_rho));
+    s.surfaces.push_back(polygon(
+        "wall-x1", rectangle({1, 0, 0}, {0, 1, 0}, {0, 0, 1}, {-1, 0, 0}), wall_rho));
+    s.surfaces.push_back(polygon(
+        "wall-z0", rectangle({0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}), wall_rho));
+    s.surfaces.push_back(polygon(
+        "wall-z1", rectangle({0, 0, 1}, {1, 0, 0}, {0, 1, 0}, {0, 0, -1}), wall_rho));
     add_box_on_floor(s, "box", 0.25, 0.5, 0.3, 0.55, 0.3, box_rho);
 
     Camera cam;
@@ -198,7 +203,8 @@ Scene plates() {
     s.name = "plates";
     s.surfaces.push_back(
         polygon("emitter", horizontal(0, 1, 0, 1, 1, false), {0, 0, 0}, {1, 1, 1}));
-    s.surfaces.push_back(polygon("receiver", horizontal(0, 1, 0, 1, 0, true), {0.5, 0.5, 0.5}));
+    s.surfaces.push_back(
+        polygon("receiver", horizontal(0, 1, 0, 1, 0, true), {0.5, 0.5, 0.5}));
     Camera cam;
     cam.position = {0.5, 0.5, -2.5};
     cam.look_at = {0.5, 0.5, 0.5};
@@ -235,7 +241,8 @@ const std::vector<Builtin>& registry() {
           "walls, two white blocks, a ceiling light; the open front lets light escape."},
          cornell},
         {{"fig1", "metres",
-          "The paper's convergence scene: a closed 1 m room, a square ceiling light and a "
+          "The paper's convergence scene: a closed 1 m room, a square ceiling light and "
+          "a "
           "box on the floor casting soft shadows (most of the error sits there)."},
          fig1},
         {{"furnace", "metres",
@@ -258,7 +265,8 @@ const std::vector<Builtin>& registry() {
 const std::vector<BuiltinSceneInfo>& builtin_scenes() {
     static const std::vector<BuiltinSceneInfo> infos = [] {
         std::vector<BuiltinSceneInfo> v;
-        for (const Builtin& b : registry()) v.push_back(b.info);
+        for (const Builtin& b : registry())
+            v.push_back(b.info);
         return v;
     }();
     return infos;
@@ -266,10 +274,13 @@ const std::vector<BuiltinSceneInfo>& builtin_scenes() {
 
 Scene builtin_scene(const std::string& name) {
     for (const Builtin& b : registry())
-        if (b.info.name == name) return b.build();
+        if (b.info.name == name)
+            return b.build();
     std::string names;
-    for (const Builtin& b : registry()) names += (names.empty() ? "" : ", ") + b.info.name;
-    throw InputError("scene", "", "unknown built-in scene \"" + name + "\" (built-in: " + names + ")");
+    for (const Builtin& b : registry())
+        names += (names.empty() ? "" : ", ") + b.info.name;
+    throw InputError("scene", "",
+                     "unknown built-in scene \"" + name + "\" (built-in: " + names + ")");
 }
 
 }  // namespace femrad

@@ -35,7 +35,8 @@ const char* kUsage =
     "      list the built-in scenes, or print one as a scene JSON document\n"
     "  mesh --scene NAME|FILE [--degree P] [--max-edge H | --target-elements N]\n"
     "       [--out FILE] [--json]\n"
-    "      mesh a scene uniformly with degree-P Lagrange triangles (P in 0..3, default 1)\n"
+    "      mesh a scene uniformly with degree-P Lagrange triangles (P in 0..3, default "
+    "1)\n"
     "      and print its statistics; --out writes the mesh as JSON\n"
     "\n"
     "exit codes: 0 success, 1 bad input, 2 usage error, 3 internal error\n";
@@ -46,15 +47,17 @@ struct UsageError : std::runtime_error {
 
 // --name value pairs and bare --flags, in any order.
 class Args {
-public:
+  public:
     Args(int argc, char** argv, int first, const std::vector<std::string>& with_value,
          const std::vector<std::string>& flags) {
         for (int i = first; i < argc; ++i) {
             const std::string a = argv[i];
             if (std::find(flags.begin(), flags.end(), a) != flags.end()) {
                 m_values[a] = "";
-            } else if (std::find(with_value.begin(), with_value.end(), a) != with_value.end()) {
-                if (i + 1 >= argc) throw UsageError(a + " needs a value");
+            } else if (std::find(with_value.begin(), with_value.end(), a) !=
+                       with_value.end()) {
+                if (i + 1 >= argc)
+                    throw UsageError(a + " needs a value");
                 m_values[a] = argv[++i];
             } else {
                 throw UsageError("unknown option '" + a + "'");
@@ -64,13 +67,15 @@ public:
     bool has(const std::string& k) const { return m_values.count(k) > 0; }
     std::optional<std::string> get(const std::string& k) const {
         auto it = m_values.find(k);
-        if (it == m_values.end()) return std::nullopt;
+        if (it == m_values.end())
+            return std::nullopt;
         return it->second;
     }
     template <typename T>
     std::optional<T> number(const std::string& k) const {
         const auto v = get(k);
-        if (!v) return std::nullopt;
+        if (!v)
+            return std::nullopt;
         size_t used = 0;
         T out{};
         try {
@@ -86,30 +91,34 @@ public:
         return out;
     }
 
-private:
+  private:
     std::map<std::string, std::string> m_values;
 };
 
 int cmd_scenes(const Args& args) {
     if (const auto name = args.get("--export")) {
-        std::cout << femrad::io::scene_to_json(femrad::builtin_scene(*name)).dump(2) << "\n";
+        std::cout << femrad::io::scene_to_json(femrad::builtin_scene(*name)).dump(2)
+                  << "\n";
         return 0;
     }
     if (args.has("--json")) {
         nlohmann::json list = nlohmann::json::array();
         for (const auto& s : femrad::builtin_scenes())
-            list.push_back({{"name", s.name}, {"units", s.units}, {"description", s.description}});
+            list.push_back(
+                {{"name", s.name}, {"units", s.units}, {"description", s.description}});
         std::cout << list.dump(2) << "\n";
         return 0;
     }
     for (const auto& s : femrad::builtin_scenes())
-        std::printf("%-14s %-12s %s\n", s.name.c_str(), s.units.c_str(), s.description.c_str());
+        std::printf("%-14s %-12s %s\n", s.name.c_str(), s.units.c_str(),
+                    s.description.c_str());
     return 0;
 }
 
 int cmd_mesh(const Args& args) {
     const auto scene_name = args.get("--scene");
-    if (!scene_name) throw UsageError("mesh: --scene NAME|FILE is required");
+    if (!scene_name)
+        throw UsageError("mesh: --scene NAME|FILE is required");
     std::vector<femrad::SceneWarning> warnings;
     const femrad::Scene scene = femrad::io::resolve_scene(*scene_name, &warnings);
 
@@ -130,9 +139,11 @@ int cmd_mesh(const Args& args) {
 
     if (const auto out = args.get("--out")) {
         std::ofstream f(*out);
-        if (!f) throw femrad::InputError("job", "", "cannot write " + *out);
+        if (!f)
+            throw femrad::InputError("job", "", "cannot write " + *out);
         f << femrad::io::mesh_to_json(mesh, scene).dump() << "\n";
-        if (!f) throw femrad::InputError("job", "", "failed writing " + *out);
+        if (!f)
+            throw femrad::InputError("job", "", "failed writing " + *out);
     }
 
     // The same elements carry 1, 3, 6 or 10 nodes per element at degrees 0..3.
@@ -146,7 +157,8 @@ int cmd_mesh(const Args& args) {
         o.degree = p;
         o.max_edge = mesh.max_edge;
         o.target_elements = 0;
-        nodes_per_degree.push_back(static_cast<int>(femrad::uniform_mesh(scene, o).nodes.size()));
+        nodes_per_degree.push_back(
+            static_cast<int>(femrad::uniform_mesh(scene, o).nodes.size()));
     }
 
     if (args.has("--json")) {
@@ -162,15 +174,17 @@ int cmd_mesh(const Args& args) {
     for (const auto& w : warnings)
         std::printf("warning: %s: %s\n", w.pointer.c_str(), w.message.c_str());
     std::printf("scene      %s (%d surfaces)\n", scene.name.c_str(), st.surfaces);
-    std::printf("mesh       uniform, degree %d, max edge %g\n", st.degree, st.max_edge_requested);
+    std::printf("mesh       uniform, degree %d, max edge %g\n", st.degree,
+                st.max_edge_requested);
     std::printf("elements   %d\n", st.elements);
     std::printf("nodes      %d\n", st.nodes);
     std::printf("nodes by degree (same elements):");
-    for (int p = 0; p <= femrad::kMaxDegree; ++p) std::printf("  p=%d: %d", p, nodes_per_degree[p]);
+    for (int p = 0; p <= femrad::kMaxDegree; ++p)
+        std::printf("  p=%d: %d", p, nodes_per_degree[p]);
     std::printf("\n");
     std::printf("area       %.10g\n", st.total_area);
-    std::printf("edges      %.6g .. %.6g, smallest angle %.2f deg\n", st.min_edge, st.max_edge,
-                st.min_angle_degrees);
+    std::printf("edges      %.6g .. %.6g, smallest angle %.2f deg\n", st.min_edge,
+                st.max_edge, st.min_angle_degrees);
     std::printf("time       %.3f s\n", seconds);
     return 0;
 }
@@ -188,12 +202,13 @@ int main(int argc, char** argv) {
             std::fputs(kUsage, stdout);
             return 0;
         }
-        if (cmd == "scenes") return cmd_scenes(Args(argc, argv, 2, {"--export"}, {"--json"}));
+        if (cmd == "scenes")
+            return cmd_scenes(Args(argc, argv, 2, {"--export"}, {"--json"}));
         if (cmd == "mesh")
-            return cmd_mesh(Args(argc, argv, 2,
-                                 {"--scene", "--degree", "--max-edge", "--target-elements",
-                                  "--out"},
-                                 {"--json"}));
+            return cmd_mesh(
+                Args(argc, argv, 2,
+                     {"--scene", "--degree", "--max-edge", "--target-elements", "--out"},
+                     {"--json"}));
         throw UsageError("unknown command '" + cmd + "'");
     } catch (const UsageError& e) {
         std::fprintf(stderr, "femrad: %s\n\n%s", e.what(), kUsage);

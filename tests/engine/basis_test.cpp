@@ -13,8 +13,12 @@ namespace {
 
 // A few interior and boundary points in barycentric coordinates.
 const std::vector<std::array<double, 3>> kSamplePoints = {
-    {1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0}, {0.2, 0.5, 0.3}, {0.7, 0.1, 0.2},
-    {0.05, 0.05, 0.9},                 {0.5, 0.5, 0.0}, {0.0, 0.25, 0.75},
+    {1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0},
+    {0.2, 0.5, 0.3},
+    {0.7, 0.1, 0.2},
+    {0.05, 0.05, 0.9},
+    {0.5, 0.5, 0.0},
+    {0.0, 0.25, 0.75},
 };
 
 TEST(Basis, NodeCounts) {
@@ -51,7 +55,8 @@ TEST(Basis, PartitionOfUnity) {
         for (const auto& L : kSamplePoints) {
             shape_functions(p, L, N);
             double sum = 0.0;
-            for (double v : N) sum += v;
+            for (double v : N)
+                sum += v;
             EXPECT_NEAR(sum, 1.0, 1e-14) << "p=" << p;
         }
     }
@@ -64,13 +69,15 @@ TEST(Basis, ReproducesPolynomialsOfItsDegree) {
         std::vector<double> N(n);
         auto f = [p](const std::array<double, 3>& L) {
             double v = 1.0;
-            for (int k = 0; k < p; ++k) v *= L[1];
+            for (int k = 0; k < p; ++k)
+                v *= L[1];
             return v + L[2];
         };
         for (const auto& L : kSamplePoints) {
             shape_functions(p, L, N);
             double interp = 0.0;
-            for (int k = 0; k < n; ++k) interp += N[k] * f(node_barycentric(p, k));
+            for (int k = 0; k < n; ++k)
+                interp += N[k] * f(node_barycentric(p, k));
             EXPECT_NEAR(interp, f(L), 1e-14) << "p=" << p;
         }
     }
@@ -87,7 +94,8 @@ TEST(Basis, GradientsMatchFiniteDifferences) {
             shape_functions(p, {L[0] - h, L[1] + h, L[2]}, Np);
             shape_functions(p, {L[0] + h, L[1] - h, L[2]}, Nm);
             for (int k = 0; k < n; ++k)
-                EXPECT_NEAR(dxi[k], (Np[k] - Nm[k]) / (2 * h), 1e-7) << "p=" << p << " k=" << k;
+                EXPECT_NEAR(dxi[k], (Np[k] - Nm[k]) / (2 * h), 1e-7)
+                    << "p=" << p << " k=" << k;
             shape_functions(p, {L[0] - h, L[1], L[2] + h}, Np);
             shape_functions(p, {L[0] + h, L[1], L[2] - h}, Nm);
             for (int k = 0; k < n; ++k)
@@ -114,7 +122,8 @@ TEST(Basis, ReferenceVectorMatchesExactRationals) {
     }
 }
 
-void expect_mass_matrix(int p, double scale, const std::vector<std::vector<double>>& M_exact) {
+void expect_mass_matrix(int p, double scale,
+                        const std::vector<std::vector<double>>& M_exact) {
     const auto M = reference_M(p);
     const size_t n = M_exact.size();
     ASSERT_EQ(M.size(), n * n);
@@ -155,7 +164,8 @@ TEST(Basis, MassRowsSumToVAndTotalIsOne) {
         double total = 0.0;
         for (size_t i = 0; i < n; ++i) {
             double row = 0.0;
-            for (size_t j = 0; j < n; ++j) row += M[i * n + j];
+            for (size_t j = 0; j < n; ++j)
+                row += M[i * n + j];
             EXPECT_NEAR(row, V[i], 1e-14) << "p=" << p << " row " << i;
             total += row;
         }
@@ -172,7 +182,8 @@ TEST(Basis, HigherMassMatricesAreNotDiagonallyDominant) {
         for (size_t i = 0; i < n; ++i) {
             double off = 0.0;
             for (size_t j = 0; j < n; ++j)
-                if (j != i) off += std::abs(M[i * n + j]);
+                if (j != i)
+                    off += std::abs(M[i * n + j]);
             dominant = dominant && std::abs(M[i * n + i]) >= off;
         }
         EXPECT_FALSE(dominant) << "p=" << p;

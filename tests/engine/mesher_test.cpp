@@ -21,7 +21,9 @@ Scene single(std::vector<Vec3> vertices) {
     return s;
 }
 
-Scene unit_square() { return single({{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}}); }
+Scene unit_square() {
+    return single({{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}});
+}
 
 // An L of three unit squares in the z = 0 plane (area 3), concave at (1, 1).
 Scene l_shape() {
@@ -37,7 +39,8 @@ Mesh mesh_of(const Scene& s, int p, double h) {
 
 double polygon_area_sum(const Scene& s) {
     double a = 0.0;
-    for (const Surface& surface : s.surfaces) a += polygon_frame(surface.vertices).area;
+    for (const Surface& surface : s.surfaces)
+        a += polygon_frame(surface.vertices).area;
     return a;
 }
 
@@ -103,17 +106,21 @@ TEST(Mesher, InteriorEdgesSharedWithSameNodes) {
             std::vector<std::pair<int, int>> on;  // (coordinate toward b, local index)
             for (int l = 0; l < static_cast<int>(local.size()); ++l) {
                 const int c = 3 - a - b;
-                if (local[l][c] == 0) on.push_back({local[l][b], l});
+                if (local[l][c] == 0)
+                    on.push_back({local[l][b], l});
             }
             std::sort(on.begin(), on.end());
-            for (auto [t, l] : on) along[k].push_back(l);
+            for (auto [t, l] : on)
+                along[k].push_back(l);
         }
         std::map<std::pair<int, int>, std::vector<std::vector<int>>> edges;
         for (const Element& e : m.elements)
             for (int k = 0; k < 3; ++k) {
                 std::vector<int> ids;
-                for (int l : along[k]) ids.push_back(e.nodes[l]);
-                if (ids.front() > ids.back()) std::reverse(ids.begin(), ids.end());
+                for (int l : along[k])
+                    ids.push_back(e.nodes[l]);
+                if (ids.front() > ids.back())
+                    std::reverse(ids.begin(), ids.end());
                 edges[{ids.front(), ids.back()}].push_back(ids);
             }
         double boundary_length = 0.0;
@@ -122,8 +129,8 @@ TEST(Mesher, InteriorEdgesSharedWithSameNodes) {
             if (uses.size() == 2)
                 EXPECT_EQ(uses[0], uses[1]) << "p=" << p;
             else
-                boundary_length +=
-                    glm::length(m.nodes[key.first].position - m.nodes[key.second].position);
+                boundary_length += glm::length(m.nodes[key.first].position -
+                                               m.nodes[key.second].position);
         }
         EXPECT_NEAR(boundary_length, 8.0, 1e-12) << "p=" << p;  // the L's perimeter
     }
@@ -135,7 +142,8 @@ TEST(Mesher, ConcavePolygonMeshesInsideWithFrontOrientation) {
     for (const Element& e : m.elements) {
         const Vec3 c = (e.vertices[0] + e.vertices[1] + e.vertices[2]) / 3.0;
         EXPECT_FALSE(c.x > 1.0 && c.y > 1.0) << "element in the L's notch";
-        const Vec3 n = glm::cross(e.vertices[1] - e.vertices[0], e.vertices[2] - e.vertices[0]);
+        const Vec3 n =
+            glm::cross(e.vertices[1] - e.vertices[0], e.vertices[2] - e.vertices[0]);
         EXPECT_GT(n.z, 0.0) << "element faces away from the surface's front";
     }
 }
@@ -152,7 +160,8 @@ TEST(Mesher, BoundaryNodesDuplicatedBetweenSurfaces) {
                     EXPECT_NE(m.nodes[i].surface, m.nodes[j].surface);
                     ++shared_positions;
                 }
-        EXPECT_EQ(shared_positions, 4 * p + 1) << "p=" << p;  // nodes along the shared edge
+        EXPECT_EQ(shared_positions, 4 * p + 1)
+            << "p=" << p;  // nodes along the shared edge
     }
 }
 
@@ -186,7 +195,8 @@ TEST(Mesher, TargetElementCountIsApproached) {
         o.degree = 1;
         o.target_elements = target;
         const Mesh m = uniform_mesh(s, o);
-        const double ratio = static_cast<double>(m.elements.size()) / static_cast<double>(target);
+        const double ratio =
+            static_cast<double>(m.elements.size()) / static_cast<double>(target);
         EXPECT_GT(ratio, 0.7) << target;
         EXPECT_LT(ratio, 1.3) << target;
         EXPECT_EQ(static_cast<std::int64_t>(m.elements.size()),
@@ -194,7 +204,8 @@ TEST(Mesher, TargetElementCountIsApproached) {
     }
 }
 
-void expect_input_error(const Scene& s, const UniformMeshOptions& o, const std::string& pointer) {
+void expect_input_error(const Scene& s, const UniformMeshOptions& o,
+                        const std::string& pointer) {
     try {
         uniform_mesh(s, o);
         ADD_FAILURE() << "no error for pointer " << pointer;

@@ -12,7 +12,8 @@ namespace {
 double area_of(const Scene& s, const std::string& prefix) {
     double a = 0.0;
     for (const Surface& surface : s.surfaces)
-        if (surface.name.rfind(prefix, 0) == 0) a += polygon_frame(surface.vertices).area;
+        if (surface.name.rfind(prefix, 0) == 0)
+            a += polygon_frame(surface.vertices).area;
     return a;
 }
 
@@ -62,7 +63,8 @@ TEST(BuiltinScenes, ClosedScenesHaveTheirAreas) {
     EXPECT_NEAR(area_of(builtin_scene("furnace"), ""), 6.0, 1e-14);
     // fig1: 1 m cube room (ceiling opening filled by the light) plus a box of 0.25 ×
     // 0.25 × 0.3 m without its bottom.
-    EXPECT_NEAR(area_of(builtin_scene("fig1"), ""), 6.0 + 0.25 * 0.25 + 4 * 0.25 * 0.3, 1e-12);
+    EXPECT_NEAR(area_of(builtin_scene("fig1"), ""), 6.0 + 0.25 * 0.25 + 4 * 0.25 * 0.3,
+                1e-12);
 }
 
 }  // namespace

@@ -14,7 +14,9 @@ namespace femrad {
 
 constexpr int kMaxDegree = 3;
 
-constexpr int nodes_per_element(int p) { return (p + 1) * (p + 2) / 2; }
+constexpr int nodes_per_element(int p) {
+    return (p + 1) * (p + 2) / 2;
+}
 constexpr int kMaxNodesPerElement = nodes_per_element(kMaxDegree);
 
 // The barycentric multi-indices (i, j, l), i + j + l = p, of the local nodes in local

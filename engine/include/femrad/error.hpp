@@ -18,7 +18,7 @@ namespace femrad {
 // into the document the input came from ("" for the whole document); `context` names
 // the document ("scene", "job", "mesh options").
 class InputError : public std::runtime_error {
-public:
+  public:
     InputError(std::string context, std::string pointer, std::string reason)
         : std::runtime_error(context + ": " + (pointer.empty() ? "/" : pointer) + ": " +
                              reason),
@@ -30,7 +30,7 @@ public:
     const std::string& pointer() const { return m_pointer; }
     const std::string& reason() const { return m_reason; }
 
-private:
+  private:
     std::string m_context;
     std::string m_pointer;
     std::string m_reason;
@@ -38,7 +38,7 @@ private:
 
 // A broken invariant: a bug in femrad, never the user's fault.
 class InternalError : public std::logic_error {
-public:
+  public:
     using std::logic_error::logic_error;
 };
 
@@ -61,18 +61,19 @@ template <typename A, typename B>
 
 }  // namespace femrad
 
-#define FEMRAD_CHECK(x)                                                 \
-    do {                                                                \
-        if (!(x)) ::femrad::detail::check_failed(__FILE__, __LINE__, #x); \
+#define FEMRAD_CHECK(x)                                             \
+    do {                                                            \
+        if (!(x))                                                   \
+            ::femrad::detail::check_failed(__FILE__, __LINE__, #x); \
     } while (false)
 
-#define FEMRAD_CHECK_OP(a, op, b)                                                    \
-    do {                                                                             \
-        const auto& femrad_a_ = (a);                                                 \
-        const auto& femrad_b_ = (b);                                                 \
-        if (!(femrad_a_ op femrad_b_))                                               \
-            ::femrad::detail::check_failed(__FILE__, __LINE__, #a " " #op " " #b,    \
-                                           femrad_a_, femrad_b_);                    \
+#define FEMRAD_CHECK_OP(a, op, b)                                                 \
+    do {                                                                          \
+        const auto& femrad_a_ = (a);                                              \
+        const auto& femrad_b_ = (b);                                              \
+        if (!(femrad_a_ op femrad_b_))                                            \
+            ::femrad::detail::check_failed(__FILE__, __LINE__, #a " " #op " " #b, \
+                                           femrad_a_, femrad_b_);                 \
     } while (false)
 
 #define FEMRAD_CHECK_EQ(a, b) FEMRAD_CHECK_OP(a, ==, b)

@@ -17,8 +17,8 @@
 namespace femrad {
 
 struct Element {
-    int surface = -1;                  // index into Scene::surfaces
-    std::array<Vec3, 3> vertices{};    // v1 v2 v3, counter-clockwise seen from the front
+    int surface = -1;                // index into Scene::surfaces
+    std::array<Vec3, 3> vertices{};  // v1 v2 v3, counter-clockwise seen from the front
     std::array<int, kMaxNodesPerElement> nodes{};  // first nodes_per_element(p) are used,
                                                    // in basis.hpp's local order
     double area = 0.0;

@@ -18,10 +18,12 @@ using Rgb = std::array<double, 3>;
 // side, the only side that emits, reflects and receives, is given by the right-hand rule
 // on the vertex order.
 struct Surface {
-    std::string name;             // optional; "" when not given
-    std::vector<Vec3> vertices;   // ≥ 3, coplanar, not self-intersecting
-    Rgb emission{0.0, 0.0, 0.0};  // E_s, radiosity units (W/m² or the scene's), ≥ 0
+    std::string name;                // optional; "" when not given
+    std::vector<Vec3> vertices;      // ≥ 3, coplanar, not self-intersecting
+    Rgb emission{0.0, 0.0, 0.0};     // E_s, radiosity units (W/m² or the scene's), ≥ 0
     Rgb reflectance{0.0, 0.0, 0.0};  // ρ_s in [0, 1)
+
+    friend bool operator==(const Surface&, const Surface&) = default;
 };
 
 // An optional pinhole camera for previews.
@@ -32,12 +34,16 @@ struct Camera {
     double fov_y_degrees = 40.0;  // vertical field of view, in (0, 180)
     int width = 512;
     int height = 512;
+
+    friend bool operator==(const Camera&, const Camera&) = default;
 };
 
 struct Scene {
     std::string name;
     std::vector<Surface> surfaces;
     std::optional<Camera> camera;
+
+    friend bool operator==(const Scene&, const Scene&) = default;
 };
 
 // Geometric facts about one polygon, computed by `polygon_frame`.
@@ -45,7 +51,7 @@ struct PolygonFrame {
     Vec3 normal{0.0};    // unit front normal (Newell's method, right-hand rule)
     Vec3 centroid{0.0};  // area centroid
     double area = 0.0;
-    double diameter = 0.0;        // largest vertex-to-vertex distance
+    double diameter = 0.0;            // largest vertex-to-vertex distance
     double max_plane_distance = 0.0;  // largest vertex distance from the fitted plane
 };
 
@@ -54,8 +60,8 @@ PolygonFrame polygon_frame(const std::vector<Vec3>& vertices);
 
 // Relative tolerances used by validation; documented in docs/scenes.md.
 struct ValidationTolerances {
-    double planarity = 1e-5;  // max plane distance / polygon diameter
-    double min_area = 1e-10;  // polygon area / (scene bounding-box diagonal)²
+    double planarity = 1e-5;   // max plane distance / polygon diameter
+    double min_area = 1e-10;   // polygon area / (scene bounding-box diagonal)²
     double coincident = 1e-9;  // vertex distance / polygon diameter
 };
 
@@ -68,7 +74,8 @@ struct SceneWarning {
 
 // Checks every rule of docs/scenes.md and throws InputError("scene", pointer, reason)
 // at the first violation. Returns the warnings.
-std::vector<SceneWarning> validate(const Scene& scene, const ValidationTolerances& tol = {});
+std::vector<SceneWarning> validate(const Scene& scene,
+                                   const ValidationTolerances& tol = {});
 
 // Built-in scenes (engine/src/scenes.cpp): cornell, fig1, furnace, plates,
 // perpendicular. Each is documented in docs/scenes.md.
