@@ -21,6 +21,7 @@ target_compile_options(femrad_warnings INTERFACE -Wall -Wextra -Wdouble-promotio
 find_package(glm REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(tinyobjloader REQUIRED)
+find_package(TBB REQUIRED)
 
 enable_testing()
 

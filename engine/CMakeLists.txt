@@ -1,6 +1,9 @@
 # femrad::engine — the numerical engine. Public headers carry no JSON, HTTP or CGAL.
 add_library(femrad_engine STATIC
+  src/analytic.cpp
   src/basis.cpp
+  src/formfactor.cpp
+  src/hemicube.cpp
   src/mesh.cpp
   src/memory.cpp
   src/mesher.cpp
@@ -10,4 +13,4 @@ add_library(femrad_engine STATIC
 )
 add_library(femrad::engine ALIAS femrad_engine)
 target_include_directories(femrad_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(femrad_engine PUBLIC glm::glm PRIVATE femrad_warnings)
+target_link_libraries(femrad_engine PUBLIC glm::glm PRIVATE TBB::tbb femrad_warnings)

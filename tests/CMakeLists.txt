@@ -3,7 +3,9 @@ include(GoogleTest)
 
 # Engine tests: link the engine only, never the service.
 add_executable(engine_tests
+  engine/analytic_test.cpp
   engine/basis_test.cpp
+  engine/hemicube_test.cpp
   engine/mesher_test.cpp
   engine/quadrature_test.cpp
   engine/scene_test.cpp

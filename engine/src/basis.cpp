@@ -135,7 +135,40 @@ Rational separable_integral(const Poly& f1, const Poly& f2, const Poly& f3) {
 struct ReferenceConstants {
     std::vector<double> V;
     std::vector<double> M;
+    std::vector<double> C;  // shape_monomial_coefficients
 };
+
+// Bivariate polynomial in (ξ, η), coefficient [a][b] of ξ^a η^b.
+using Poly2 = std::array<std::array<Rational, kMaxDegree + 1>, kMaxDegree + 1>;
+
+// The coefficients of N_(i,j,l) = P_i(1 − ξ − η) P_j(ξ) P_l(η).
+Poly2 monomial_expansion(const Poly& Pi, const Poly& Pj, const Poly& Pl) {
+    // P_i(1 − ξ − η) = Σ_m c_m (1 − ξ − η)^m, expanded by the trinomial theorem.
+    Poly2 first{};
+    for (size_t m = 0; m < Pi.size(); ++m) {
+        const int mm = static_cast<int>(m);
+        for (int a = 0; a <= mm; ++a)
+            for (int b = 0; a + b <= mm; ++b) {
+                // m! / (a! b! (m−a−b)!) (−ξ)^a (−η)^b
+                const std::int64_t multinomial =
+                    factorial(mm) / (factorial(a) * factorial(b) * factorial(mm - a - b));
+                const std::int64_t sign = (a + b) % 2 == 0 ? 1 : -1;
+                first[a][b] = first[a][b] + Pi[m] * Rational::make(sign * multinomial, 1);
+            }
+    }
+    Poly2 out{};
+    for (int a = 0; a <= kMaxDegree; ++a)
+        for (int b = 0; b <= kMaxDegree; ++b) {
+            if (first[a][b].num == 0)
+                continue;
+            for (size_t x = 0; x < Pj.size(); ++x)
+                for (size_t y = 0; y < Pl.size(); ++y)
+                    if (a + x <= kMaxDegree && b + y <= kMaxDegree)
+                        out[a + x][b + y] =
+                            out[a + x][b + y] + first[a][b] * Pj[x] * Pl[y];
+        }
+    return out;
+}
 
 ReferenceConstants compute_reference_constants(int p) {
     const auto nodes = lattice(p);
@@ -146,9 +179,14 @@ ReferenceConstants compute_reference_constants(int p) {
     ReferenceConstants rc;
     rc.V.resize(n);
     rc.M.resize(static_cast<size_t>(n) * n);
-    const Poly one{Rational{1, 1}};
+    rc.C.resize(static_cast<size_t>(n) * n);
     for (int k = 0; k < n; ++k) {
         const Index& a = nodes[k];
+        const Poly2 c = monomial_expansion(P[a[0]], P[a[1]], P[a[2]]);
+        int m = 0;
+        for (int x = 0; x <= p; ++x)
+            for (int y = 0; x + y <= p; ++y)
+                rc.C[static_cast<size_t>(k) * n + m++] = c[x][y].value();
         // [TM93, §4.2] V_k = ∫ N_k dA / A
         rc.V[k] = separable_integral(P[a[0]], P[a[1]], P[a[2]]).value();
         for (int l = 0; l < n; ++l) {
@@ -225,6 +263,24 @@ void shape_gradients(int p, const std::array<double, 3>& L, std::span<double> dN
         const double d3 = P[0][i] * P[1][j] * dP[2][l];
         dN_dxi[k] = d2 - d1;
         dN_deta[k] = d3 - d1;
+    }
+}
+
+std::span<const double> shape_monomial_coefficients(int p) {
+    return reference_constants(p).C;
+}
+
+void monomials(int p, double xi, double eta, std::span<double> out) {
+    FEMRAD_CHECK_GE(out.size(), static_cast<size_t>(nodes_per_element(p)));
+    double xa = 1.0;
+    int m = 0;
+    for (int a = 0; a <= p; ++a) {
+        double yb = xa;
+        for (int b = 0; a + b <= p; ++b) {
+            out[m++] = yb;
+            yb *= eta;
+        }
+        xa *= xi;
     }
 }
 

@@ -34,5 +34,3 @@ BENCHMARK_CAPTURE(BM_UniformMeshDegree3, cornell, "cornell")
     ->UseRealTime();
 
 }  // namespace
-
-BENCHMARK_MAIN();

@@ -190,5 +190,24 @@ TEST(Basis, HigherMassMatricesAreNotDiagonallyDominant) {
     }
 }
 
+TEST(Basis, MonomialCoefficientsReproduceTheShapeFunctions) {
+    for (int p = 0; p <= 3; ++p) {
+        const int n = nodes_per_element(p);
+        const auto C = shape_monomial_coefficients(p);
+        ASSERT_EQ(C.size(), static_cast<size_t>(n * n));
+        std::vector<double> N(n), mono(n);
+        for (const auto& L : kSamplePoints) {
+            shape_functions(p, L, N);
+            monomials(p, L[1], L[2], mono);
+            for (int k = 0; k < n; ++k) {
+                double v = 0.0;
+                for (int m = 0; m < n; ++m)
+                    v += C[k * n + m] * mono[m];
+                EXPECT_NEAR(v, N[k], 1e-14) << "p=" << p << " k=" << k;
+            }
+        }
+    }
+}
+
 }  // namespace
 }  // namespace femrad

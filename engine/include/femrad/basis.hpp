@@ -33,6 +33,17 @@ void shape_functions(int p, const std::array<double, 3>& L, std::span<double> N)
 void shape_gradients(int p, const std::array<double, 3>& L, std::span<double> dN_dxi,
                      std::span<double> dN_deta);
 
+// The shape functions in the monomial basis of the reference coordinates:
+//   N_k(ξ, η) = Σ_m C[k·n + m] · ξ^a(m) η^b(m),   n = nodes_per_element(p),
+// monomials m = (a, b), a + b ≤ p, listed with a outer, b inner: (0,0), (0,1), …,
+// (0,p), (1,0), …, (p,0). Exact rationals rounded once. The hemicube sums ΔF_p times
+// these monomials per element and applies C once per element instead of evaluating
+// every N_k at every cell.
+std::span<const double> shape_monomial_coefficients(int p);
+
+// The monomials ξ^a η^b of that order at (ξ, η).
+void monomials(int p, double xi, double eta, std::span<double> out);
+
 // Reference constants [TM93, §4.2]: V_k = ∫_T N_k dA / A and M_kl = ∫_T N_k N_l dA / A,
 // computed from the exact monomial rule ∫ L1^a L2^b L3^c dA = 2A a! b! c! / (a+b+c+2)!
 // in rational arithmetic. M is row-major, nodes_per_element(p)² entries.

@@ -1,0 +1,76 @@
+// femrad — differential-area-to-basis form factors [TM93, EQ 7, §4.1]:
+//   F_j(x) = ∫_S G(x, y) N_j(y) dA_y,
+// by the hemicube (F_j(x) = Σ_p ΔF_p N_j(y_p) over the cells p) or, for scenes without
+// occlusion, by the analytic kernel (analytic.hpp).
+#pragma once
+
+#include <femrad/hemicube.hpp>
+#include <femrad/mesh.hpp>
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <span>
+#include <stdexcept>
+#include <vector>
+
+namespace femrad {
+
+enum class FormFactorKernel {
+    kHemicube,  // z-buffer with occlusion [TM93, §4.1]
+    kAnalytic,  // exact point-to-element integrals, NO occlusion (oracle, convergence)
+};
+
+enum class HemicubeRotation { kRandom, kNone };
+
+struct FormFactorOptions {
+    FormFactorKernel kernel = FormFactorKernel::kHemicube;
+    int resolution = 100;  // N: top face N × N, sides N × N/2
+    HemicubeRotation rotation = HemicubeRotation::kRandom;
+    CellFormFactors cells = CellFormFactors::kExact;
+    std::uint64_t seed = 1;  // rotation of point i drawn from (seed, i)
+    int threads = 0;         // 0: every hardware thread
+};
+
+// A sparse row, indices ascending.
+struct SparseRow {
+    std::vector<int> index;
+    std::vector<double> value;
+    double sum() const;
+};
+
+// A point at which a row is wanted, and the element that contains it (its "home":
+// the eye is placed relative to it, and its plane is never seen).
+struct FormFactorPoint {
+    Vec3 position;
+    int element;
+};
+
+struct FormFactorRows {
+    std::vector<SparseRow> basis;    // F_j(x_i) over global nodes j
+    std::vector<SparseRow> element;  // F_e(x_i) over elements e (when asked for)
+};
+
+// Thrown when `cancel` becomes true during a computation.
+class Cancelled : public std::runtime_error {
+  public:
+    Cancelled() : std::runtime_error("cancelled") {}
+};
+
+struct FormFactorHooks {
+    // Called with the number of points finished so far (from any thread).
+    std::function<void(std::size_t)> progress;
+    const std::atomic<bool>* cancel = nullptr;
+};
+
+// Rows for every point, in parallel over points. The result does not depend on the
+// thread count: each row depends only on the mesh, the options and its point's index.
+FormFactorRows form_factor_rows(const Mesh& mesh, std::span<const FormFactorPoint> points,
+                                const FormFactorOptions& options,
+                                bool element_rows = false,
+                                const FormFactorHooks& hooks = {});
+
+// The points of collocation [TM93, EQ 7]: every node, with one element containing it.
+std::vector<FormFactorPoint> node_points(const Mesh& mesh);
+
+}  // namespace femrad

@@ -1,0 +1,107 @@
+// femrad — the hemicube: a software z-buffer over five faces around a point
+// [Cohen & Greenberg 1985; TM93, §4.1].
+//
+// Geometry (EQUATIONS.md, "Hemicube"): half-width 1 along the normal; the top face is
+// N × N cells at height 1, each of the four side faces N × N/2 cells between heights 0
+// and 1; cell side Δ = 2/N, 3N² cells in all.
+#pragma once
+
+#include <femrad/mesh.hpp>
+
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <vector>
+
+namespace femrad {
+
+constexpr int kMinHemicubeResolution = 2;
+constexpr int kMaxHemicubeResolution = 2048;
+
+enum class CellFormFactors {
+    kExact,  // the form factor of each cell as a polygon: a full hemicube sums to 1
+    kMidpoint,  // the paper's midpoint values ΔF = Δ²/(π(x²+y²+1)²), sum 1 + 0.542/N²
+};
+
+// Delta form factors of one resolution, computed once and shared.
+struct HemicubeCells {
+    int resolution = 0;
+    CellFormFactors mode = CellFormFactors::kExact;
+    std::vector<double> top;  // N × N, row-major (row = y index, column = x index)
+    std::vector<double>
+        side;  // N/2 rows (height index) × N columns; all four sides alike
+    double top_total = 0.0;
+    double side_total = 0.0;  // one side face
+    double total() const { return top_total + 4.0 * side_total; }
+};
+
+// Thread-safe cache keyed by (N, mode). Throws InputError for N odd or outside
+// [kMinHemicubeResolution, kMaxHemicubeResolution].
+std::shared_ptr<const HemicubeCells> hemicube_cells(int resolution, CellFormFactors mode);
+
+// Per-element data the rasterizer needs, derived from a mesh once and shared by every
+// hemicube (and every thread).
+struct HemicubeScene {
+    struct Item {
+        std::array<Vec3, 3> v;  // corners
+        Vec3 normal;            // unit front normal
+        Vec3 dual1, dual2;      // L2 = dual1·(y − v0), L3 = dual2·(y − v0)
+        int plane_group;        // coplanar, co-oriented surfaces share a group
+    };
+    std::vector<Item> items;  // one per mesh element, same index
+    std::vector<int> surface_plane_group;
+    double scale = 1.0;  // the scene's bounding-box diagonal
+
+    explicit HemicubeScene(const Mesh& mesh);
+};
+
+// One visible cell after rendering: the element seen through it, the barycentric
+// coordinates of the point seen (exact ray–plane intersection at the cell centre, so
+// perspective-correct), and the cell's delta form factor.
+struct HemicubeSample {
+    int element;
+    std::array<double, 3> bary;
+    double delta_form_factor;
+};
+
+// A hemicube renderer with its own buffers: one per thread.
+class Hemicube {
+  public:
+    Hemicube(const HemicubeScene& scene, std::shared_ptr<const HemicubeCells> cells);
+
+    // Renders the scene from `eye` with unit normal `normal`, the hemicube turned by
+    // `rotation` radians about the normal. Elements in `exclude_plane_group` (the
+    // eye's own plane) and back faces are never drawn.
+    void render(const Vec3& eye, const Vec3& normal, double rotation,
+                int exclude_plane_group);
+
+    // The visible cells of the last render, in a fixed order (face, row, column).
+    const std::vector<HemicubeSample>& samples() const { return m_samples; }
+
+    int resolution() const { return m_cells->resolution; }
+
+  private:
+    struct Face;
+    void rasterize(int face, int element, const std::array<Vec3, 3>& local);
+
+    const HemicubeScene& m_scene;
+    std::shared_ptr<const HemicubeCells> m_cells;
+    std::vector<double>
+        m_depth;              // 1/λ per cell of all faces (larger = nearer), 0 = empty
+    std::vector<int> m_item;  // element per cell, −1 = empty
+    std::vector<HemicubeSample> m_samples;
+    Vec3 m_eye{0.0}, m_u{0.0}, m_v{0.0}, m_n{0.0};
+    double m_near = 0.0;
+};
+
+// A rotation angle in [0, 2π) drawn from (seed, index) by a fixed generator
+// (SplitMix64), the same on every platform and thread count.
+double hemicube_rotation(std::uint64_t seed, std::uint64_t index);
+
+// Where the eye sits for a point x of element `home`: moved a tiny, scale-relative
+// distance toward the element's centroid and off the surface along its normal, so that
+// points on element edges, surface boundaries and concave corners project without
+// singularity (see hemicube.cpp).
+Vec3 hemicube_eye(const Mesh& mesh, int home, const Vec3& x);
+
+}  // namespace femrad

@@ -1,0 +1,200 @@
+// femrad — rows of differential-area-to-basis form factors [TM93, EQ 7, §4.1].
+//
+// The paper's loop, per point x:
+//   for each hemicube cell p:  q = element seen through p;  y = point of q seen at p
+//       for each node j of q:  F_j(x) += ΔF_p · N_j(y)
+// The element-level row F_e(x) = Σ_{p sees e} ΔF_p is the same loop without the basis.
+#include <femrad/formfactor.hpp>
+
+#include <femrad/analytic.hpp>
+#include <femrad/basis.hpp>
+#include <femrad/error.hpp>
+
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <array>
+
+namespace femrad {
+namespace {
+
+// Dense accumulator with a list of touched entries, turned into a sorted sparse row.
+struct Accumulator {
+    std::vector<double> value;
+    std::vector<unsigned char> marked;
+    std::vector<int> touched;
+
+    void resize(size_t n) {
+        value.assign(n, 0.0);
+        marked.assign(n, 0);
+    }
+    void add(int i, double v) {
+        if (!marked[i]) {
+            marked[i] = 1;
+            touched.push_back(i);
+        }
+        value[i] += v;
+    }
+    void take(SparseRow& row) {
+        std::sort(touched.begin(), touched.end());
+        row.index.assign(touched.begin(), touched.end());
+        row.value.resize(touched.size());
+        for (size_t k = 0; k < touched.size(); ++k) {
+            row.value[k] = value[touched[k]];
+            value[touched[k]] = 0.0;
+            marked[touched[k]] = 0;
+        }
+        touched.clear();
+    }
+};
+
+struct Worker {
+    std::unique_ptr<Hemicube> cube;
+    Accumulator nodes, elements;
+    std::vector<double> local_F;
+    // Per element, Σ_p ΔF_p ξ^a η^b over the cells that see it (basis.hpp monomials).
+    std::vector<double> moments;
+    std::vector<unsigned char> seen;
+    std::vector<int> seen_list;
+};
+
+}  // namespace
+
+double SparseRow::sum() const {
+    double s = 0.0;
+    for (double v : value)
+        s += v;
+    return s;
+}
+
+std::vector<FormFactorPoint> node_points(const Mesh& mesh) {
+    std::vector<FormFactorPoint> points(mesh.nodes.size());
+    for (size_t i = 0; i < mesh.nodes.size(); ++i) {
+        const auto adjacent = mesh.elements_of(static_cast<int>(i));
+        FEMRAD_CHECK(!adjacent.empty());
+        points[i] = {mesh.nodes[i].position, adjacent.front()};
+    }
+    return points;
+}
+
+FormFactorRows form_factor_rows(const Mesh& mesh, std::span<const FormFactorPoint> points,
+                                const FormFactorOptions& options, bool element_rows,
+                                const FormFactorHooks& hooks) {
+    std::shared_ptr<const HemicubeCells> cells;
+    if (options.kernel == FormFactorKernel::kHemicube)
+        cells = hemicube_cells(options.resolution, options.cells);
+    const HemicubeScene scene(mesh);
+    const int per = mesh.nodes_per_element();
+    const std::span<const double> C = shape_monomial_coefficients(mesh.degree);
+
+    FormFactorRows rows;
+    rows.basis.resize(points.size());
+    if (element_rows)
+        rows.element.resize(points.size());
+
+    tbb::enumerable_thread_specific<Worker> workers([&] {
+        Worker w;
+        if (cells)
+            w.cube = std::make_unique<Hemicube>(scene, cells);
+        w.nodes.resize(mesh.nodes.size());
+        if (element_rows)
+            w.elements.resize(mesh.elements.size());
+        w.local_F.resize(per);
+        if (cells) {
+            w.moments.assign(mesh.elements.size() * per, 0.0);
+            w.seen.assign(mesh.elements.size(), 0);
+        }
+        return w;
+    });
+    std::atomic<std::size_t> done{0};
+
+    auto one_point = [&](Worker& w, size_t i) {
+        const FormFactorPoint& pt = points[i];
+        const int home = pt.element;
+        FEMRAD_CHECK(home >= 0 && home < static_cast<int>(mesh.elements.size()));
+        const Element& he = mesh.elements[home];
+        const Vec3 n = mesh.surface_normals[he.surface];
+        const Vec3 eye = hemicube_eye(mesh, home, pt.position);
+        const int own_group = scene.items[home].plane_group;
+        if (options.kernel == FormFactorKernel::kHemicube) {
+            const double angle = options.rotation == HemicubeRotation::kRandom
+                                     ? hemicube_rotation(options.seed, i)
+                                     : 0.0;
+            w.cube->render(eye, n, angle, own_group);
+            // Σ_p ΔF_p N_j(y_p) = Σ_m C_jm Σ_p ΔF_p ξ_p^a η_p^b: sum the monomials per
+            // element over its cells, then apply the coefficients once per element.
+            std::array<double, kMaxNodesPerElement> mono{};
+            for (const HemicubeSample& smp : w.cube->samples()) {
+                if (!w.seen[smp.element]) {
+                    w.seen[smp.element] = 1;
+                    w.seen_list.push_back(smp.element);
+                }
+                monomials(mesh.degree, smp.bary[1], smp.bary[2], mono);
+                double* acc = &w.moments[static_cast<size_t>(smp.element) * per];
+                for (int m = 0; m < per; ++m)
+                    acc[m] += smp.delta_form_factor * mono[m];
+            }
+            for (int e : w.seen_list) {
+                double* acc = &w.moments[static_cast<size_t>(e) * per];
+                const auto nodes = mesh.element_nodes(e);
+                // [TM93, EQ 7] F_j(x) += Σ_p ΔF_p N_j(y_p) for the nodes j of e.
+                for (int k = 0; k < per; ++k) {
+                    double F = 0.0;
+                    for (int m = 0; m < per; ++m)
+                        F += C[static_cast<size_t>(k) * per + m] * acc[m];
+                    w.nodes.add(nodes[k], F);
+                }
+                if (element_rows)
+                    w.elements.add(e, acc[0]);  // ξ⁰η⁰: Σ ΔF_p
+                std::fill(acc, acc + per, 0.0);
+                w.seen[e] = 0;
+            }
+            w.seen_list.clear();
+        } else {
+            for (int e = 0; e < static_cast<int>(mesh.elements.size()); ++e) {
+                if (scene.items[e].plane_group == own_group)
+                    continue;
+                point_element_basis_form_factors(eye, n, mesh, e, w.local_F);
+                const auto nodes = mesh.element_nodes(e);
+                double total = 0.0;
+                for (int k = 0; k < per; ++k) {
+                    if (w.local_F[k] != 0.0)
+                        w.nodes.add(nodes[k], w.local_F[k]);
+                    total += w.local_F[k];
+                }
+                if (element_rows && total != 0.0)
+                    w.elements.add(e, total);
+            }
+        }
+        w.nodes.take(rows.basis[i]);
+        if (element_rows)
+            w.elements.take(rows.element[i]);
+    };
+
+    const int threads =
+        options.threads > 0 ? options.threads : tbb::this_task_arena::max_concurrency();
+    tbb::task_arena arena(threads);
+    arena.execute([&] {
+        tbb::parallel_for(
+            tbb::blocked_range<size_t>(0, points.size(), 1),
+            [&](const tbb::blocked_range<size_t>& range) {
+                Worker& w = workers.local();
+                for (size_t i = range.begin(); i != range.end(); ++i) {
+                    if (hooks.cancel && hooks.cancel->load(std::memory_order_relaxed))
+                        return;
+                    one_point(w, i);
+                    const std::size_t d = ++done;
+                    if (hooks.progress)
+                        hooks.progress(d);
+                }
+            });
+    });
+    if (hooks.cancel && hooks.cancel->load())
+        throw Cancelled();
+    return rows;
+}
+
+}  // namespace femrad

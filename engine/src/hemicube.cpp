@@ -1,0 +1,432 @@
+// femrad — the hemicube z-buffer [Cohen & Greenberg 1985] used for the
+// differential-area-to-basis form factors of [TM93, EQ 7, §4.1].
+//
+// Departures from the paper's hemicube, and why:
+// - Cell form factors are exact by default (each cell's form factor as a polygon, by
+//   the point-to-polygon formula of EQUATIONS.md), so a full hemicube sums to 1 to
+//   rounding; the paper's midpoint values sum to 1 + 0.542/N² and can make a closed
+//   scene with ρ near 1 diverge. The midpoint values stay available for comparison.
+// - The point seen through a cell is the exact intersection of the cell-centre ray with
+//   the element's plane, so its barycentric coordinates are perspective-correct without
+//   interpolation.
+// - The eye is moved a tiny, scale-relative distance into its element and off its
+//   surface (hemicube_eye) so that nodes on edges, boundaries and concave corners do
+//   not sit on a neighbouring surface's plane.
+#include <femrad/hemicube.hpp>
+
+#include <femrad/analytic.hpp>
+#include <femrad/error.hpp>
+
+#include <glm/geometric.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <mutex>
+#include <numbers>
+
+namespace femrad {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+// Eye offset, as a fraction of the home element's size √area: toward its centroid and
+// along its normal. Small enough to change a form factor by O(1e-7) relative, large
+// enough that the neighbouring surface's elements are at a depth far above rounding.
+constexpr double kEyeInward = 1e-7;
+constexpr double kEyeLift = 1e-7;
+// Near plane, relative to the scene's bounding-box diagonal: below any eye offset.
+constexpr double kNearRelative = 1e-12;
+// Two surfaces are coplanar when their normals agree to this and their planes are this
+// close, relative to the scene's size.
+constexpr double kCoplanarCos = 1e-12;
+constexpr double kCoplanarDistance = 1e-9;
+
+// Face f: depth axis d, screen axes s, t, as indices and signs into the local frame
+// (u, v, n). Face 0 is the top; faces 1..4 the sides (t is the height above the
+// tangent plane).
+struct FaceAxes {
+    int d, s, t;
+    double d_sign;
+};
+constexpr FaceAxes kFaces[5] = {
+    {2, 0, 1, 1.0}, {0, 1, 2, 1.0}, {0, 1, 2, -1.0}, {1, 0, 2, 1.0}, {1, 0, 2, -1.0}};
+
+std::vector<double> exact_cells(int N, int rows, double t0, bool top) {
+    const double delta = 2.0 / N;
+    std::vector<double> cells(static_cast<size_t>(rows) * N);
+    const Vec3 origin(0.0), up(0.0, 0.0, 1.0);
+    for (int r = 0; r < rows; ++r)
+        for (int c = 0; c < N; ++c) {
+            const double s0 = -1.0 + c * delta, s1 = s0 + delta;
+            const double a0 = t0 + r * delta, a1 = a0 + delta;
+            // The cell as a polygon facing the eye at the origin.
+            std::array<Vec3, 4> poly;
+            if (top)
+                poly = {Vec3(s0, a0, 1), Vec3(s0, a1, 1), Vec3(s1, a1, 1),
+                        Vec3(s1, a0, 1)};
+            else
+                poly = {Vec3(s0, 1, a0), Vec3(s1, 1, a0), Vec3(s1, 1, a1),
+                        Vec3(s0, 1, a1)};
+            cells[static_cast<size_t>(r) * N + c] =
+                point_polygon_form_factor(origin, up, poly);
+        }
+    return cells;
+}
+
+std::vector<double> midpoint_cells(int N, int rows, double t0, bool top) {
+    const double delta = 2.0 / N;
+    std::vector<double> cells(static_cast<size_t>(rows) * N);
+    for (int r = 0; r < rows; ++r)
+        for (int c = 0; c < N; ++c) {
+            const double x = -1.0 + (c + 0.5) * delta, y = t0 + (r + 0.5) * delta;
+            const double q = x * x + y * y + 1.0;
+            // EQUATIONS.md, "Hemicube": top Δ²/(π(x²+y²+1)²), side zΔ²/(π(x²+z²+1)²).
+            cells[static_cast<size_t>(r) * N + c] =
+                (top ? 1.0 : y) * delta * delta / (kPi * q * q);
+        }
+    return cells;
+}
+
+double sum(const std::vector<double>& v) {
+    // Pairwise-free Kahan summation: 3N² terms of very different sizes.
+    double s = 0.0, comp = 0.0;
+    for (double x : v) {
+        const double y = x - comp;
+        const double t = s + y;
+        comp = (t - s) - y;
+        s = t;
+    }
+    return s;
+}
+
+std::uint64_t splitmix64(std::uint64_t x) {
+    // SplitMix64 (Steele, Lea & Flood 2014), the standard constants.
+    x += 0x9E3779B97F4A7C15ull;
+    x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+    x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+    return x ^ (x >> 31);
+}
+
+}  // namespace
+
+std::shared_ptr<const HemicubeCells> hemicube_cells(int N, CellFormFactors mode) {
+    if (N < kMinHemicubeResolution || N > kMaxHemicubeResolution || N % 2 != 0)
+        throw InputError("job", "/hemicube/resolution",
+                         std::to_string(N) + " is not an even number in [" +
+                             std::to_string(kMinHemicubeResolution) + ", " +
+                             std::to_string(kMaxHemicubeResolution) + "]");
+    static std::mutex mutex;
+    static std::map<std::pair<int, int>, std::shared_ptr<const HemicubeCells>> cache;
+    const std::pair<int, int> key{N, static_cast<int>(mode)};
+    {
+        std::lock_guard lock(mutex);
+        if (auto it = cache.find(key); it != cache.end())
+            return it->second;
+    }
+    auto cells = std::make_shared<HemicubeCells>();
+    cells->resolution = N;
+    cells->mode = mode;
+    const bool exact = mode == CellFormFactors::kExact;
+    cells->top = exact ? exact_cells(N, N, -1.0, true) : midpoint_cells(N, N, -1.0, true);
+    cells->side =
+        exact ? exact_cells(N, N / 2, 0.0, false) : midpoint_cells(N, N / 2, 0.0, false);
+    cells->top_total = sum(cells->top);
+    cells->side_total = sum(cells->side);
+    std::lock_guard lock(mutex);
+    return cache.try_emplace(key, std::move(cells)).first->second;
+}
+
+HemicubeScene::HemicubeScene(const Mesh& mesh) {
+    // Scene size and coplanar surface groups.
+    Vec3 lo(std::numeric_limits<double>::infinity()), hi(-lo);
+    for (const Element& e : mesh.elements)
+        for (const Vec3& p : e.vertices) {
+            lo = glm::min(lo, p);
+            hi = glm::max(hi, p);
+        }
+    scale = mesh.elements.empty() ? 1.0 : std::max(glm::length(hi - lo), 1e-300);
+
+    const int n_surfaces = static_cast<int>(mesh.surface_normals.size());
+    std::vector<double> offset(n_surfaces, 0.0);
+    std::vector<bool> seen(n_surfaces, false);
+    for (const Element& e : mesh.elements)
+        if (!seen[e.surface]) {
+            offset[e.surface] = glm::dot(mesh.surface_normals[e.surface], e.vertices[0]);
+            seen[e.surface] = true;
+        }
+    surface_plane_group.assign(n_surfaces, -1);
+    for (int s = 0; s < n_surfaces; ++s) {
+        if (surface_plane_group[s] >= 0)
+            continue;
+        surface_plane_group[s] = s;
+        for (int t = s + 1; t < n_surfaces; ++t)
+            if (surface_plane_group[t] < 0 &&
+                glm::dot(mesh.surface_normals[s], mesh.surface_normals[t]) >
+                    1.0 - kCoplanarCos &&
+                std::abs(offset[s] - offset[t]) < kCoplanarDistance * scale)
+                surface_plane_group[t] = s;
+    }
+
+    items.resize(mesh.elements.size());
+    for (size_t i = 0; i < mesh.elements.size(); ++i) {
+        const Element& e = mesh.elements[i];
+        Item& it = items[i];
+        it.v = e.vertices;
+        const Vec3 e1 = e.vertices[1] - e.vertices[0], e2 = e.vertices[2] - e.vertices[0];
+        const Vec3 c = glm::cross(e1, e2);
+        const double c2 = glm::dot(c, c);
+        it.normal = c / std::sqrt(c2);
+        // Dual basis of (e1, e2) in the element's plane.
+        it.dual1 = glm::cross(e2, c) / c2;
+        it.dual2 = glm::cross(c, e1) / c2;
+        it.plane_group = surface_plane_group[e.surface];
+    }
+}
+
+Hemicube::Hemicube(const HemicubeScene& scene, std::shared_ptr<const HemicubeCells> cells)
+    : m_scene(scene), m_cells(std::move(cells)) {
+    const int N = m_cells->resolution;
+    const size_t total =
+        static_cast<size_t>(N) * N + 4 * static_cast<size_t>(N) * (N / 2);
+    m_depth.assign(total, 0.0);
+    m_item.assign(total, -1);
+}
+
+double hemicube_rotation(std::uint64_t seed, std::uint64_t index) {
+    const std::uint64_t bits = splitmix64(splitmix64(seed) ^ index);
+    // 53 random bits → [0, 1).
+    return 2.0 * kPi * static_cast<double>(bits >> 11) * 0x1.0p-53;
+}
+
+Vec3 hemicube_eye(const Mesh& mesh, int home, const Vec3& x) {
+    const Element& e = mesh.elements[home];
+    const Vec3 centroid = (e.vertices[0] + e.vertices[1] + e.vertices[2]) / 3.0;
+    const double size = std::sqrt(e.area);
+    return x + kEyeInward * (centroid - x) +
+           kEyeLift * size * mesh.surface_normals[e.surface];
+}
+
+void Hemicube::render(const Vec3& eye, const Vec3& normal, double rotation,
+                      int exclude_plane_group) {
+    const int N = m_cells->resolution;
+    std::fill(m_depth.begin(), m_depth.end(), 0.0);
+    std::fill(m_item.begin(), m_item.end(), -1);
+    m_samples.clear();
+
+    // Local frame (u, v, n), turned by `rotation` about n.
+    m_n = glm::normalize(normal);
+    const Vec3 helper = std::abs(m_n.x) < 0.6 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
+    const Vec3 u0 = glm::normalize(glm::cross(helper, m_n));
+    const Vec3 v0 = glm::cross(m_n, u0);
+    m_u = std::cos(rotation) * u0 + std::sin(rotation) * v0;
+    m_v = glm::cross(m_n, m_u);
+    m_eye = eye;
+    m_near = kNearRelative * m_scene.scale;
+
+    std::array<Vec3, 3> local;
+    for (int i = 0; i < static_cast<int>(m_scene.items.size()); ++i) {
+        const HemicubeScene::Item& it = m_scene.items[i];
+        if (it.plane_group == exclude_plane_group)
+            continue;
+        // One-sided surfaces: cull elements whose front does not face the eye.
+        if (glm::dot(it.normal, eye - it.v[0]) <= 0.0)
+            continue;
+        bool above = false;
+        for (int k = 0; k < 3; ++k) {
+            const Vec3 d = it.v[k] - eye;
+            local[k] = {glm::dot(d, m_u), glm::dot(d, m_v), glm::dot(d, m_n)};
+            above = above || local[k].z > 0.0;
+        }
+        if (!above)
+            continue;  // wholly below the tangent plane
+        for (int f = 0; f < 5; ++f)
+            rasterize(f, i, local);
+    }
+
+    // Resolve the visible point of every covered cell.
+    const HemicubeCells& cells = *m_cells;
+    const double delta = 2.0 / N;
+    size_t base = 0;
+    for (int f = 0; f < 5; ++f) {
+        const int rows = f == 0 ? N : N / 2;
+        const double t0 = f == 0 ? -1.0 : 0.0;
+        const std::vector<double>& dF = f == 0 ? cells.top : cells.side;
+        const FaceAxes& ax = kFaces[f];
+        for (int r = 0; r < rows; ++r)
+            for (int c = 0; c < N; ++c) {
+                const size_t cell = base + static_cast<size_t>(r) * N + c;
+                const int e = m_item[cell];
+                if (e < 0)
+                    continue;
+                Vec3 dir_local(0.0);
+                dir_local[ax.d] = ax.d_sign;
+                dir_local[ax.s] = -1.0 + (c + 0.5) * delta;
+                dir_local[ax.t] = t0 + (r + 0.5) * delta;
+                const Vec3 dir =
+                    dir_local.x * m_u + dir_local.y * m_v + dir_local.z * m_n;
+                const HemicubeScene::Item& it = m_scene.items[e];
+                const Vec3 y = eye + dir / m_depth[cell] - it.v[0];
+                const double L2 = glm::dot(it.dual1, y), L3 = glm::dot(it.dual2, y);
+                // Clamp rounding at element edges into the element.
+                const double b2 = std::clamp(L2, 0.0, 1.0),
+                             b3 = std::clamp(L3, 0.0, 1.0 - b2);
+                m_samples.push_back(
+                    {e, {1.0 - b2 - b3, b2, b3}, dF[static_cast<size_t>(r) * N + c]});
+            }
+        base += static_cast<size_t>(rows) * N;
+    }
+}
+
+void Hemicube::rasterize(int f, int element, const std::array<Vec3, 3>& local) {
+    const FaceAxes& ax = kFaces[f];
+    const int N = m_cells->resolution;
+    const int rows = f == 0 ? N : N / 2;
+    const double t0 = f == 0 ? -1.0 : 0.0;
+    const double delta = 2.0 / N;
+
+    // Clip the triangle against the face's near plane (depth ≥ m_near).
+    std::array<Vec3, 4> poly;
+    int n_poly = 0;
+    double depth[3];
+    for (int k = 0; k < 3; ++k)
+        depth[k] = ax.d_sign * local[k][ax.d];
+    if (depth[0] < m_near && depth[1] < m_near && depth[2] < m_near)
+        return;
+    // Wholly outside one of the planes through the eye that bound the face's frustum
+    // (|s| ≤ depth, t ≤ depth, t ≥ t0·depth): no intersection, whatever the depths.
+    auto all = [&](auto outside) { return outside(0) && outside(1) && outside(2); };
+    if (all([&](int k) { return local[k][ax.s] > depth[k]; }) ||
+        all([&](int k) { return local[k][ax.s] < -depth[k]; }) ||
+        all([&](int k) { return local[k][ax.t] > depth[k]; }) ||
+        all([&](int k) { return local[k][ax.t] < t0 * depth[k]; }))
+        return;
+    for (int k = 0; k < 3; ++k) {
+        const int l = (k + 1) % 3;
+        const bool in_k = depth[k] >= m_near, in_l = depth[l] >= m_near;
+        if (in_k)
+            poly[n_poly++] = local[k];
+        if (in_k != in_l) {
+            // Interpolate from the lower-indexed vertex so that both elements sharing
+            // this edge compute the same point.
+            const int a = std::min(k, l), b = std::max(k, l);
+            const double t = (m_near - depth[a]) / (depth[b] - depth[a]);
+            poly[n_poly++] = local[a] + t * (local[b] - local[a]);
+        }
+    }
+
+    // Points in face coordinates (s, t, depth). The projection of a point is
+    // (s/depth, t/depth); the bounding box uses it, the inside test does not.
+    std::array<Vec3, 4> P;
+    double smin = std::numeric_limits<double>::infinity(), smax = -smin, tmin = smin,
+           tmax = -smin;
+    for (int k = 0; k < n_poly; ++k) {
+        P[k] = {poly[k][ax.s], poly[k][ax.t], ax.d_sign * poly[k][ax.d]};
+        const double ps = P[k].x / P[k].z, pt = P[k].y / P[k].z;
+        smin = std::min(smin, ps);
+        smax = std::max(smax, ps);
+        tmin = std::min(tmin, pt);
+        tmax = std::max(tmax, pt);
+    }
+    // Cell range whose centres may be inside.
+    const double cmin = std::max(-1.0, (smin + 1.0) / delta - 0.5);
+    const double cmax = std::min(static_cast<double>(N), (smax + 1.0) / delta - 0.5);
+    const double rmin = std::max(-1.0, (tmin - t0) / delta - 0.5);
+    const double rmax = std::min(static_cast<double>(rows), (tmax - t0) / delta - 0.5);
+    const int c0 = std::max(0, static_cast<int>(std::ceil(cmin)));
+    const int c1 = std::min(N - 1, static_cast<int>(std::floor(cmax)));
+    const int r0 = std::max(0, static_cast<int>(std::ceil(rmin)));
+    const int r1 = std::min(rows - 1, static_cast<int>(std::floor(rmax)));
+    if (c0 > c1 || r0 > r1)
+        return;
+
+    // Homogeneous edge functions [Olano & Greer 1997]: the plane through the eye and
+    // edge (P_k, P_l) has normal m_k = P_k × P_l, and a cell-centre direction (s, t, 1)
+    // is inside when every m_k · (s, t, 1) > 0. Unlike screen-space edge functions they
+    // stay exact for vertices next to the eye, whose projections are huge. The winding
+    // seen from the eye, det[P0 P1 P2], fixes the sign. A cell centre exactly on an edge
+    // goes to the one of the two elements sharing the edge whose m_k is
+    // lexicographically positive: the other sees exactly −m_k.
+    const Vec3 F0{local[0][ax.s], local[0][ax.t], ax.d_sign * local[0][ax.d]};
+    const Vec3 F1{local[1][ax.s], local[1][ax.t], ax.d_sign * local[1][ax.d]};
+    const Vec3 F2{local[2][ax.s], local[2][ax.t], ax.d_sign * local[2][ax.d]};
+    const double winding = glm::dot(glm::cross(F0, F1), F2);
+    if (winding == 0.0)
+        return;  // seen edge-on
+    const double orient = winding > 0.0 ? 1.0 : -1.0;
+    Vec3 m[4];
+    bool owns_zero[4];
+    for (int k = 0; k < n_poly; ++k) {
+        m[k] = orient * glm::cross(P[k], P[(k + 1) % n_poly]);
+        owns_zero[k] = m[k].x > 0.0 || (m[k].x == 0.0 && m[k].y > 0.0);
+    }
+
+    // 1/λ at a cell centre is affine in (s, t) over the element's plane: with the
+    // direction r = s·S + t·T + D, λ = (n_e·(v0 − eye)) / (n_e·r).
+    const HemicubeScene::Item& it = m_scene.items[element];
+    const Vec3 nl{glm::dot(it.normal, m_u), glm::dot(it.normal, m_v),
+                  glm::dot(it.normal, m_n)};
+    const double h =
+        glm::dot(it.normal, it.v[0] - m_eye);  // < 0: the front faces the eye
+    const double inv_s = nl[ax.s] / h, inv_t = nl[ax.t] / h,
+                 inv_c = ax.d_sign * nl[ax.d] / h;
+
+    const size_t base =
+        f == 0 ? 0
+               : static_cast<size_t>(N) * N + static_cast<size_t>(f - 1) * N * (N / 2);
+    auto exactly_inside = [&](double s, double t) {
+        for (int k = 0; k < n_poly; ++k) {
+            const double E = m[k].x * s + m[k].y * t + m[k].z;
+            if (!(E > 0.0 || (E == 0.0 && owns_zero[k])))
+                return false;
+        }
+        return true;
+    };
+    auto draw = [&](size_t cell, double inv_depth) {
+        if (inv_depth > m_depth[cell]) {
+            m_depth[cell] = inv_depth;
+            m_item[cell] = element;
+        }
+    };
+    for (int r = r0; r <= r1; ++r) {
+        const double t = t0 + (r + 0.5) * delta;
+        // In a row every edge function is linear in s: the inside cells form one span.
+        // Find it by division, then decide the two cells at each end of it by the
+        // exact test, so that rounding in the division never moves a cell.
+        double lo = -std::numeric_limits<double>::infinity(), hi = -lo;
+        bool empty = false;
+        for (int k = 0; k < n_poly; ++k) {
+            const double a = m[k].x, b = m[k].y * t + m[k].z;
+            if (a > 0.0)
+                lo = std::max(lo, -b / a);
+            else if (a < 0.0)
+                hi = std::min(hi, -b / a);
+            else
+                empty = empty || b < 0.0 || (b == 0.0 && !owns_zero[k]);
+        }
+        if (empty || !(lo <= hi))
+            lo = hi = (lo + hi) / 2.0;  // maybe one cell: left to the exact test
+        const double cl = std::clamp((lo + 1.0) / delta - 0.5, c0 - 1.0, c1 + 1.0);
+        const double ch = std::clamp((hi + 1.0) / delta - 0.5, c0 - 1.0, c1 + 1.0);
+        const int first = static_cast<int>(std::ceil(cl)),
+                  last = static_cast<int>(std::floor(ch));
+        const size_t row = base + static_cast<size_t>(r) * N;
+        const double depth_row = inv_t * t + inv_c;
+        // Cells first−1, first and last, last+1 by the exact test; those between surely
+        // inside.
+        auto exact = [&](int c) {
+            const double sc = -1.0 + (c + 0.5) * delta;
+            if (c >= c0 && c <= c1 && exactly_inside(sc, t))
+                draw(row + c, inv_s * sc + depth_row);
+        };
+        for (int c = first - 1; c <= first; ++c)
+            exact(c);
+        for (int c = std::max(last, first + 1); c <= last + 1; ++c)
+            exact(c);
+        for (int c = std::max(first + 1, c0); c <= std::min(last - 1, c1); ++c)
+            draw(row + c, inv_s * (-1.0 + (c + 0.5) * delta) + depth_row);
+    }
+}
+
+}  // namespace femrad
