@@ -61,6 +61,47 @@ struct Worker {
     std::vector<int> seen_list;
 };
 
+// Adds ΔF_p ξ^a η^b (basis.hpp's monomial order) of every covered cell to its element's
+// moments; the degree is a template parameter so that the loops unroll.
+template <int P>
+void accumulate_moments(const Hemicube& cube, Worker& w) {
+    constexpr int per = nodes_per_element(P);
+    // Neighbouring cells mostly see the same element: sum a run of them in registers
+    // and add the run to the element's moments when the element changes.
+    std::array<double, per> run{};
+    int current = -1;
+    auto flush = [&] {
+        if (current < 0)
+            return;
+        if (!w.seen[current]) {
+            w.seen[current] = 1;
+            w.seen_list.push_back(current);
+        }
+        double* acc = &w.moments[static_cast<size_t>(current) * per];
+        for (int m = 0; m < per; ++m)
+            acc[m] += run[m];
+        run.fill(0.0);
+    };
+    cube.for_each_sample([&](const HemicubeSample& smp) {
+        if (smp.element != current) {
+            flush();
+            current = smp.element;
+        }
+        const double xi = smp.bary[1], eta = smp.bary[2];
+        double xa = smp.delta_form_factor;
+        int m = 0;
+        for (int a = 0; a <= P; ++a) {
+            double term = xa;
+            for (int b = 0; a + b <= P; ++b) {
+                run[m++] += term;
+                term *= eta;
+            }
+            xa *= xi;
+        }
+    });
+    flush();
+}
+
 }  // namespace
 
 double SparseRow::sum() const {
@@ -126,16 +167,18 @@ FormFactorRows form_factor_rows(const Mesh& mesh, std::span<const FormFactorPoin
             w.cube->render(eye, n, angle, own_group);
             // Σ_p ΔF_p N_j(y_p) = Σ_m C_jm Σ_p ΔF_p ξ_p^a η_p^b: sum the monomials per
             // element over its cells, then apply the coefficients once per element.
-            std::array<double, kMaxNodesPerElement> mono{};
-            for (const HemicubeSample& smp : w.cube->samples()) {
-                if (!w.seen[smp.element]) {
-                    w.seen[smp.element] = 1;
-                    w.seen_list.push_back(smp.element);
-                }
-                monomials(mesh.degree, smp.bary[1], smp.bary[2], mono);
-                double* acc = &w.moments[static_cast<size_t>(smp.element) * per];
-                for (int m = 0; m < per; ++m)
-                    acc[m] += smp.delta_form_factor * mono[m];
+            switch (mesh.degree) {
+                case 0:
+                    accumulate_moments<0>(*w.cube, w);
+                    break;
+                case 1:
+                    accumulate_moments<1>(*w.cube, w);
+                    break;
+                case 2:
+                    accumulate_moments<2>(*w.cube, w);
+                    break;
+                default:
+                    accumulate_moments<3>(*w.cube, w);
             }
             for (int e : w.seen_list) {
                 double* acc = &w.moments[static_cast<size_t>(e) * per];

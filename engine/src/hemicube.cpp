@@ -43,16 +43,6 @@ constexpr double kNearRelative = 1e-12;
 constexpr double kCoplanarCos = 1e-12;
 constexpr double kCoplanarDistance = 1e-9;
 
-// Face f: depth axis d, screen axes s, t, as indices and signs into the local frame
-// (u, v, n). Face 0 is the top; faces 1..4 the sides (t is the height above the
-// tangent plane).
-struct FaceAxes {
-    int d, s, t;
-    double d_sign;
-};
-constexpr FaceAxes kFaces[5] = {
-    {2, 0, 1, 1.0}, {0, 1, 2, 1.0}, {0, 1, 2, -1.0}, {1, 0, 2, 1.0}, {1, 0, 2, -1.0}};
-
 std::vector<double> exact_cells(int N, int rows, double t0, bool top) {
     const double delta = 2.0 / N;
     std::vector<double> cells(static_cast<size_t>(rows) * N);
@@ -210,10 +200,8 @@ Vec3 hemicube_eye(const Mesh& mesh, int home, const Vec3& x) {
 
 void Hemicube::render(const Vec3& eye, const Vec3& normal, double rotation,
                       int exclude_plane_group) {
-    const int N = m_cells->resolution;
     std::fill(m_depth.begin(), m_depth.end(), 0.0);
     std::fill(m_item.begin(), m_item.end(), -1);
-    m_samples.clear();
 
     // Local frame (u, v, n), turned by `rotation` about n.
     m_n = glm::normalize(normal);
@@ -244,43 +232,10 @@ void Hemicube::render(const Vec3& eye, const Vec3& normal, double rotation,
         for (int f = 0; f < 5; ++f)
             rasterize(f, i, local);
     }
-
-    // Resolve the visible point of every covered cell.
-    const HemicubeCells& cells = *m_cells;
-    const double delta = 2.0 / N;
-    size_t base = 0;
-    for (int f = 0; f < 5; ++f) {
-        const int rows = f == 0 ? N : N / 2;
-        const double t0 = f == 0 ? -1.0 : 0.0;
-        const std::vector<double>& dF = f == 0 ? cells.top : cells.side;
-        const FaceAxes& ax = kFaces[f];
-        for (int r = 0; r < rows; ++r)
-            for (int c = 0; c < N; ++c) {
-                const size_t cell = base + static_cast<size_t>(r) * N + c;
-                const int e = m_item[cell];
-                if (e < 0)
-                    continue;
-                Vec3 dir_local(0.0);
-                dir_local[ax.d] = ax.d_sign;
-                dir_local[ax.s] = -1.0 + (c + 0.5) * delta;
-                dir_local[ax.t] = t0 + (r + 0.5) * delta;
-                const Vec3 dir =
-                    dir_local.x * m_u + dir_local.y * m_v + dir_local.z * m_n;
-                const HemicubeScene::Item& it = m_scene.items[e];
-                const Vec3 y = eye + dir / m_depth[cell] - it.v[0];
-                const double L2 = glm::dot(it.dual1, y), L3 = glm::dot(it.dual2, y);
-                // Clamp rounding at element edges into the element.
-                const double b2 = std::clamp(L2, 0.0, 1.0),
-                             b3 = std::clamp(L3, 0.0, 1.0 - b2);
-                m_samples.push_back(
-                    {e, {1.0 - b2 - b3, b2, b3}, dF[static_cast<size_t>(r) * N + c]});
-            }
-        base += static_cast<size_t>(rows) * N;
-    }
 }
 
 void Hemicube::rasterize(int f, int element, const std::array<Vec3, 3>& local) {
-    const FaceAxes& ax = kFaces[f];
+    const detail::FaceAxes& ax = detail::kHemicubeFaces[f];
     const int N = m_cells->resolution;
     const int rows = f == 0 ? N : N / 2;
     const double t0 = f == 0 ? -1.0 : 0.0;

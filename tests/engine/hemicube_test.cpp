@@ -249,7 +249,13 @@ TEST(Hemicube, BlockerBehindTheEmitterChangesNothing) {
         if (r1.basis[0].index[k] < emitter_nodes)
             e1.push_back({r1.basis[0].index[k], r1.basis[0].value[k]});
     EXPECT_FALSE(e0.empty());
-    EXPECT_EQ(e0, e1);
+    // Equal up to the order of summation: runs of emitter cells are split where the
+    // blocker shows beside the emitter, which can move the last bit.
+    ASSERT_EQ(e0.size(), e1.size());
+    for (size_t k = 0; k < e0.size(); ++k) {
+        EXPECT_EQ(e0[k].first, e1[k].first);
+        EXPECT_NEAR(e0[k].second, e1[k].second, 1e-15) << "node " << e0[k].first;
+    }
 }
 
 TEST(Hemicube, DeterministicForSeedAndThreads) {

@@ -8,6 +8,8 @@
 
 #include <femrad/mesh.hpp>
 
+#include <glm/geometric.hpp>
+
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -64,6 +66,18 @@ struct HemicubeSample {
     double delta_form_factor;
 };
 
+namespace detail {
+// Face f: depth axis d, screen axes s, t, as indices and signs into the local frame
+// (u, v, n). Face 0 is the top; faces 1..4 the sides (t is the height above the
+// tangent plane).
+struct FaceAxes {
+    int d, s, t;
+    double d_sign;
+};
+inline constexpr FaceAxes kHemicubeFaces[5] = {
+    {2, 0, 1, 1.0}, {0, 1, 2, 1.0}, {0, 1, 2, -1.0}, {1, 0, 2, 1.0}, {1, 0, 2, -1.0}};
+}  // namespace detail
+
 // A hemicube renderer with its own buffers: one per thread.
 class Hemicube {
   public:
@@ -75,8 +89,11 @@ class Hemicube {
     void render(const Vec3& eye, const Vec3& normal, double rotation,
                 int exclude_plane_group);
 
-    // The visible cells of the last render, in a fixed order (face, row, column).
-    const std::vector<HemicubeSample>& samples() const { return m_samples; }
+    // Calls visit(const HemicubeSample&) for every covered cell of the last render, in
+    // a fixed order (face, row, column). Samples are made on the fly, never stored: at
+    // N = 314 a stored list would be 12 MB per hemicube.
+    template <typename Visit>
+    void for_each_sample(Visit&& visit) const;
 
     int resolution() const { return m_cells->resolution; }
 
@@ -89,10 +106,45 @@ class Hemicube {
     std::vector<double>
         m_depth;              // 1/λ per cell of all faces (larger = nearer), 0 = empty
     std::vector<int> m_item;  // element per cell, −1 = empty
-    std::vector<HemicubeSample> m_samples;
     Vec3 m_eye{0.0}, m_u{0.0}, m_v{0.0}, m_n{0.0};
     double m_near = 0.0;
 };
+
+template <typename Visit>
+void Hemicube::for_each_sample(Visit&& visit) const {
+    const int N = m_cells->resolution;
+    const double delta = 2.0 / N;
+    size_t base = 0;
+    for (int f = 0; f < 5; ++f) {
+        const int rows = f == 0 ? N : N / 2;
+        const double t0 = f == 0 ? -1.0 : 0.0;
+        const std::vector<double>& dF = f == 0 ? m_cells->top : m_cells->side;
+        const detail::FaceAxes& ax = detail::kHemicubeFaces[f];
+        for (int r = 0; r < rows; ++r)
+            for (int c = 0; c < N; ++c) {
+                const size_t cell = base + static_cast<size_t>(r) * N + c;
+                const int e = m_item[cell];
+                if (e < 0)
+                    continue;
+                // The cell-centre ray, in world coordinates, with unit depth.
+                Vec3 dir_local(0.0);
+                dir_local[ax.d] = ax.d_sign;
+                dir_local[ax.s] = -1.0 + (c + 0.5) * delta;
+                dir_local[ax.t] = t0 + (r + 0.5) * delta;
+                const Vec3 dir =
+                    dir_local.x * m_u + dir_local.y * m_v + dir_local.z * m_n;
+                const HemicubeScene::Item& it = m_scene.items[e];
+                const Vec3 y = m_eye + dir / m_depth[cell] - it.v[0];
+                const double L2 = glm::dot(it.dual1, y), L3 = glm::dot(it.dual2, y);
+                // Clamp rounding at element edges into the element.
+                const double b2 = L2 < 0.0 ? 0.0 : (L2 > 1.0 ? 1.0 : L2);
+                const double b3 = L3 < 0.0 ? 0.0 : (L3 > 1.0 - b2 ? 1.0 - b2 : L3);
+                visit(HemicubeSample{
+                    e, {1.0 - b2 - b3, b2, b3}, dF[static_cast<size_t>(r) * N + c]});
+            }
+        base += static_cast<size_t>(rows) * N;
+    }
+}
 
 // A rotation angle in [0, 2π) drawn from (seed, index) by a fixed generator
 // (SplitMix64), the same on every platform and thread count.
