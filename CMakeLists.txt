@@ -22,6 +22,9 @@ find_package(glm REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(tinyobjloader REQUIRED)
 find_package(TBB REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenEXR REQUIRED)
+find_package(PNG REQUIRED)
 
 enable_testing()
 

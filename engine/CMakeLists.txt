@@ -1,16 +1,21 @@
 # femrad::engine — the numerical engine. Public headers carry no JSON, HTTP or CGAL.
 add_library(femrad_engine STATIC
   src/analytic.cpp
+  src/assembly.cpp
   src/basis.cpp
   src/formfactor.cpp
   src/hemicube.cpp
+  src/image.cpp
   src/mesh.cpp
   src/memory.cpp
   src/mesher.cpp
   src/quadrature.cpp
+  src/reconstruct.cpp
   src/scene.cpp
   src/scenes.cpp
+  src/solve.cpp
+  src/solver.cpp
 )
 add_library(femrad::engine ALIAS femrad_engine)
 target_include_directories(femrad_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(femrad_engine PUBLIC glm::glm PRIVATE TBB::tbb femrad_warnings)
+target_link_libraries(femrad_engine PUBLIC glm::glm PRIVATE TBB::tbb Eigen3::Eigen OpenEXR::OpenEXR PNG::PNG femrad_warnings)

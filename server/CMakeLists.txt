@@ -1,6 +1,7 @@
 # femrad::io — scene, mesh and (later) job JSON and OBJ import, shared by the CLI and
 # the service.
 add_library(femrad_io STATIC
+  src/io/job_json.cpp
   src/io/mesh_json.cpp
   src/io/obj_import.cpp
   src/io/scene_json.cpp

@@ -6,12 +6,15 @@ add_executable(engine_tests
   engine/analytic_test.cpp
   engine/basis_test.cpp
   engine/hemicube_test.cpp
+  engine/image_test.cpp
   engine/mesher_test.cpp
   engine/quadrature_test.cpp
   engine/scene_test.cpp
   engine/scenes_test.cpp
+  engine/solve_test.cpp
 )
-target_link_libraries(engine_tests PRIVATE femrad::engine GTest::gtest_main femrad_warnings)
+target_link_libraries(engine_tests PRIVATE femrad::engine PNG::PNG GTest::gtest_main
+                                           femrad_warnings)
 target_compile_definitions(engine_tests PRIVATE
   FEMRAD_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
 gtest_discover_tests(engine_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)

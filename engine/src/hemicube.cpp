@@ -12,6 +12,12 @@
 // - The eye is moved a tiny, scale-relative distance into its element and off its
 //   surface (hemicube_eye) so that nodes on edges, boundaries and concave corners do
 //   not sit on a neighbouring surface's plane.
+// - Back faces are not culled outright: they add nothing to F (surfaces emit and
+//   reflect from their front only) but they occlude, as the opaque panels they are.
+//   A point that can only see back faces (the floor under a block standing on it, the
+//   inside of any closed solid) then sees nothing, and the scene's energy balances;
+//   with plain culling it would see through the block into the room and absorb light
+//   that nothing sends it.
 #include <femrad/hemicube.hpp>
 
 #include <femrad/analytic.hpp>
@@ -218,9 +224,12 @@ void Hemicube::render(const Vec3& eye, const Vec3& normal, double rotation,
         const HemicubeScene::Item& it = m_scene.items[i];
         if (it.plane_group == exclude_plane_group)
             continue;
-        // One-sided surfaces: cull elements whose front does not face the eye.
-        if (glm::dot(it.normal, eye - it.v[0]) <= 0.0)
-            continue;
+        // One-sided surfaces: an element whose back faces the eye contributes nothing,
+        // but it still blocks what lies behind it (see the file comment).
+        const double facing = glm::dot(it.normal, eye - it.v[0]);
+        if (facing == 0.0)
+            continue;  // seen edge-on
+        const int item = facing > 0.0 ? i : kOccluder;
         bool above = false;
         for (int k = 0; k < 3; ++k) {
             const Vec3 d = it.v[k] - eye;
@@ -230,11 +239,11 @@ void Hemicube::render(const Vec3& eye, const Vec3& normal, double rotation,
         if (!above)
             continue;  // wholly below the tangent plane
         for (int f = 0; f < 5; ++f)
-            rasterize(f, i, local);
+            rasterize(f, i, item, local);
     }
 }
 
-void Hemicube::rasterize(int f, int element, const std::array<Vec3, 3>& local) {
+void Hemicube::rasterize(int f, int element, int item, const std::array<Vec3, 3>& local) {
     const detail::FaceAxes& ax = detail::kHemicubeFaces[f];
     const int N = m_cells->resolution;
     const int rows = f == 0 ? N : N / 2;
@@ -341,7 +350,7 @@ void Hemicube::rasterize(int f, int element, const std::array<Vec3, 3>& local) {
     auto draw = [&](size_t cell, double inv_depth) {
         if (inv_depth > m_depth[cell]) {
             m_depth[cell] = inv_depth;
-            m_item[cell] = element;
+            m_item[cell] = item;
         }
     };
     for (int r = r0; r <= r1; ++r) {

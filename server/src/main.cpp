@@ -3,12 +3,20 @@
 //   femrad scenes [--json] [--export NAME]
 //   femrad mesh --scene NAME|FILE [--degree P] [--max-edge H | --target-elements N]
 //               [--out mesh.json] [--json]
+//   femrad solve JOB.json [-o RESULT.json] [--render out.exr] [--png out.png]
+//               [--floor floor.exr] [--exposure STOPS] [--no-mesh]
 //
-// Exit codes: 0 success, 1 bad input (scene, options), 2 usage error, 3 internal error.
+// Exit codes: 0 success, 1 solved but the solver did not converge, 2 bad input or
+// usage, 3 internal error.
 #include <femrad/error.hpp>
+#include <femrad/image.hpp>
+#include <femrad/io/job_json.hpp>
 #include <femrad/io/mesh_json.hpp>
 #include <femrad/io/scene_json.hpp>
+#include <femrad/job.hpp>
 #include <femrad/mesher.hpp>
+
+#include <unistd.h>
 
 #include <nlohmann/json.hpp>
 
@@ -17,13 +25,15 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
 
 namespace {
 
-constexpr int kExitInput = 1;
+constexpr int kExitNotConverged = 1;
+constexpr int kExitInput = 2;
 constexpr int kExitUsage = 2;
 constexpr int kExitInternal = 3;
 
@@ -38,8 +48,14 @@ const char* kUsage =
     "      mesh a scene uniformly with degree-P Lagrange triangles (P in 0..3, default "
     "1)\n"
     "      and print its statistics; --out writes the mesh as JSON\n"
+    "  solve JOB.json [-o RESULT.json] [--render out.exr] [--png out.png]\n"
+    "       [--floor floor.exr] [--exposure STOPS] [--no-mesh]\n"
+    "      run a radiosity job (docs/jobs.md) and write its result as JSON (stdout\n"
+    "      without -o), the camera view as 32-bit float OpenEXR and/or a tone-mapped\n"
+    "      PNG, and the floor's radiosity as an orthographic EXR\n"
     "\n"
-    "exit codes: 0 success, 1 bad input, 2 usage error, 3 internal error\n";
+    "exit codes: 0 success, 1 solved but the solver did not converge, 2 bad input or\n"
+    "usage, 3 internal error\n";
 
 struct UsageError : std::runtime_error {
     using std::runtime_error::runtime_error;
@@ -189,6 +205,107 @@ int cmd_mesh(const Args& args) {
     return 0;
 }
 
+// Progress on stderr: a redrawn bar on a terminal, a line per phase otherwise.
+class TerminalProgress : public femrad::ProgressSink {
+  public:
+    TerminalProgress() : m_tty(isatty(STDERR_FILENO) != 0) {}
+    void phase(femrad::Phase p) override {
+        std::lock_guard lock(m_mutex);
+        if (m_tty && m_bar_shown)
+            std::fputs("\n", stderr);
+        m_bar_shown = false;
+        std::fprintf(stderr, "femrad: %s\n", femrad::to_string(p).c_str());
+    }
+    void hemicubes(std::size_t done, std::size_t total) override {
+        if (!m_tty || total == 0)
+            return;
+        const int percent = static_cast<int>(100 * done / total);
+        std::lock_guard lock(m_mutex);
+        if (percent == m_last_percent && done != total)
+            return;
+        m_last_percent = percent;
+        const int width = 40, filled = width * percent / 100;
+        std::fprintf(stderr, "\r  [%s%s] %3d%%  %zu/%zu hemicubes",
+                     std::string(filled, '#').c_str(),
+                     std::string(width - filled, ' ').c_str(), percent, done, total);
+        m_bar_shown = true;
+    }
+
+  private:
+    bool m_tty;
+    bool m_bar_shown = false;
+    int m_last_percent = -1;
+    std::mutex m_mutex;
+};
+
+nlohmann::json read_json_file(const std::string& path) {
+    std::ifstream f(path);
+    if (!f)
+        throw femrad::InputError("job", "", "cannot read " + path);
+    try {
+        return nlohmann::json::parse(f);
+    } catch (const nlohmann::json::parse_error& e) {
+        throw femrad::InputError("job", "", path + ": not valid JSON: " + e.what());
+    }
+}
+
+int cmd_solve(int argc, char** argv) {
+    if (argc < 3 || argv[2][0] == '-')
+        throw UsageError("solve: JOB.json is required");
+    const std::string job_path = argv[2];
+    const Args args(argc, argv, 3, {"-o", "--render", "--png", "--floor", "--exposure"},
+                    {"--no-mesh"});
+    std::vector<std::string> warnings;
+    const femrad::JobSpec job =
+        femrad::io::job_from_json(read_json_file(job_path), &warnings);
+    TerminalProgress progress;
+    femrad::CancelToken cancel;
+    femrad::Result result = femrad::solve(job, progress, cancel);
+    for (auto& w : warnings)
+        result.warnings.insert(result.warnings.begin(), w);
+    for (const auto& w : result.warnings)
+        std::fprintf(stderr, "warning: %s\n", w.c_str());
+
+    const std::string text =
+        femrad::io::result_to_json(result, !args.has("--no-mesh")).dump();
+    if (const auto out = args.get("-o")) {
+        std::ofstream f(*out);
+        f << text << "\n";
+        if (!f)
+            throw femrad::InputError("job", "", "cannot write " + *out);
+    } else {
+        std::cout << text << "\n";
+    }
+    if (args.has("--render") || args.has("--png")) {
+        if (!job.scene.camera)
+            throw femrad::InputError("job", "/scene/camera",
+                                     "the scene has no camera to render from");
+        const femrad::Image image =
+            femrad::render_camera(result.mesh, result.nodes, *job.scene.camera);
+        if (const auto exr = args.get("--render"))
+            femrad::write_exr(*exr, image);
+        if (const auto png = args.get("--png"))
+            femrad::write_png(
+                *png, image,
+                args.number<double>("--exposure").value_or(femrad::auto_exposure(image)));
+    }
+    if (const auto floor = args.get("--floor")) {
+        const int s = femrad::find_surface(job.scene, "floor");
+        if (s < 0)
+            throw femrad::InputError("job", "/scene/surfaces",
+                                     "the scene has no surface named floor");
+        femrad::write_exr(*floor, femrad::render_surface_orthographic(
+                                      result.mesh, result.nodes, s, 512));
+    }
+    std::fprintf(
+        stderr, "femrad: %lld nodes, %lld hemicubes, %s %s in %d iterations, %.3f s\n",
+        static_cast<long long>(result.counts.nodes),
+        static_cast<long long>(result.counts.hemicubes), result.solver.name.c_str(),
+        result.solver.converged ? "converged" : "DID NOT CONVERGE",
+        result.solver.iterations, result.timings.total_s);
+    return result.solver.converged ? 0 : kExitNotConverged;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -209,6 +326,8 @@ int main(int argc, char** argv) {
                 Args(argc, argv, 2,
                      {"--scene", "--degree", "--max-edge", "--target-elements", "--out"},
                      {"--json"}));
+        if (cmd == "solve")
+            return cmd_solve(argc, argv);
         throw UsageError("unknown command '" + cmd + "'");
     } catch (const UsageError& e) {
         std::fprintf(stderr, "femrad: %s\n\n%s", e.what(), kUsage);

@@ -1,4 +1,5 @@
 add_executable(io_tests
+  job_json_test.cpp
   obj_import_test.cpp
   scene_json_test.cpp
 )
@@ -16,4 +17,8 @@ if(FEMRAD_PYTHON3)
             ${PROJECT_SOURCE_DIR}/schema/scene.schema.json
             ${PROJECT_SOURCE_DIR}/schema/examples)
   set_tests_properties(schema.scene_examples PROPERTIES LABELS unit SKIP_RETURN_CODE 77)
+  add_test(NAME schema.job_examples
+    COMMAND ${FEMRAD_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/check_job_schema.py
+            ${PROJECT_SOURCE_DIR}/schema)
+  set_tests_properties(schema.job_examples PROPERTIES LABELS unit SKIP_RETURN_CODE 77)
 endif()

@@ -42,6 +42,12 @@ class InternalError : public std::logic_error {
     using std::logic_error::logic_error;
 };
 
+// Thrown when a computation sees its cancellation flag set.
+class Cancelled : public std::runtime_error {
+  public:
+    Cancelled() : std::runtime_error("cancelled") {}
+};
+
 namespace detail {
 template <typename A, typename B>
 [[noreturn]] void check_failed(const char* file, int line, const char* expr, const A& a,

@@ -4,6 +4,7 @@
 // occlusion, by the analytic kernel (analytic.hpp).
 #pragma once
 
+#include <femrad/error.hpp>
 #include <femrad/hemicube.hpp>
 #include <femrad/mesh.hpp>
 
@@ -49,12 +50,6 @@ struct FormFactorPoint {
 struct FormFactorRows {
     std::vector<SparseRow> basis;    // F_j(x_i) over global nodes j
     std::vector<SparseRow> element;  // F_e(x_i) over elements e (when asked for)
-};
-
-// Thrown when `cancel` becomes true during a computation.
-class Cancelled : public std::runtime_error {
-  public:
-    Cancelled() : std::runtime_error("cancelled") {}
 };
 
 struct FormFactorHooks {

@@ -85,7 +85,7 @@ class Hemicube {
 
     // Renders the scene from `eye` with unit normal `normal`, the hemicube turned by
     // `rotation` radians about the normal. Elements in `exclude_plane_group` (the
-    // eye's own plane) and back faces are never drawn.
+    // eye's own plane) are never drawn; back faces occlude but yield no samples.
     void render(const Vec3& eye, const Vec3& normal, double rotation,
                 int exclude_plane_group);
 
@@ -99,7 +99,10 @@ class Hemicube {
 
   private:
     struct Face;
-    void rasterize(int face, int element, const std::array<Vec3, 3>& local);
+    // The item buffer's mark for a cell covered by an element's back: blocked, no
+    // contribution.
+    static constexpr int kOccluder = -2;
+    void rasterize(int face, int element, int item, const std::array<Vec3, 3>& local);
 
     const HemicubeScene& m_scene;
     std::shared_ptr<const HemicubeCells> m_cells;

@@ -1,0 +1,126 @@
+// femrad — a radiosity job and its result: the engine's entry point, solve().
+//
+// JobSpec ─► mesh ─► form factors (hemicubes) ─► assembly (A, E, K) ─► solver ─► Result
+// [TM93, §4]. The service turns JSON into a JobSpec and the Result back into JSON;
+// the engine knows neither.
+#pragma once
+
+#include <femrad/formfactor.hpp>
+#include <femrad/mesh.hpp>
+#include <femrad/scene.hpp>
+#include <femrad/solver.hpp>
+
+#include <atomic>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace femrad {
+
+enum class Method {
+    kCollocation,  // W_i = δ(x − x_i) [TM93, EQ 7]
+    kGalerkin,     // W_i = N_i [TM93, EQ 8–9]
+};
+
+enum class MeshType { kUniform };
+
+struct JobSpec {
+    Scene scene;
+    MeshType mesh_type = MeshType::kUniform;
+    double max_edge = 0.0;             // 0: not given (see UniformMeshOptions)
+    std::int64_t target_elements = 0;  // 0: not given
+    int degree = 1;                    // basis degree p in [0, 3]
+    Method method = Method::kCollocation;
+    FormFactorOptions form_factors;  // kernel, hemicube N, rotation, cells, seed, threads
+    // Galerkin degree of precision in [1, 20]; 0 = the thesis' optimum for the degree
+    // (1, 1, 4, 4 for p = 0..3 [TM93, §5.3]).
+    int precision = 0;
+    SolverOptions solver;
+    std::uint64_t seed = 1;
+};
+
+// The precision Galerkin uses for a job (resolving 0 to the default).
+int galerkin_precision(const JobSpec& job);
+
+enum class Phase { kMesh, kFormFactors, kAssembly, kSolve, kDone };
+std::string to_string(Phase phase);
+
+// Receives progress from solve(), possibly from several threads at once.
+class ProgressSink {
+  public:
+    virtual ~ProgressSink() = default;
+    virtual void phase(Phase) {}
+    // Hemicubes (or analytic rows) done out of total, during kFormFactors.
+    virtual void hemicubes(std::size_t /*done*/, std::size_t /*total*/) {}
+};
+
+class CancelToken {
+  public:
+    void cancel() { m_flag.store(true); }
+    bool cancelled() const { return m_flag.load(std::memory_order_relaxed); }
+    const std::atomic<bool>* flag() const { return &m_flag; }
+
+  private:
+    std::atomic<bool> m_flag{false};
+};
+
+struct NodeResult {
+    Vec3 position;
+    int surface;
+    Rgb radiosity;
+};
+
+struct Counts {
+    std::int64_t elements = 0;
+    std::int64_t nodes = 0;
+    std::int64_t hemicubes = 0;  // form-factor rows computed (analytic rows included)
+    std::int64_t k_nonzeros = 0;
+    std::int64_t k_bytes = 0;
+};
+
+struct Timings {
+    double mesh_s = 0, form_factors_s = 0, assembly_s = 0, solve_s = 0, total_s = 0;
+};
+
+struct SolverResult {
+    std::string name;  // the solver that produced the answer (per channel if they differ)
+    bool converged = false;
+    int iterations = 0;     // the largest over the channels
+    double residual = 0.0;  // the largest over the channels
+    std::vector<ChannelReport> channels;
+};
+
+// Power balance, per channel, in the scene's units of power (radiosity × area).
+struct Energy {
+    Rgb emitted{};    // Σ_s E_s A_s
+    Rgb absorbed{};   // Σ_s (1 − ρ_s) ∫_s H dA, H the irradiance (solve.cpp)
+    Rgb escaped{};    // ∫ B̃ (1 − Σ_j F_j) dA: what leaves through openings
+    Rgb imbalance{};  // |emitted − absorbed − escaped| / emitted
+};
+
+struct Result {
+    std::string scene_name;
+    Method method = Method::kCollocation;
+    int degree = 1;
+    int precision = 0;  // Galerkin precision used (0 for collocation)
+    Mesh mesh;
+    std::vector<NodeResult> nodes;  // nodal radiosity B_i
+    Counts counts;
+    Timings timings;
+    SolverResult solver;
+    Energy energy;
+    std::vector<std::string> warnings;
+};
+
+// Runs a job. Throws InputError for a bad job (with the JSON pointer of the field),
+// Cancelled when `cancel` is set (within a fraction of a second), never anything else
+// for valid input (internal failures are InternalError). No global state: several
+// solves may run at once.
+Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel);
+
+// B̃(x) = Σ_i N_i(x) B_i at barycentric L of element e [TM93, EQ 1].
+Rgb reconstruct(const Mesh& mesh, const std::vector<NodeResult>& nodes, int element,
+                const std::array<double, 3>& L);
+
+}  // namespace femrad

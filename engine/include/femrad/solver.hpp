@@ -1,0 +1,69 @@
+// femrad — solvers for the radiosity system (A − K) B = E [TM93, EQ 5], one colour
+// channel at a time.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace femrad {
+
+// A square sparse matrix in compressed rows, indices ascending within a row.
+struct CsrMatrix {
+    int n = 0;
+    std::vector<std::int64_t> row_start;  // n + 1 entries
+    std::vector<int> col;
+    std::vector<double> val;
+
+    std::size_t bytes() const {
+        return row_start.size() * sizeof(std::int64_t) + col.size() * sizeof(int) +
+               val.size() * sizeof(double);
+    }
+};
+
+enum class SolverKind {
+    kAuto,         // Gauss–Seidel; for Galerkin p ≥ 2 or when it fails, the fallbacks
+    kGaussSeidel,  // plain Gauss–Seidel on (A − K) B = E [TM93, §4.2]
+    kMassIteration,  // A B⁽ᵏ⁺¹⁾ = E + K B⁽ᵏ⁾, A factorised once (sparse Cholesky)
+    kBiCGStab,  // Krylov (Eigen's BiCGSTAB, diagonal preconditioner), for ρ near 1
+};
+
+struct SolverOptions {
+    SolverKind kind = SolverKind::kAuto;
+    double tolerance = 1e-6;  // relative residual ‖E − (A − K) B‖₂ / ‖E‖₂
+    int max_iterations = 10000;  // per channel
+};
+
+// What happened in one channel's solve.
+struct ChannelReport {
+    std::string solver;  // the solver that produced the answer
+    bool converged = false;
+    std::string reason;  // "converged", "diverged", "stagnated",
+                         // "iteration cap reached", "not finite", ...
+    int iterations = 0;
+    double residual = 0.0;              // final relative residual
+    std::vector<double> history;        // relative residual per iteration (at most 1000
+                                        // entries: evenly thinned beyond that)
+    std::vector<std::string> attempts;  // solvers tried, in order, with their outcome
+};
+
+struct SolveReport {
+    std::vector<ChannelReport> channels;  // one per colour channel
+};
+
+// Solves (A − diag(rho) F) x = b: K = diag(rho) F, so that one F serves the three
+// colour channels (rho is the reflectance of each row's surface in this channel).
+// `A` is the identity when `A_is_identity` (collocation; A is then ignored), else the
+// Galerkin mass matrix (symmetric positive definite). `x` holds the initial guess on
+// entry (size n) and the answer on exit. A system that does not converge is not an
+// exception: the report says so (converged = false, with the reason) and x holds the
+// last iterate. Throws Cancelled (error.hpp) when *cancel becomes true.
+ChannelReport solve_channel(const CsrMatrix& A, bool A_is_identity, const CsrMatrix& F,
+                            const std::vector<double>& rho, const std::vector<double>& b,
+                            std::vector<double>& x, const SolverOptions& options,
+                            const std::atomic<bool>* cancel = nullptr);
+
+std::string to_string(SolverKind kind);
+
+}  // namespace femrad

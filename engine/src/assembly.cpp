@@ -1,0 +1,228 @@
+// femrad — assembly of (A − K) B = E for point collocation [TM93, EQ 7, §4.1] and
+// Galerkin [TM93, EQ 8–9, §4.2].
+//
+// Symbols as in the paper: A (mass matrix, identity for collocation), E (emission
+// vector), K = diag(ρ) F (F: form-factor matrix, unscaled; the solver applies ρ per
+// channel).
+#include <femrad/assembly.hpp>
+
+#include <femrad/basis.hpp>
+#include <femrad/error.hpp>
+#include <femrad/quadrature.hpp>
+
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+
+namespace femrad {
+namespace {
+
+// Stacks sparse rows into one CSR matrix (moving their contents).
+CsrMatrix to_csr(std::vector<SparseRow>& rows) {
+    CsrMatrix m;
+    m.n = static_cast<int>(rows.size());
+    m.row_start.resize(rows.size() + 1, 0);
+    for (size_t i = 0; i < rows.size(); ++i)
+        m.row_start[i + 1] =
+            m.row_start[i] + static_cast<std::int64_t>(rows[i].index.size());
+    m.col.resize(static_cast<size_t>(m.row_start.back()));
+    m.val.resize(static_cast<size_t>(m.row_start.back()));
+    for (size_t i = 0; i < rows.size(); ++i) {
+        std::copy(rows[i].index.begin(), rows[i].index.end(),
+                  m.col.begin() + m.row_start[i]);
+        std::copy(rows[i].value.begin(), rows[i].value.end(),
+                  m.val.begin() + m.row_start[i]);
+        rows[i] = SparseRow{};
+    }
+    return m;
+}
+
+// E and ρ per node from the node's surface [TM93, §3.1: constant per surface].
+void fill_surface_data(const Scene& scene, const Mesh& mesh, RadiositySystem& sys,
+                       bool collocation) {
+    const size_t n = mesh.nodes.size();
+    for (int c = 0; c < 3; ++c) {
+        sys.E[c].assign(n, 0.0);
+        sys.rho[c].resize(n);
+        for (size_t i = 0; i < n; ++i) {
+            const Surface& s = scene.surfaces[mesh.nodes[i].surface];
+            sys.rho[c][i] = s.reflectance[c];
+            if (collocation)
+                sys.E[c][i] = s.emission[c];  // [TM93, EQ 7] E_i = E(x_i)
+        }
+    }
+}
+
+int hardware_threads(const FormFactorOptions& o) {
+    return o.threads > 0 ? o.threads : tbb::this_task_arena::max_concurrency();
+}
+
+}  // namespace
+
+std::int64_t collocation_points(const Mesh& mesh) {
+    return static_cast<std::int64_t>(mesh.nodes.size());
+}
+
+std::int64_t galerkin_points(const Mesh& mesh, int precision) {
+    return static_cast<std::int64_t>(mesh.elements.size()) *
+           triangle_rule_size(precision);
+}
+
+RadiositySystem assemble_collocation(const Scene& scene, const Mesh& mesh,
+                                     const FormFactorOptions& options,
+                                     const FormFactorHooks& hooks) {
+    RadiositySystem sys;
+    sys.A_is_identity = true;
+    const std::vector<FormFactorPoint> points = node_points(mesh);
+    FormFactorRows rows = form_factor_rows(mesh, points, options, false, hooks);
+    sys.hemicubes = static_cast<std::int64_t>(points.size());
+
+    // Energy points: ∫ f dA ≈ Σ_e a_e Σ_k V_k f(x_k) over the nodes of each element.
+    const auto V = reference_V(mesh.degree);
+    for (int e = 0; e < static_cast<int>(mesh.elements.size()); ++e) {
+        const auto ids = mesh.element_nodes(e);
+        for (size_t k = 0; k < ids.size(); ++k) {
+            if (V[k] == 0.0)
+                continue;  // quadratic vertices carry no weight
+            sys.energy_points.push_back(
+                {e, node_barycentric(mesh.degree, static_cast<int>(k)),
+                 mesh.elements[e].area * V[k], rows.basis[ids[k]].sum()});
+            sys.energy_node.push_back(ids[k]);
+        }
+    }
+    sys.F = to_csr(rows.basis);  // [TM93, EQ 7] K_ij = ρ_{s(i)} F_j(x_i)
+    fill_surface_data(scene, mesh, sys, true);
+    return sys;
+}
+
+RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int precision,
+                                  const FormFactorOptions& options,
+                                  const FormFactorHooks& hooks) {
+    RadiositySystem sys;
+    sys.A_is_identity = false;
+    const TriangleRule& rule = triangle_rule(precision);
+    const int n_g = static_cast<int>(rule.points.size());
+    const int per = mesh.nodes_per_element();
+    const int n_nodes = static_cast<int>(mesh.nodes.size());
+
+    // One hemicube per Gauss point of every element [TM93, §4.2].
+    std::vector<FormFactorPoint> points;
+    points.reserve(mesh.elements.size() * n_g);
+    for (int e = 0; e < static_cast<int>(mesh.elements.size()); ++e)
+        for (const QuadraturePoint& q : rule.points)
+            points.push_back({mesh.point(e, q.bary), e});
+    FormFactorRows rows = form_factor_rows(mesh, points, options, false, hooks);
+    sys.hemicubes = static_cast<std::int64_t>(points.size());
+
+    // N_k(x_g) for every local node k and Gauss point g.
+    std::vector<double> Ng(static_cast<size_t>(n_g) * per);
+    for (int g = 0; g < n_g; ++g)
+        shape_functions(mesh.degree, rule.points[g].bary,
+                        std::span<double>(Ng.data() + static_cast<size_t>(g) * per, per));
+
+    for (int e = 0; e < static_cast<int>(mesh.elements.size()); ++e)
+        for (int g = 0; g < n_g; ++g) {
+            const size_t r = static_cast<size_t>(e) * n_g + g;
+            sys.energy_points.push_back({e, rule.points[g].bary,
+                                         mesh.elements[e].area * rule.points[g].weight,
+                                         rows.basis[r].sum()});
+        }
+
+    // [TM93, EQ 9] F_ij = Σ_{e ∋ i} Σ_g a_e w_g N_i(x_g) F_j(x_g), one row at a time
+    // through the node's elements, in parallel over nodes.
+    std::vector<SparseRow> F_rows(n_nodes);
+    struct Scratch {
+        std::vector<double> value;
+        std::vector<unsigned char> marked;
+        std::vector<int> touched;
+    };
+    tbb::enumerable_thread_specific<Scratch> scratch([&] {
+        return Scratch{std::vector<double>(n_nodes, 0.0),
+                       std::vector<unsigned char>(n_nodes, 0),
+                       {}};
+    });
+    tbb::task_arena arena(hardware_threads(options));
+    arena.execute([&] {
+        tbb::parallel_for(
+            tbb::blocked_range<int>(0, n_nodes, 16), [&](const auto& range) {
+                Scratch& s = scratch.local();
+                for (int i = range.begin(); i != range.end(); ++i) {
+                    for (int e : mesh.elements_of(i)) {
+                        const auto ids = mesh.element_nodes(e);
+                        const int k = static_cast<int>(
+                            std::find(ids.begin(), ids.end(), i) - ids.begin());
+                        const double a = mesh.elements[e].area;
+                        for (int g = 0; g < n_g; ++g) {
+                            const double scale = a * rule.points[g].weight *
+                                                 Ng[static_cast<size_t>(g) * per + k];
+                            if (scale == 0.0)
+                                continue;
+                            const SparseRow& row =
+                                rows.basis[static_cast<size_t>(e) * n_g + g];
+                            for (size_t t = 0; t < row.index.size(); ++t) {
+                                const int j = row.index[t];
+                                if (!s.marked[j]) {
+                                    s.marked[j] = 1;
+                                    s.touched.push_back(j);
+                                }
+                                s.value[j] += scale * row.value[t];
+                            }
+                        }
+                    }
+                    std::sort(s.touched.begin(), s.touched.end());
+                    SparseRow& out = F_rows[i];
+                    out.index = s.touched;
+                    out.value.resize(s.touched.size());
+                    for (size_t t = 0; t < s.touched.size(); ++t) {
+                        out.value[t] = s.value[s.touched[t]];
+                        s.value[s.touched[t]] = 0.0;
+                        s.marked[s.touched[t]] = 0;
+                    }
+                    s.touched.clear();
+                }
+            });
+    });
+    rows = FormFactorRows{};  // the Gauss-point rows are no longer needed
+    sys.F = to_csr(F_rows);
+
+    // [TM93, EQ 8, §4.2] A_ij = Σ_{e ∋ i, j} a_e M_kl, E_i = Σ_{e ∋ i} a_e V_k E_s.
+    const auto M = reference_M(mesh.degree);
+    const auto V = reference_V(mesh.degree);
+    fill_surface_data(scene, mesh, sys, false);
+    std::vector<SparseRow> A_rows(n_nodes);
+    std::vector<std::pair<int, double>> entries;
+    for (int i = 0; i < n_nodes; ++i) {
+        entries.clear();
+        double Vi = 0.0;
+        for (int e : mesh.elements_of(i)) {
+            const auto ids = mesh.element_nodes(e);
+            const int k =
+                static_cast<int>(std::find(ids.begin(), ids.end(), i) - ids.begin());
+            const double a = mesh.elements[e].area;
+            Vi += a * V[k];
+            for (int l = 0; l < per; ++l)
+                entries.push_back({ids[l], a * M[static_cast<size_t>(k) * per + l]});
+        }
+        std::sort(entries.begin(), entries.end(),
+                  [](const auto& x, const auto& y) { return x.first < y.first; });
+        SparseRow& row = A_rows[i];
+        for (const auto& [j, v] : entries) {
+            if (!row.index.empty() && row.index.back() == j)
+                row.value.back() += v;
+            else {
+                row.index.push_back(j);
+                row.value.push_back(v);
+            }
+        }
+        const Surface& s = scene.surfaces[mesh.nodes[i].surface];
+        for (int c = 0; c < 3; ++c)
+            sys.E[c][i] = Vi * s.emission[c];
+    }
+    sys.A = to_csr(A_rows);
+    return sys;
+}
+
+}  // namespace femrad

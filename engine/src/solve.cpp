@@ -1,0 +1,203 @@
+// femrad — the engine's entry point: mesh, form factors, assembly, solve
+// [TM93, §4; the pipeline of DESIGN.md].
+#include <femrad/assembly.hpp>
+#include <femrad/error.hpp>
+#include <femrad/job.hpp>
+#include <femrad/mesher.hpp>
+#include <femrad/quadrature.hpp>
+
+#include <glm/geometric.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+namespace femrad {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t) {
+    return std::chrono::duration<double>(Clock::now() - t).count();
+}
+
+void check_job(const JobSpec& job) {
+    if (job.degree < 0 || job.degree > kMaxDegree)
+        throw InputError("job", "/basis/degree",
+                         std::to_string(job.degree) + " is not in [0, 3]");
+    if (job.method == Method::kGalerkin && job.precision != 0 &&
+        (job.precision < kMinQuadratureDegree || job.precision > kMaxQuadratureDegree))
+        throw InputError("job", "/precision",
+                         std::to_string(job.precision) + " is not in [1, 20]");
+    const FormFactorOptions& ff = job.form_factors;
+    if (ff.kernel == FormFactorKernel::kHemicube)
+        (void)hemicube_cells(ff.resolution, ff.cells);  // throws for a bad resolution
+    if (ff.threads < 0)
+        throw InputError("job", "/threads", "must be ≥ 0");
+    if (!(job.solver.tolerance > 0.0 && job.solver.tolerance < 1.0))
+        throw InputError("job", "/solver/tolerance", "must be in (0, 1)");
+    if (job.solver.max_iterations < 1)
+        throw InputError("job", "/solver/max_iterations", "must be ≥ 1");
+}
+
+}  // namespace
+
+int galerkin_precision(const JobSpec& job) {
+    if (job.precision > 0)
+        return job.precision;
+    // [TM93, §5.3]: the thesis found degrees of precision 1, 1, 4, 4 optimal for
+    // constant, linear, quadratic and cubic elements.
+    static constexpr int kDefault[] = {1, 1, 4, 4};
+    return kDefault[std::clamp(job.degree, 0, 3)];
+}
+
+std::string to_string(Phase phase) {
+    switch (phase) {
+        case Phase::kMesh:
+            return "mesh";
+        case Phase::kFormFactors:
+            return "form_factors";
+        case Phase::kAssembly:
+            return "assembly";
+        case Phase::kSolve:
+            return "solve";
+        case Phase::kDone:
+            return "done";
+    }
+    return "unknown";
+}
+
+Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel) {
+    const Clock::time_point t_start = Clock::now();
+    check_job(job);
+    Result result;
+    result.scene_name = job.scene.name;
+    result.method = job.method;
+    result.degree = job.degree;
+    for (const SceneWarning& w : validate(job.scene))
+        result.warnings.push_back(w.pointer + ": " + w.message);
+
+    // Mesh.
+    progress.phase(Phase::kMesh);
+    Clock::time_point t = Clock::now();
+    UniformMeshOptions mo;
+    mo.degree = job.degree;
+    mo.max_edge = job.max_edge;
+    mo.target_elements = job.target_elements;
+    result.mesh = uniform_mesh(job.scene, mo);
+    const Mesh& mesh = result.mesh;
+    result.timings.mesh_s = seconds_since(t);
+    if (cancel.cancelled())
+        throw Cancelled();
+
+    // Form factors and assembly.
+    const bool galerkin = job.method == Method::kGalerkin;
+    const int precision = galerkin ? galerkin_precision(job) : 0;
+    result.precision = precision;
+    if (galerkin && precision < job.degree)
+        result.warnings.push_back(
+            "/precision: " + std::to_string(precision) + " is below the basis degree " +
+            std::to_string(job.degree) +
+            ": the quadrature no longer integrates the basis functions exactly, so K and "
+            "A disagree and even a uniform radiosity is not reproduced exactly");
+    FormFactorOptions ff = job.form_factors;
+    ff.seed = job.seed;
+    const std::size_t total_rows = static_cast<std::size_t>(
+        galerkin ? galerkin_points(mesh, precision) : collocation_points(mesh));
+    FormFactorHooks hooks;
+    hooks.cancel = cancel.flag();
+    hooks.progress = [&](std::size_t done) { progress.hemicubes(done, total_rows); };
+    progress.phase(Phase::kFormFactors);
+    t = Clock::now();
+    RadiositySystem sys = galerkin
+                              ? assemble_galerkin(job.scene, mesh, precision, ff, hooks)
+                              : assemble_collocation(job.scene, mesh, ff, hooks);
+    // Form factors dominate; the assembly proper is timed inside as part of them.
+    result.timings.form_factors_s = seconds_since(t);
+    progress.phase(Phase::kAssembly);
+    t = Clock::now();
+    result.counts.elements = static_cast<std::int64_t>(mesh.elements.size());
+    result.counts.nodes = static_cast<std::int64_t>(mesh.nodes.size());
+    result.counts.hemicubes = sys.hemicubes;
+    result.counts.k_nonzeros = static_cast<std::int64_t>(sys.F.val.size());
+    result.counts.k_bytes = static_cast<std::int64_t>(sys.F.bytes() + sys.A.bytes());
+    result.timings.assembly_s = seconds_since(t);
+    if (cancel.cancelled())
+        throw Cancelled();
+
+    // Solve (A − K) B = E per channel [TM93, EQ 5].
+    progress.phase(Phase::kSolve);
+    t = Clock::now();
+    const size_t n = mesh.nodes.size();
+    std::array<std::vector<double>, 3> B;
+    result.solver.converged = true;
+    for (int c = 0; c < 3; ++c) {
+        // Start from the emission of each node's surface.
+        B[c].resize(n);
+        for (size_t i = 0; i < n; ++i)
+            B[c][i] = job.scene.surfaces[mesh.nodes[i].surface].emission[c];
+        ChannelReport rep = solve_channel(sys.A, sys.A_is_identity, sys.F, sys.rho[c],
+                                          sys.E[c], B[c], job.solver, cancel.flag());
+        result.solver.converged = result.solver.converged && rep.converged;
+        result.solver.iterations = std::max(result.solver.iterations, rep.iterations);
+        result.solver.residual = std::max(result.solver.residual, rep.residual);
+        if (result.solver.name.empty())
+            result.solver.name = rep.solver;
+        else if (result.solver.name.find(rep.solver) == std::string::npos)
+            result.solver.name += "+" + rep.solver;
+        result.solver.channels.push_back(std::move(rep));
+    }
+    result.timings.solve_s = seconds_since(t);
+    if (!result.solver.converged)
+        result.warnings.push_back(
+            "/solver: did not converge; the radiosity is the last iterate, not a "
+            "solution");
+
+    result.nodes.resize(n);
+    for (size_t i = 0; i < n; ++i)
+        result.nodes[i] = {
+            mesh.nodes[i].position, mesh.nodes[i].surface, {B[0][i], B[1][i], B[2][i]}};
+
+    // Power balance: emitted = absorbed + escaped.
+    //   emitted  = Σ_s E_s A_s (exact);
+    //   absorbed = Σ_s (1 − ρ_s) ∫_s H dA, H the irradiance;
+    //   escaped  = ∫ B̃ (1 − Σ_j F_j) dA, what leaves without reaching a surface.
+    // ∫_s H dA is Σ_{i ∈ s} (F B)_i for Galerkin (Σ_i N_i = 1 [TM93, EQ 9]) and the
+    // node quadrature Σ a_e V_k (F B)_k for collocation.
+    for (int c = 0; c < 3; ++c) {
+        std::vector<double> FB(n, 0.0);
+        for (size_t i = 0; i < n; ++i)
+            for (std::int64_t k = sys.F.row_start[i]; k < sys.F.row_start[i + 1]; ++k)
+                FB[i] += sys.F.val[k] * B[c][sys.F.col[k]];
+        double emitted = 0.0, absorbed = 0.0, escaped = 0.0;
+        for (size_t s = 0; s < job.scene.surfaces.size(); ++s)
+            emitted += job.scene.surfaces[s].emission[c] *
+                       polygon_frame(job.scene.surfaces[s].vertices).area;
+        if (galerkin) {
+            for (size_t i = 0; i < n; ++i)
+                absorbed +=
+                    (1.0 - job.scene.surfaces[mesh.nodes[i].surface].reflectance[c]) *
+                    FB[i];
+        } else {
+            for (size_t k = 0; k < sys.energy_points.size(); ++k) {
+                const EnergyPoint& p = sys.energy_points[k];
+                const double rho =
+                    job.scene.surfaces[mesh.elements[p.element].surface].reflectance[c];
+                absorbed += p.weight * (1.0 - rho) * FB[sys.energy_node[k]];
+            }
+        }
+        for (const EnergyPoint& p : sys.energy_points)
+            escaped += p.weight * reconstruct(mesh, result.nodes, p.element, p.bary)[c] *
+                       (1.0 - p.row_sum);
+        result.energy.emitted[c] = emitted;
+        result.energy.absorbed[c] = absorbed;
+        result.energy.escaped[c] = escaped;
+        result.energy.imbalance[c] =
+            emitted > 0.0 ? std::abs(emitted - absorbed - escaped) / emitted : 0.0;
+    }
+    result.timings.total_s = seconds_since(t_start);
+    progress.phase(Phase::kDone);
+    return result;
+}
+
+}  // namespace femrad

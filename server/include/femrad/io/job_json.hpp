@@ -1,0 +1,39 @@
+// femrad::io — jobs and results as JSON (schema/job.schema.json,
+// schema/result.schema.json, docs/jobs.md).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "femrad/job.hpp"
+
+namespace femrad::io {
+
+// Reads a job document. A wrongly typed or out-of-range value, an unknown field or a
+// missing "scene" throws InputError("job", pointer, reason) with the RFC 6901 pointer
+// of the value in the job document. "scene" is either the name of a built-in scene
+// (femrad::builtin_scenes) or an inline scene document (scene_from_json); errors inside
+// an inline scene carry pointers under "/scene" ("/scene/surfaces/2/reflectance/0").
+// A job never names a file: a name that is not built-in is an error at "/scene", so a
+// server never opens a path a client chose. Scene warnings are appended to `*warnings`
+// as "<pointer>: <message>" when `warnings` is not null.
+JobSpec job_from_json(const nlohmann::json& j,
+                      std::vector<std::string>* warnings = nullptr);
+
+// The normalised job: every field written, defaults filled in, the scene always inline
+// (scene_to_json), "precision" resolved to the degree's default for Galerkin and left
+// out for collocation, "max_edge" and "target_elements" written only when set (> 0).
+// job_from_json(job_to_json(job)) reproduces a valid `job` field for field, except
+// that a Galerkin precision of 0 comes back resolved and a collocation precision comes
+// back 0; normalising twice gives the same document. Does not validate.
+nlohmann::json job_to_json(const JobSpec& job);
+
+// A result document. With `include_mesh` false the geometry (node positions and
+// surfaces, the "elements" block) is left out and only the nodal radiosity, counts,
+// timings, solver report, energy balance and warnings remain. Non-finite numbers (a
+// diverged solve) are written as null.
+nlohmann::json result_to_json(const Result& result, bool include_mesh = true);
+
+}  // namespace femrad::io

@@ -1,0 +1,895 @@
+// Job JSON reading and writing, result JSON, and the schema/examples/job-*.json
+// documents. The written documents are also checked against schema/job.schema.json and
+// schema/result.schema.json by a small validator for the keywords those schemas use.
+#include "femrad/io/job_json.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <limits>
+#include <map>
+#include <set>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "femrad/error.hpp"
+#include "femrad/io/scene_json.hpp"
+#include "femrad/mesher.hpp"
+
+namespace femrad::io {
+namespace {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+const std::string kSchema = FEMRAD_SCHEMA_DIR;
+
+json load_json(const fs::path& path) {
+    std::ifstream in(path);
+    EXPECT_TRUE(in.good()) << "cannot read " << path;
+    return json::parse(in);
+}
+
+// A valid two-surface scene document; tests break one field of it at a time.
+json lit_floor() {
+    return json::parse(R"({
+      "name": "lit floor",
+      "surfaces": [
+        {"name": "floor", "vertices": [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]],
+         "reflectance": [0.5, 0.5, 0.5]},
+        {"name": "lamp", "vertices": [[0, 0, 1], [0, 1, 1], [1, 1, 1], [1, 0, 1]],
+         "emission": [1, 1, 1]}
+      ]
+    })");
+}
+
+json minimal_job() {
+    return {{"scene", lit_floor()}};
+}
+
+// A job that sets every field to a value other than its default.
+json full_job() {
+    return {
+        {"scene", lit_floor()},
+        {"mesh", {{"type", "uniform"}, {"max_edge", 0.25}}},
+        {"basis", {{"degree", 3}}},
+        {"method", "galerkin"},
+        {"hemicube", {{"resolution", 314}, {"rotation", "none"}, {"cells", "midpoint"}}},
+        {"form_factors", "analytic"},
+        {"precision", 7},
+        {"solver", {{"kind", "bicgstab"}, {"tolerance", 1e-9}, {"max_iterations", 250}}},
+        {"threads", 3},
+        {"seed", 123456789}};
+}
+
+// Runs `f` and expects InputError("job", pointer, …) whose reason contains
+// `reason_part`.
+template <typename F>
+void expect_error(F&& f, const std::string& pointer, const std::string& reason_part) {
+    try {
+        f();
+        ADD_FAILURE() << "accepted; expected an error at \"" << pointer << "\"";
+    } catch (const InputError& e) {
+        EXPECT_EQ(e.context(), "job");
+        EXPECT_EQ(e.pointer(), pointer) << "reason: " << e.reason();
+        EXPECT_NE(e.reason().find(reason_part), std::string::npos)
+            << "reason: \"" << e.reason() << "\"\nexpected to contain: \"" << reason_part
+            << "\"";
+    }
+}
+
+// `j` with the value at `pointer` replaced by `value`.
+json with(json j, const std::string& pointer, const json& value) {
+    j[json::json_pointer(pointer)] = value;
+    return j;
+}
+
+void expect_rejected(const json& j, const std::string& pointer,
+                     const std::string& reason_part) {
+    SCOPED_TRACE(j.dump());
+    expect_error([&] { job_from_json(j); }, pointer, reason_part);
+}
+
+// ---- A validator for the JSON Schema 2020-12 keywords our schemas use -------------
+
+class MiniValidator {
+  public:
+    explicit MiniValidator(const std::string& file) : m_root(load(file)) {}
+
+    std::vector<std::string> errors(const json& doc) {
+        std::vector<std::string> out;
+        check(m_root, m_root, doc, "", out);
+        return out;
+    }
+
+  private:
+    const json& load(const std::string& file) {
+        auto it = m_files.find(file);
+        if (it == m_files.end())
+            it = m_files.emplace(file, load_json(kSchema + "/" + file)).first;
+        return it->second;
+    }
+
+    bool valid(const json& root, const json& s, const json& v) {
+        std::vector<std::string> e;
+        check(root, s, v, "", e);
+        return e.empty();
+    }
+
+    static bool has_type(const json& v, const std::string& t) {
+        if (t == "integer")
+            return v.is_number_integer() ||
+                   (v.is_number_float() &&
+                    std::floor(v.get<double>()) == v.get<double>());
+        if (t == "number")
+            return v.is_number();
+        if (t == "string")
+            return v.is_string();
+        if (t == "boolean")
+            return v.is_boolean();
+        if (t == "null")
+            return v.is_null();
+        if (t == "array")
+            return v.is_array();
+        if (t == "object")
+            return v.is_object();
+        ADD_FAILURE() << "validator: unknown type " << t;
+        return false;
+    }
+
+    void check(const json& root, const json& s, const json& v, const std::string& at,
+               std::vector<std::string>& out) {
+        static const std::set<std::string> known = {"$schema",
+                                                    "title",
+                                                    "description",
+                                                    "default",
+                                                    "$defs",
+                                                    "$ref",
+                                                    "type",
+                                                    "enum",
+                                                    "const",
+                                                    "properties",
+                                                    "required",
+                                                    "additionalProperties",
+                                                    "items",
+                                                    "minItems",
+                                                    "maxItems",
+                                                    "minimum",
+                                                    "maximum",
+                                                    "exclusiveMinimum",
+                                                    "exclusiveMaximum",
+                                                    "multipleOf",
+                                                    "anyOf",
+                                                    "not",
+                                                    "if",
+                                                    "then"};
+        for (const auto& [key, value] : s.items())
+            if (!known.count(key))
+                ADD_FAILURE() << "validator: unsupported keyword " << key;
+        const auto bad = [&](const std::string& why) { out.push_back(at + ": " + why); };
+        if (s.contains("$ref")) {
+            const std::string ref = s["$ref"];
+            if (ref.rfind("#", 0) == 0) {
+                check(root, root[json::json_pointer(ref.substr(1))], v, at, out);
+            } else {
+                const json& other = load(ref);
+                check(other, other, v, at, out);
+            }
+        }
+        if (s.contains("type")) {
+            const json t = s["type"].is_array() ? s["type"] : json::array({s["type"]});
+            if (std::none_of(t.begin(), t.end(), [&](const json& x) {
+                    return has_type(v, x.get<std::string>());
+                })) {
+                bad("type " + std::string(v.type_name()) + " is not " + t.dump());
+                return;
+            }
+        }
+        if (s.contains("enum") &&
+            std::find(s["enum"].begin(), s["enum"].end(), v) == s["enum"].end())
+            bad(v.dump() + " not in enum");
+        if (s.contains("const") && s["const"] != v)
+            bad(v.dump() + " is not " + s["const"].dump());
+        if (v.is_number()) {
+            const double x = v.get<double>();
+            if (s.contains("minimum") && x < s["minimum"].get<double>())
+                bad("below minimum");
+            if (s.contains("maximum") && x > s["maximum"].get<double>())
+                bad("above maximum");
+            if (s.contains("exclusiveMinimum") &&
+                x <= s["exclusiveMinimum"].get<double>())
+                bad("not above exclusiveMinimum");
+            if (s.contains("exclusiveMaximum") &&
+                x >= s["exclusiveMaximum"].get<double>())
+                bad("not below exclusiveMaximum");
+            if (s.contains("multipleOf") &&
+                std::fmod(x, s["multipleOf"].get<double>()) != 0.0)
+                bad("not a multiple");
+        }
+        if (v.is_array()) {
+            if (s.contains("minItems") && v.size() < s["minItems"].get<std::size_t>())
+                bad("too few items");
+            if (s.contains("maxItems") && v.size() > s["maxItems"].get<std::size_t>())
+                bad("too many items");
+            if (s.contains("items"))
+                for (std::size_t i = 0; i < v.size(); ++i)
+                    check(root, s["items"], v[i], at + "/" + std::to_string(i), out);
+        }
+        if (v.is_object()) {
+            if (s.contains("required"))
+                for (const json& k : s["required"])
+                    if (!v.contains(k.get<std::string>()))
+                        bad("missing " + k.dump());
+            for (const auto& [key, value] : v.items()) {
+                if (s.contains("properties") && s["properties"].contains(key))
+                    check(root, s["properties"][key], value, at + "/" + key, out);
+                else if (s.contains("additionalProperties") &&
+                         s["additionalProperties"] == false)
+                    bad("unexpected " + key);
+            }
+        }
+        if (s.contains("anyOf") &&
+            std::none_of(s["anyOf"].begin(), s["anyOf"].end(),
+                         [&](const json& sub) { return valid(root, sub, v); }))
+            bad("matches none of anyOf");
+        if (s.contains("not") && valid(root, s["not"], v))
+            bad("matches \"not\"");
+        if (s.contains("if") && valid(root, s["if"], v) && s.contains("then"))
+            check(root, s["then"], v, at, out);
+    }
+
+    std::map<std::string, json> m_files;  // before m_root: load() fills it
+    const json& m_root;
+};
+
+std::string joined(const std::vector<std::string>& lines) {
+    std::string s;
+    for (const std::string& l : lines)
+        s += l + "\n";
+    return s;
+}
+
+// ---- Reading ----------------------------------------------------------------------
+
+TEST(JobJson, Defaults) {
+    const JobSpec job = job_from_json(minimal_job());
+    const JobSpec d;
+    EXPECT_EQ(job.scene.name, "lit floor");
+    EXPECT_EQ(job.scene.surfaces.size(), 2u);
+    EXPECT_EQ(job.mesh_type, MeshType::kUniform);
+    EXPECT_EQ(job.max_edge, 0.0) << "neither mesh size given: the mesher's default";
+    EXPECT_EQ(job.target_elements, 0);
+    EXPECT_EQ(job.degree, 1);
+    EXPECT_EQ(job.method, Method::kCollocation);
+    EXPECT_EQ(job.form_factors.kernel, FormFactorKernel::kHemicube);
+    EXPECT_EQ(job.form_factors.resolution, 100);
+    EXPECT_EQ(job.form_factors.rotation, HemicubeRotation::kRandom);
+    EXPECT_EQ(job.form_factors.cells, CellFormFactors::kExact);
+    EXPECT_EQ(job.form_factors.threads, 0);
+    EXPECT_EQ(job.form_factors.seed, 1u);
+    EXPECT_EQ(job.precision, 0);
+    EXPECT_EQ(job.solver.kind, SolverKind::kAuto);
+    EXPECT_EQ(job.solver.tolerance, 1e-6);
+    EXPECT_EQ(job.solver.max_iterations, 10000);
+    EXPECT_EQ(job.seed, 1u);
+    // The engine's own defaults agree with the documented ones.
+    EXPECT_EQ(d.degree, job.degree);
+    EXPECT_EQ(d.form_factors.resolution, job.form_factors.resolution);
+    EXPECT_EQ(d.solver.tolerance, job.solver.tolerance);
+    EXPECT_EQ(d.solver.max_iterations, job.solver.max_iterations);
+    EXPECT_EQ(d.seed, job.seed);
+
+    // Empty blocks are the same as absent ones.
+    json j = minimal_job();
+    for (const char* block : {"mesh", "basis", "hemicube", "solver"})
+        j[block] = json::object();
+    const JobSpec e = job_from_json(j);
+    EXPECT_EQ(e.degree, 1);
+    EXPECT_EQ(e.form_factors.resolution, 100);
+    EXPECT_EQ(e.solver.max_iterations, 10000);
+}
+
+TEST(JobJson, ReadsEveryField) {
+    const JobSpec job = job_from_json(full_job());
+    EXPECT_EQ(job.scene.name, "lit floor");
+    EXPECT_EQ(job.max_edge, 0.25);
+    EXPECT_EQ(job.target_elements, 0);
+    EXPECT_EQ(job.degree, 3);
+    EXPECT_EQ(job.method, Method::kGalerkin);
+    EXPECT_EQ(job.form_factors.resolution, 314);
+    EXPECT_EQ(job.form_factors.rotation, HemicubeRotation::kNone);
+    EXPECT_EQ(job.form_factors.cells, CellFormFactors::kMidpoint);
+    EXPECT_EQ(job.form_factors.kernel, FormFactorKernel::kAnalytic);
+    EXPECT_EQ(job.precision, 7);
+    EXPECT_EQ(job.solver.kind, SolverKind::kBiCGStab);
+    EXPECT_EQ(job.solver.tolerance, 1e-9);
+    EXPECT_EQ(job.solver.max_iterations, 250);
+    EXPECT_EQ(job.form_factors.threads, 3);
+    EXPECT_EQ(job.seed, 123456789u);
+    EXPECT_EQ(job.form_factors.seed, 123456789u) << "one seed drives the rotations";
+
+    const JobSpec t = job_from_json(with(minimal_job(), "/mesh/target_elements", 5000));
+    EXPECT_EQ(t.target_elements, 5000);
+    EXPECT_EQ(t.max_edge, 0.0);
+
+    const std::map<std::string, SolverKind> kinds = {
+        {"auto", SolverKind::kAuto},
+        {"gauss-seidel", SolverKind::kGaussSeidel},
+        {"mass-iteration", SolverKind::kMassIteration},
+        {"bicgstab", SolverKind::kBiCGStab}};
+    for (const auto& [name, kind] : kinds)
+        EXPECT_EQ(job_from_json(with(minimal_job(), "/solver/kind", name)).solver.kind,
+                  kind)
+            << name;
+    EXPECT_EQ(job_from_json(with(minimal_job(), "/form_factors", "hemicube"))
+                  .form_factors.kernel,
+              FormFactorKernel::kHemicube);
+}
+
+TEST(JobJson, AcceptsIntegralFloatsAndRangeEnds) {
+    json j = minimal_job();
+    j["basis"]["degree"] = 2.0;
+    j["seed"] = 9007199254740991.0;  // 2^53 − 1
+    j["hemicube"]["resolution"] = 2048;
+    j["solver"]["max_iterations"] = 10000000;
+    j["threads"] = 1024;
+    const JobSpec job = job_from_json(j);
+    EXPECT_EQ(job.degree, 2);
+    EXPECT_EQ(job.seed, 9007199254740991u);
+    EXPECT_EQ(job.form_factors.resolution, 2048);
+    EXPECT_EQ(job.solver.max_iterations, 10000000);
+    EXPECT_EQ(job.form_factors.threads, 1024);
+
+    j = minimal_job();
+    j["seed"] = 0;
+    j["hemicube"]["resolution"] = 2;
+    j["basis"]["degree"] = 0;
+    j["solver"]["tolerance"] = 0.999;
+    EXPECT_EQ(job_from_json(j).seed, 0u);
+}
+
+TEST(JobJson, RejectsOutOfRangeValues) {
+    const json base = minimal_job();
+    expect_rejected(with(base, "/basis/degree", 4), "/basis/degree",
+                    "4 is not in [0, 3]");
+    expect_rejected(with(base, "/basis/degree", -1), "/basis/degree",
+                    "-1 is not in [0, 3]");
+    expect_rejected(with(base, "/hemicube/resolution", 101), "/hemicube/resolution",
+                    "101 is not an even number in [2, 2048]");
+    expect_rejected(with(base, "/hemicube/resolution", 0), "/hemicube/resolution",
+                    "0 is not an even number in [2, 2048]");
+    expect_rejected(with(base, "/hemicube/resolution", 2050), "/hemicube/resolution",
+                    "2050 is not an even number in [2, 2048]");
+    expect_rejected(with(base, "/hemicube/rotation", "spin"), "/hemicube/rotation",
+                    "\"spin\" is not one of \"random\", \"none\"");
+    expect_rejected(with(base, "/hemicube/cells", "corner"), "/hemicube/cells",
+                    "\"corner\" is not one of \"exact\", \"midpoint\"");
+    expect_rejected(with(base, "/method", "monte-carlo"), "/method",
+                    "\"monte-carlo\" is not one of \"collocation\", \"galerkin\"");
+    expect_rejected(with(base, "/form_factors", "ray-traced"), "/form_factors",
+                    "\"ray-traced\" is not one of \"hemicube\", \"analytic\"");
+    expect_rejected(with(base, "/solver/kind", "jacobi"), "/solver/kind",
+                    "\"jacobi\" is not one of \"auto\", \"gauss-seidel\", "
+                    "\"mass-iteration\", \"bicgstab\"");
+    expect_rejected(with(base, "/solver/tolerance", 0), "/solver/tolerance",
+                    "0 is not in (0, 1)");
+    expect_rejected(with(base, "/solver/tolerance", 1.0), "/solver/tolerance",
+                    "1.0 is not in (0, 1)");
+    expect_rejected(with(base, "/solver/tolerance", -1e-6), "/solver/tolerance",
+                    "is not in (0, 1)");
+    expect_rejected(with(base, "/solver/max_iterations", 0), "/solver/max_iterations",
+                    "0 is not in [1, 10000000]");
+    expect_rejected(with(base, "/solver/max_iterations", 10000001),
+                    "/solver/max_iterations", "10000001 is not in [1, 10000000]");
+    expect_rejected(with(base, "/mesh/max_edge", 0), "/mesh/max_edge",
+                    "0 is not a positive number");
+    expect_rejected(with(base, "/mesh/max_edge", -0.5), "/mesh/max_edge",
+                    "-0.5 is not a positive number");
+    expect_rejected(with(base, "/mesh/target_elements", 0), "/mesh/target_elements",
+                    "0 is not in [1, 50000000]");
+    expect_rejected(with(base, "/mesh/type", "discontinuity"), "/mesh/type",
+                    "discontinuity meshing is not supported yet");
+    expect_rejected(with(base, "/mesh/type", "adaptive"), "/mesh/type",
+                    "\"adaptive\" is not one of \"uniform\"");
+    expect_rejected(with(base, "/threads", -1), "/threads", "-1 is not in [0, 1024]");
+    expect_rejected(with(base, "/threads", 1025), "/threads", "1025 is not in [0, 1024]");
+    expect_rejected(with(base, "/seed", -1), "/seed",
+                    "-1 is not in [0, 9007199254740991]");
+    expect_rejected(with(base, "/seed", 9007199254740992u), "/seed",
+                    "9007199254740992 is not in [0, 9007199254740991]");
+    expect_rejected(with(base, "/seed", std::numeric_limits<std::uint64_t>::max()),
+                    "/seed", "18446744073709551615 is out of range");
+    expect_rejected(with(base, "/seed", 1e300), "/seed", "is out of range");
+    json g = with(base, "/method", "galerkin");
+    expect_rejected(with(g, "/precision", 0), "/precision", "0 is not in [1, 20]");
+    expect_rejected(with(g, "/precision", 21), "/precision", "21 is not in [1, 20]");
+}
+
+TEST(JobJson, RejectsBothMeshSizes) {
+    json j = minimal_job();
+    j["mesh"] = {{"max_edge", 0.1}, {"target_elements", 1000}};
+    expect_rejected(j, "/mesh",
+                    "give at most one of \"max_edge\" and \"target_elements\"");
+}
+
+TEST(JobJson, PrecisionOnlyForGalerkin) {
+    expect_rejected(with(minimal_job(), "/precision", 4), "/precision",
+                    "precision applies only to method \"galerkin\"");
+    json j = with(minimal_job(), "/precision", 4);
+    j["method"] = "collocation";
+    expect_rejected(j, "/precision", "only to method \"galerkin\"");
+    j["method"] = "galerkin";
+    EXPECT_EQ(job_from_json(j).precision, 4);
+}
+
+TEST(JobJson, RejectsUnknownFields) {
+    expect_rejected(with(minimal_job(), "/colour", "red"), "/colour",
+                    "unknown field \"colour\"");
+    expect_rejected(with(minimal_job(), "/error", {{"reference", "auto"}}), "/error",
+                    "unknown field \"error\" (error measurement against a reference is "
+                    "not supported yet)");
+    expect_rejected(with(minimal_job(), "/hemicube/size", 100), "/hemicube/size",
+                    "unknown field \"size\"");
+    expect_rejected(with(minimal_job(), "/solver/omega", 1.5), "/solver/omega",
+                    "unknown field \"omega\"");
+    expect_rejected(with(minimal_job(), "/basis/kind", "lagrange"), "/basis/kind",
+                    "unknown field \"kind\"");
+    expect_rejected(with(minimal_job(), "/mesh/min_edge", 0.1), "/mesh/min_edge",
+                    "unknown field \"min_edge\"");
+    // The reason for "error" is only for the top-level block.
+    expect_rejected(with(minimal_job(), "/solver/error", 1), "/solver/error",
+                    "unknown field \"error\"");
+    json j = minimal_job();
+    j["a/b~c"] = 1;
+    expect_rejected(j, "/a~1b~0c", "unknown field \"a/b~c\"");
+}
+
+TEST(JobJson, RejectsWrongTypes) {
+    expect_rejected(json::array(), "", "expected an object, got array of 0");
+    expect_rejected(json("cornell"), "", "expected an object, got string");
+    expect_rejected(json::object(), "", "missing required field \"scene\"");
+    const json base = minimal_job();
+    expect_rejected(with(base, "/scene", 5), "/scene",
+                    "expected a built-in scene name or a scene object, got number");
+    expect_rejected(with(base, "/scene", json::array()), "/scene",
+                    "expected a built-in scene name or a scene object, got array of 0");
+    expect_rejected(with(base, "/mesh", 0.1), "/mesh", "expected an object, got number");
+    expect_rejected(with(base, "/mesh/max_edge", "0.1"), "/mesh/max_edge",
+                    "expected a number, got string");
+    expect_rejected(with(base, "/mesh/target_elements", 100.5), "/mesh/target_elements",
+                    "expected an integer, got 100.5");
+    expect_rejected(with(base, "/mesh/type", nullptr), "/mesh/type",
+                    "expected a string, got null");
+    expect_rejected(with(base, "/basis", 1), "/basis", "expected an object, got number");
+    expect_rejected(with(base, "/basis/degree", "1"), "/basis/degree",
+                    "expected an integer, got string");
+    expect_rejected(with(base, "/basis/degree", 1.5), "/basis/degree",
+                    "expected an integer, got 1.5");
+    expect_rejected(with(base, "/method", true), "/method",
+                    "expected a string, got boolean");
+    expect_rejected(with(base, "/hemicube", "fine"), "/hemicube",
+                    "expected an object, got string");
+    expect_rejected(with(base, "/hemicube/resolution", "100"), "/hemicube/resolution",
+                    "expected an integer, got string");
+    expect_rejected(with(base, "/hemicube/rotation", false), "/hemicube/rotation",
+                    "expected a string, got boolean");
+    expect_rejected(with(base, "/form_factors", {{"kernel", "analytic"}}),
+                    "/form_factors", "expected a string, got object");
+    expect_rejected(with(base, "/solver", json::array({1})), "/solver",
+                    "expected an object, got array of 1");
+    expect_rejected(with(base, "/solver/tolerance", "1e-6"), "/solver/tolerance",
+                    "expected a number, got string");
+    expect_rejected(with(base, "/solver/max_iterations", 1e4 + 0.5),
+                    "/solver/max_iterations", "expected an integer, got 10000.5");
+    expect_rejected(with(base, "/threads", "4"), "/threads",
+                    "expected an integer, got string");
+    expect_rejected(with(base, "/seed", true), "/seed",
+                    "expected an integer, got boolean");
+    expect_rejected(with(base, "/seed", 1.5), "/seed", "expected an integer, got 1.5");
+    json g = with(base, "/method", "galerkin");
+    expect_rejected(with(g, "/precision", "4"), "/precision",
+                    "expected an integer, got string");
+}
+
+TEST(JobJson, SceneNameMustBeBuiltin) {
+    expect_rejected(with(minimal_job(), "/scene", "no-such-scene"), "/scene",
+                    "\"no-such-scene\" is not a built-in scene (built-in scenes: ");
+    // A path to an existing scene file is refused: a job never opens files.
+    const std::string file = kSchema + "/examples/valid-minimal.json";
+    ASSERT_TRUE(fs::exists(file));
+    expect_rejected(with(minimal_job(), "/scene", file), "/scene",
+                    "a job cannot name a file: give the scene inline");
+    try {
+        job_from_json(with(minimal_job(), "/scene", "nope"));
+    } catch (const InputError& e) {
+        for (const BuiltinSceneInfo& info : builtin_scenes())
+            EXPECT_NE(e.reason().find(info.name), std::string::npos)
+                << e.reason() << "\nmissing: " << info.name;
+    }
+}
+
+TEST(JobJson, ResolvesBuiltinNames) {
+    if (builtin_scenes().empty())
+        GTEST_SKIP() << "no built-in scenes registered";
+    for (const BuiltinSceneInfo& info : builtin_scenes()) {
+        const JobSpec job = job_from_json(with(minimal_job(), "/scene", info.name));
+        EXPECT_TRUE(job.scene == builtin_scene(info.name)) << info.name;
+    }
+}
+
+TEST(JobJson, InlineSceneErrorsArePrefixed) {
+    const json base = minimal_job();
+    expect_rejected(with(base, "/scene/surfaces/0/reflectance/1", 1.2),
+                    "/scene/surfaces/0/reflectance/1", "1.2 is not in [0, 1)");
+    expect_rejected(with(base, "/scene/surfaces/0/colour", "red"),
+                    "/scene/surfaces/0/colour", "unknown field \"colour\"");
+    expect_rejected(with(base, "/scene/surfaces/0/vertices/2", "up"),
+                    "/scene/surfaces/0/vertices/2", "expected an array of 3 numbers");
+    expect_rejected(with(base, "/scene/surfaces", json::array()), "/scene/surfaces",
+                    "the scene has no surfaces");
+    expect_rejected(with(minimal_job(), "/scene", json::object()), "/scene",
+                    "missing required field \"surfaces\"");
+    json j = base;
+    j["scene"]["surfaces"][0]["vertices"] = {
+        {0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0.5, 1.5, 0.1}, {0, 1, 0}};
+    expect_rejected(j, "/scene/surfaces/0/vertices/3", "vertex 3 lies 0.0");
+}
+
+TEST(JobJson, ReturnsSceneWarnings) {
+    json j = minimal_job();
+    j["scene"]["surfaces"][1].erase("emission");
+    std::vector<std::string> warnings;
+    job_from_json(j, &warnings);
+    ASSERT_EQ(warnings.size(), 1u);
+    EXPECT_EQ(warnings[0],
+              "/scene/surfaces: no surface emits light: every radiosity is zero");
+
+    warnings.clear();
+    job_from_json(minimal_job(), &warnings);
+    EXPECT_TRUE(warnings.empty()) << joined(warnings);
+    EXPECT_NO_THROW(job_from_json(j, nullptr));
+}
+
+TEST(JobJson, CheapFieldsAreCheckedBeforeTheScene) {
+    // Both the scene and the degree are bad: the degree is reported.
+    json j = with(minimal_job(), "/scene/surfaces/0/reflectance/0", 2.0);
+    j["basis"]["degree"] = 9;
+    expect_rejected(j, "/basis/degree", "9 is not in [0, 3]");
+}
+
+// ---- Writing the normalised job ---------------------------------------------------
+
+TEST(JobJson, RoundTrips) {
+    const JobSpec a = job_from_json(full_job());
+    const json written = job_to_json(a);
+    const JobSpec b = job_from_json(json::parse(written.dump()));
+    EXPECT_TRUE(a.scene == b.scene);
+    EXPECT_EQ(b.mesh_type, a.mesh_type);
+    EXPECT_EQ(b.max_edge, a.max_edge);
+    EXPECT_EQ(b.target_elements, a.target_elements);
+    EXPECT_EQ(b.degree, a.degree);
+    EXPECT_EQ(b.method, a.method);
+    EXPECT_EQ(b.form_factors.kernel, a.form_factors.kernel);
+    EXPECT_EQ(b.form_factors.resolution, a.form_factors.resolution);
+    EXPECT_EQ(b.form_factors.rotation, a.form_factors.rotation);
+    EXPECT_EQ(b.form_factors.cells, a.form_factors.cells);
+    EXPECT_EQ(b.form_factors.threads, a.form_factors.threads);
+    EXPECT_EQ(b.form_factors.seed, a.form_factors.seed);
+    EXPECT_EQ(b.precision, a.precision);
+    EXPECT_EQ(b.solver.kind, a.solver.kind);
+    EXPECT_EQ(b.solver.tolerance, a.solver.tolerance);
+    EXPECT_EQ(b.solver.max_iterations, a.solver.max_iterations);
+    EXPECT_EQ(b.seed, a.seed);
+    EXPECT_EQ(job_to_json(b), written) << written.dump(2);
+
+    // A built-in scene is written inline and reads back equal.
+    if (!builtin_scenes().empty()) {
+        const std::string name = builtin_scenes().front().name;
+        const JobSpec c = job_from_json(with(minimal_job(), "/scene", name));
+        const json cw = job_to_json(c);
+        EXPECT_TRUE(cw["scene"].is_object());
+        EXPECT_TRUE(job_from_json(cw).scene == c.scene) << name;
+    }
+
+    // target_elements instead of max_edge.
+    const JobSpec t = job_from_json(with(minimal_job(), "/mesh/target_elements", 77));
+    const json tw = job_to_json(t);
+    EXPECT_EQ(tw["mesh"], json({{"type", "uniform"}, {"target_elements", 77}}));
+    EXPECT_EQ(job_from_json(tw).target_elements, 77);
+}
+
+TEST(JobJson, WritesEveryDefault) {
+    const json w = job_to_json(job_from_json(minimal_job()));
+    const json expected = {
+        {"scene", scene_to_json(scene_from_json(lit_floor()))},
+        {"mesh", {{"type", "uniform"}}},
+        {"basis", {{"degree", 1}}},
+        {"method", "collocation"},
+        {"hemicube", {{"resolution", 100}, {"rotation", "random"}, {"cells", "exact"}}},
+        {"form_factors", "hemicube"},
+        {"solver", {{"kind", "auto"}, {"tolerance", 1e-6}, {"max_iterations", 10000}}},
+        {"threads", 0},
+        {"seed", 1}};
+    EXPECT_EQ(w, expected) << w.dump(2);
+    EXPECT_FALSE(w.contains("precision")) << "collocation has no precision";
+    EXPECT_EQ(job_to_json(job_from_json(w)), w) << "normalising is idempotent";
+}
+
+TEST(JobJson, ResolvesDefaultGalerkinPrecision) {
+    const int expected[] = {1, 1, 4, 4};  // [TM93, §5.3]
+    for (int p = 0; p <= 3; ++p) {
+        json j = with(minimal_job(), "/method", "galerkin");
+        j["basis"]["degree"] = p;
+        const JobSpec job = job_from_json(j);
+        EXPECT_EQ(job.precision, 0) << "absent: the engine's default";
+        const json w = job_to_json(job);
+        EXPECT_EQ(w["precision"], expected[p]) << "p=" << p;
+        EXPECT_EQ(job_from_json(w).precision, expected[p]) << "p=" << p;
+    }
+    // A precision set on a collocation JobSpec is not written (it would be rejected).
+    JobSpec c = job_from_json(minimal_job());
+    c.precision = 5;
+    EXPECT_FALSE(job_to_json(c).contains("precision"));
+    EXPECT_NO_THROW(job_from_json(job_to_json(c)));
+}
+
+TEST(JobJson, WrittenJobsMatchTheSchema) {
+    MiniValidator v("job.schema.json");
+    for (const json& j :
+         {minimal_job(), full_job(), with(minimal_job(), "/mesh/target_elements", 10)}) {
+        EXPECT_TRUE(v.errors(j).empty()) << joined(v.errors(j));
+        const json w = job_to_json(job_from_json(j));
+        EXPECT_TRUE(v.errors(w).empty()) << joined(v.errors(w)) << w.dump(2);
+    }
+    // The validator does reject what the reader rejects.
+    EXPECT_FALSE(v.errors(with(minimal_job(), "/precision", 4)).empty());
+    EXPECT_FALSE(v.errors(with(minimal_job(), "/hemicube/resolution", 101)).empty());
+    EXPECT_FALSE(v.errors(with(minimal_job(), "/scene/surfaces/0/x", 1)).empty());
+}
+
+TEST(JobJson, SchemaDefaultsMatchTheReader) {
+    const json schema = load_json(kSchema + "/job.schema.json");
+    const json w = job_to_json(job_from_json(minimal_job()));
+    const json& props = schema["properties"];
+    for (const char* block : {"mesh", "basis", "hemicube", "solver"}) {
+        EXPECT_EQ(props[block]["default"], w[block]) << block;
+        for (const auto& [key, sub] : props[block]["properties"].items()) {
+            if (sub.contains("default")) {
+                EXPECT_EQ(sub["default"], w[block][key]) << block << "/" << key;
+            }
+        }
+    }
+    for (const char* field : {"method", "form_factors", "threads", "seed"})
+        EXPECT_EQ(props[field]["default"], w[field]) << field;
+    EXPECT_EQ(schema["required"], json({"scene"}));
+    EXPECT_EQ(schema["additionalProperties"], false);
+}
+
+TEST(JobJson, SchemaListsTheBuiltinScenes) {
+    const json schema = load_json(kSchema + "/job.schema.json");
+    const json& names = schema["properties"]["scene"]["anyOf"][0]["enum"];
+    std::set<std::string> in_schema, builtin;
+    for (const json& n : names)
+        in_schema.insert(n.get<std::string>());
+    for (const BuiltinSceneInfo& info : builtin_scenes())
+        builtin.insert(info.name);
+    EXPECT_EQ(in_schema, builtin);
+}
+
+// ---- Results ----------------------------------------------------------------------
+
+// A hand-made result on a real mesh of `plates`; the numbers are arbitrary.
+Result sample_result(int degree) {
+    Result r;
+    const Scene scene = builtin_scene("plates");
+    UniformMeshOptions options;
+    options.degree = degree;
+    options.target_elements = 40;
+    r.mesh = uniform_mesh(scene, options);
+    r.scene_name = scene.name;
+    r.method = Method::kGalerkin;
+    r.degree = degree;
+    r.precision = 4;
+    for (std::size_t i = 0; i < r.mesh.nodes.size(); ++i) {
+        const Node& n = r.mesh.nodes[i];
+        const double b = 0.5 + 0.01 * static_cast<double>(i);
+        r.nodes.push_back({n.position, n.surface, {b, 2 * b, 3 * b}});
+    }
+    r.counts = {static_cast<std::int64_t>(r.mesh.elements.size()),
+                static_cast<std::int64_t>(r.mesh.nodes.size()), 120, 3456, 41472};
+    r.timings = {0.001, 0.25, 0.002, 0.003, 0.256};
+    ChannelReport c;
+    c.solver = "gauss-seidel";
+    c.converged = true;
+    c.reason = "converged";
+    c.iterations = 3;
+    c.residual = 1e-8;
+    c.history = {0.1, 1e-4, 1e-8};
+    c.attempts = {"gauss-seidel: converged"};
+    r.solver.name = "gauss-seidel";
+    r.solver.converged = true;
+    r.solver.iterations = 3;
+    r.solver.residual = 1e-8;
+    r.solver.channels = {c, c, c};
+    r.energy = {{1, 2, 3}, {0.5, 1, 1.5}, {0.5, 1, 1.5}, {1e-12, 0, 2e-12}};
+    r.warnings = {"a warning"};
+    return r;
+}
+
+TEST(JobJson, ResultHasEveryKey) {
+    for (int degree = 0; degree <= 3; ++degree) {
+        SCOPED_TRACE("degree " + std::to_string(degree));
+        const Result r = sample_result(degree);
+        const json j = result_to_json(r);
+        const std::size_t n = r.nodes.size(), m = r.mesh.elements.size();
+        ASSERT_GT(n, 0u);
+        ASSERT_GT(m, 0u);
+        EXPECT_EQ(j["scene"], r.scene_name);
+        EXPECT_EQ(j["method"], "galerkin");
+        EXPECT_EQ(j["degree"], degree);
+        EXPECT_EQ(j["precision"], 4);
+
+        EXPECT_EQ(j["nodes"]["position"].size(), n);
+        EXPECT_EQ(j["nodes"]["surface"].size(), n);
+        EXPECT_EQ(j["nodes"]["radiosity"].size(), n);
+        EXPECT_EQ(j["nodes"]["position"][n - 1],
+                  json({r.nodes[n - 1].position.x, r.nodes[n - 1].position.y,
+                        r.nodes[n - 1].position.z}));
+        EXPECT_EQ(j["nodes"]["surface"][n - 1], r.nodes[n - 1].surface);
+        EXPECT_EQ(j["nodes"]["radiosity"][1], json(r.nodes[1].radiosity));
+
+        const json& el = j["elements"];
+        EXPECT_EQ(el["degree"], degree);
+        EXPECT_EQ(el["max_edge"], r.mesh.max_edge);
+        EXPECT_EQ(el["surface"].size(), m);
+        EXPECT_EQ(el["vertices"].size(), m);
+        EXPECT_EQ(el["vertices"][0].size(), 3u);
+        EXPECT_EQ(el["nodes"].size(), m);
+        for (std::size_t e = 0; e < m; ++e) {
+            ASSERT_EQ(el["nodes"][e].size(),
+                      static_cast<std::size_t>(nodes_per_element(degree)));
+            for (const json& id : el["nodes"][e])
+                EXPECT_LT(id.get<std::size_t>(), n);
+        }
+        EXPECT_EQ(el["surface"][m - 1], r.mesh.elements[m - 1].surface);
+
+        EXPECT_EQ(j["counts"], json({{"elements", m},
+                                     {"nodes", n},
+                                     {"hemicubes", 120},
+                                     {"k_nonzeros", 3456},
+                                     {"k_bytes", 41472}}));
+        EXPECT_EQ(j["timings"], json({{"mesh_s", 0.001},
+                                      {"form_factors_s", 0.25},
+                                      {"assembly_s", 0.002},
+                                      {"solve_s", 0.003},
+                                      {"total_s", 0.256}}));
+        const json& s = j["solver"];
+        EXPECT_EQ(s["name"], "gauss-seidel");
+        EXPECT_EQ(s["converged"], true);
+        EXPECT_EQ(s["iterations"], 3);
+        EXPECT_EQ(s["residual"], 1e-8);
+        ASSERT_EQ(s["channels"].size(), 3u);
+        EXPECT_EQ(s["channels"][2], json({{"solver", "gauss-seidel"},
+                                          {"converged", true},
+                                          {"reason", "converged"},
+                                          {"iterations", 3},
+                                          {"residual", 1e-8},
+                                          {"history", {0.1, 1e-4, 1e-8}},
+                                          {"attempts", {"gauss-seidel: converged"}}}));
+        EXPECT_EQ(j["energy"], json({{"emitted", {1.0, 2.0, 3.0}},
+                                     {"absorbed", {0.5, 1.0, 1.5}},
+                                     {"escaped", {0.5, 1.0, 1.5}},
+                                     {"imbalance", {1e-12, 0.0, 2e-12}}}));
+        EXPECT_EQ(j["warnings"], json({"a warning"}));
+
+        MiniValidator v("result.schema.json");
+        EXPECT_TRUE(v.errors(j).empty()) << joined(v.errors(j));
+    }
+}
+
+TEST(JobJson, ResultWithoutMesh) {
+    const Result r = sample_result(1);
+    const json j = result_to_json(r, false);
+    EXPECT_FALSE(j.contains("elements"));
+    EXPECT_FALSE(j["nodes"].contains("position"));
+    EXPECT_FALSE(j["nodes"].contains("surface"));
+    EXPECT_EQ(j["nodes"]["radiosity"].size(), r.nodes.size());
+    for (const char* key : {"scene", "method", "degree", "precision", "counts", "timings",
+                            "solver", "energy", "warnings"})
+        EXPECT_TRUE(j.contains(key)) << key;
+    MiniValidator v("result.schema.json");
+    EXPECT_TRUE(v.errors(j).empty()) << joined(v.errors(j));
+}
+
+TEST(JobJson, NonFiniteNumbersAreWrittenAsNull) {
+    Result r = sample_result(1);
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    const double inf = std::numeric_limits<double>::infinity();
+    r.solver.converged = false;
+    r.solver.residual = nan;
+    r.solver.channels[1].residual = inf;
+    r.solver.channels[1].history = {0.5, inf, nan};
+    r.solver.channels[1].reason = "not finite";
+    r.nodes[0].radiosity = {nan, 1.0, -inf};
+    r.energy.imbalance = {nan, nan, nan};
+    const json j = result_to_json(r);
+    EXPECT_TRUE(j["solver"]["residual"].is_null());
+    EXPECT_TRUE(j["solver"]["channels"][1]["residual"].is_null());
+    EXPECT_EQ(j["solver"]["channels"][1]["history"], json({0.5, nullptr, nullptr}));
+    EXPECT_EQ(j["nodes"]["radiosity"][0], json({nullptr, 1.0, nullptr}));
+    EXPECT_EQ(j["energy"]["imbalance"], json({nullptr, nullptr, nullptr}));
+    // The text is valid JSON and reads back the same.
+    const std::string text = j.dump();
+    EXPECT_EQ(text.find("NaN"), std::string::npos);
+    EXPECT_EQ(text.find("nan"), std::string::npos);
+    EXPECT_EQ(text.find("inf"), std::string::npos);
+    EXPECT_EQ(json::parse(text), j);
+    MiniValidator v("result.schema.json");
+    EXPECT_TRUE(v.errors(j).empty()) << joined(v.errors(j));
+}
+
+// ---- schema/examples/job-*.json ---------------------------------------------------
+
+// Every job-valid-*.json is accepted and every job-invalid-*.json is rejected at the
+// pointer listed here (each invalid example must be listed).
+TEST(JobJson, SchemaExamples) {
+    const std::map<std::string, std::string> expected_pointer = {
+        {"job-invalid-degree.json", "/basis/degree"},
+        {"job-invalid-error-block.json", "/error"},
+        {"job-invalid-geometry-non-planar.json", "/scene/surfaces/0/vertices/3"},
+        {"job-invalid-mesh-both.json", "/mesh"},
+        {"job-invalid-method.json", "/method"},
+        {"job-invalid-missing-scene.json", ""},
+        {"job-invalid-precision-collocation.json", "/precision"},
+        {"job-invalid-resolution-odd.json", "/hemicube/resolution"},
+        {"job-invalid-scene-file.json", "/scene"},
+        {"job-invalid-scene-reflectance.json", "/scene/surfaces/0/reflectance/1"},
+        {"job-invalid-seed.json", "/seed"},
+        {"job-invalid-tolerance.json", "/solver/tolerance"},
+        {"job-invalid-unknown-nested.json", "/hemicube/size"},
+        {"job-invalid-wrong-type.json", "/threads"},
+    };
+    std::vector<fs::path> files;
+    for (const fs::directory_entry& e : fs::directory_iterator(kSchema + "/examples"))
+        files.push_back(e.path());
+    std::sort(files.begin(), files.end());
+    MiniValidator v("job.schema.json");
+    int valid = 0, invalid = 0;
+    for (const fs::path& path : files) {
+        const std::string name = path.filename().string();
+        if (name.rfind("job-valid-", 0) == 0) {
+            ++valid;
+            const json j = load_json(path);
+            EXPECT_NO_THROW(job_from_json(j)) << name;
+            EXPECT_TRUE(v.errors(j).empty()) << name << "\n" << joined(v.errors(j));
+        } else if (name.rfind("job-invalid-", 0) == 0) {
+            ++invalid;
+            const auto it = expected_pointer.find(name);
+            if (it == expected_pointer.end()) {
+                ADD_FAILURE() << name << " has no expected pointer in this test";
+                continue;
+            }
+            const json j = load_json(path);
+            const bool geometry = name.rfind("job-invalid-geometry-", 0) == 0;
+            EXPECT_EQ(v.errors(j).empty(), geometry)
+                << name << ": the schema should " << (geometry ? "accept" : "reject")
+                << " it\n"
+                << joined(v.errors(j));
+            try {
+                job_from_json(j);
+                ADD_FAILURE() << name << " was accepted";
+            } catch (const InputError& e) {
+                EXPECT_EQ(e.pointer(), it->second) << name << ": " << e.what();
+            }
+        }
+    }
+    EXPECT_GE(valid, 3);
+    EXPECT_EQ(invalid, static_cast<int>(expected_pointer.size()));
+}
+
+}  // namespace
+}  // namespace femrad::io
