@@ -40,7 +40,7 @@ build: configure
 
 # Every test but the slow sweeps.
 test: build
-	cd $(BUILD_DIR) && ctest --output-on-failure -j$(JOBS) -LE slow
+	cd $(BUILD_DIR) && ctest --output-on-failure --timeout 600 -j$(JOBS) -LE slow
 
 # The slow sweeps alone.
 slow: build

@@ -7,6 +7,7 @@ add_library(femrad_engine STATIC
   src/hemicube.cpp
   src/image.cpp
   src/mesh.cpp
+  src/locate.cpp
   src/memory.cpp
   src/mesher.cpp
   src/quadrature.cpp

@@ -7,13 +7,15 @@ add_executable(engine_tests
   engine/basis_test.cpp
   engine/hemicube_test.cpp
   engine/image_test.cpp
+  engine/locate_test.cpp
   engine/mesher_test.cpp
   engine/quadrature_test.cpp
   engine/scene_test.cpp
   engine/scenes_test.cpp
   engine/solve_test.cpp
+  engine/solver_test.cpp
 )
-target_link_libraries(engine_tests PRIVATE femrad::engine PNG::PNG GTest::gtest_main
+target_link_libraries(engine_tests PRIVATE femrad::engine PNG::PNG Eigen3::Eigen GTest::gtest_main
                                            femrad_warnings)
 target_compile_definitions(engine_tests PRIVATE
   FEMRAD_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")

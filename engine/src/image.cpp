@@ -3,9 +3,10 @@
 //
 // Every pixel sample carries B̃(x) = Σ_i N_i(x) B_i [TM93, EQ 1] at the exact point x
 // seen, found by intersecting the sample's ray with the element's plane (camera) or by
-// point location in the surface's plane (orthographic view). Nothing is interpolated
-// in screen space, so higher-order elements show their own variation instead of a
-// Gouraud blend of nodal values, and the camera view is perspective-correct.
+// point location in the surface's plane (orthographic view; locate.hpp). Nothing is
+// interpolated in screen space, so higher-order elements show their own variation
+// instead of a Gouraud blend of nodal values, and the camera view is
+// perspective-correct.
 //
 // The camera rasterizer follows the hemicube's (hemicube.cpp): one-sided elements,
 // clipping against a near plane, homogeneous edge functions [OG97] with an exact
@@ -16,6 +17,7 @@
 
 #include <femrad/basis.hpp>
 #include <femrad/error.hpp>
+#include <femrad/locate.hpp>
 
 #include <ImfChannelList.h>
 #include <ImfFrameBuffer.h>
@@ -45,13 +47,6 @@ constexpr double kNearRelative = 1e-9;
 constexpr double kParallelSine = 1e-12;
 // Pixel rows rendered together by one task of the camera view.
 constexpr int kBandRows = 4;
-// Orthographic point location: a point with every barycentric coordinate ≥ −this is in
-// the element (pixel centres on shared edges and on the boundary within rounding).
-constexpr double kInsideTolerance = 1e-9;
-// Orthographic point-location grid: cells per element (about one element per cell),
-// and a cap on its side so that a huge mesh cannot ask for an enormous grid.
-constexpr double kCellsPerElement = 1.0;
-constexpr double kMaxGridSide = 4096.0;
 
 std::string format_double(double x) {
     std::ostringstream os;
@@ -285,156 +280,50 @@ Rgb radiosity_seen(const Mesh& mesh, const std::vector<NodeResult>& nodes,
 // ---------------------------------------------------------------------------------
 // Orthographic surface view
 
+// Throws unless `surface` has elements (before any other check of the view).
+void check_has_elements(const Mesh& mesh, int surface) {
+    for (const Element& e : mesh.elements)
+        if (e.surface == surface)
+            return;
+    throw InputError("image", "",
+                     "surface " + std::to_string(surface) + " has no elements");
+}
+
+// Pixel (x, y) shows B̃ at the plane point (u_min + (x + ½) du, v_max − (y + ½) dv) of
+// the locator's bounding box, found by point location (locate.hpp).
 Image orthographic(const Mesh& mesh, const std::vector<NodeResult>& nodes, int surface,
-                   int width, const std::vector<int>& elements, const Vec3& first_edge) {
+                   int width, const Vec3& u_axis) {
+    check_has_elements(mesh, surface);
     if (width < 1 || width > kMaxRenderSide)
         throw InputError("image", "",
                          "width " + std::to_string(width) + " is not in [1, " +
                              std::to_string(kMaxRenderSide) + "]");
     FEMRAD_CHECK_LT(surface, static_cast<int>(mesh.surface_normals.size()));
-    const Vec3 n = glm::normalize(mesh.surface_normals[surface]);
-    Vec3 u = first_edge - glm::dot(first_edge, n) * n;
-    FEMRAD_CHECK(glm::length(u) > 0.0);
-    u = glm::normalize(u);
-    // (u, v, n) is right-handed: the surface's front faces the viewer.
-    const Vec3 v = glm::cross(n, u);
-    const Vec3 origin = mesh.elements[elements.front()].vertices[0];
-
-    // Elements in the plane's coordinates, with their bounding boxes.
-    struct Flat {
-        int element;
-        double ax, ay;        // vertex 1
-        double inv[4];        // inverse of [v2 − v1, v3 − v1] (row-major)
-        double lo[2], hi[2];  // bounding box
-    };
-    std::vector<Flat> flat;
-    flat.reserve(elements.size());
-    double umin = std::numeric_limits<double>::infinity(), umax = -umin, vmin = umin,
-           vmax = -umin;
-    for (int e : elements) {
-        double q[3][2];
-        for (int k = 0; k < 3; ++k) {
-            const Vec3 d = mesh.elements[e].vertices[k] - origin;
-            q[k][0] = glm::dot(d, u);
-            q[k][1] = glm::dot(d, v);
-        }
-        Flat f;
-        f.element = e;
-        f.ax = q[0][0];
-        f.ay = q[0][1];
-        const double a = q[1][0] - q[0][0], b = q[2][0] - q[0][0];
-        const double c = q[1][1] - q[0][1], d = q[2][1] - q[0][1];
-        const double det = a * d - b * c;  // > 0: counter-clockwise about n
-        for (int k = 0; k < 2; ++k) {
-            f.lo[k] = std::min({q[0][k], q[1][k], q[2][k]});
-            f.hi[k] = std::max({q[0][k], q[1][k], q[2][k]});
-        }
-        umin = std::min(umin, f.lo[0]);
-        umax = std::max(umax, f.hi[0]);
-        vmin = std::min(vmin, f.lo[1]);
-        vmax = std::max(vmax, f.hi[1]);
-        if (!(det > 0.0))
-            continue;  // degenerate: covered by its neighbours
-        f.inv[0] = d / det;
-        f.inv[1] = -b / det;
-        f.inv[2] = -c / det;
-        f.inv[3] = a / det;
-        flat.push_back(f);
-    }
-    const double ext_u = umax - umin, ext_v = vmax - vmin;
+    const SurfaceLocator locator(mesh, surface, u_axis);
+    const double umin = locator.u_min(), vmax = locator.v_max();
+    const double ext_u = locator.u_max() - umin, ext_v = vmax - locator.v_min();
     FEMRAD_CHECK(ext_u > 0.0 && ext_v > 0.0);
     const double aspect = ext_v / ext_u;
     const int height = static_cast<int>(
         std::clamp(std::round(width * aspect), 1.0, static_cast<double>(kMaxRenderSide)));
     const double du = ext_u / width, dv = ext_v / height;
 
-    // Uniform grid of element bounding boxes, compressed (CSR): about one element per
-    // cell, cells roughly square.
-    const double cells =
-        std::max(1.0, kCellsPerElement * static_cast<double>(flat.size()));
-    const int gu = static_cast<int>(
-        std::clamp(std::ceil(std::sqrt(cells / aspect)), 1.0, kMaxGridSide));
-    const int gv = static_cast<int>(std::clamp(std::ceil(cells / gu), 1.0, kMaxGridSide));
-    const double cu = ext_u / gu, cv = ext_v / gv;
-    const double margin = kInsideTolerance * std::max(ext_u, ext_v);
-    auto cell_range = [&](double lo, double hi, double start, double size, int count) {
-        const int a = static_cast<int>(std::floor((lo - margin - start) / size));
-        const int b = static_cast<int>(std::floor((hi + margin - start) / size));
-        return std::pair{std::clamp(a, 0, count - 1), std::clamp(b, 0, count - 1)};
-    };
-    std::vector<int> offsets(static_cast<size_t>(gu) * gv + 1, 0), items;
-    for (int pass = 0; pass < 2; ++pass) {
-        std::vector<int> fill;
-        if (pass == 1) {
-            for (size_t i = 1; i < offsets.size(); ++i)
-                offsets[i] += offsets[i - 1];
-            items.resize(static_cast<size_t>(offsets.back()));
-            fill.assign(offsets.begin(), offsets.end() - 1);
-        }
-        for (int i = 0; i < static_cast<int>(flat.size()); ++i) {
-            const Flat& f = flat[i];
-            const auto [i0, i1] = cell_range(f.lo[0], f.hi[0], umin, cu, gu);
-            const auto [j0, j1] = cell_range(f.lo[1], f.hi[1], vmin, cv, gv);
-            for (int j = j0; j <= j1; ++j)
-                for (int ii = i0; ii <= i1; ++ii) {
-                    const size_t cell = static_cast<size_t>(j) * gu + ii;
-                    if (pass == 0)
-                        ++offsets[cell + 1];
-                    else
-                        items[static_cast<size_t>(fill[cell]++)] = i;
-                }
-        }
-    }
-
     Image image(width, height);
     tbb::parallel_for(tbb::blocked_range<int>(0, height), [&](const auto& rows) {
         for (int y = rows.begin(); y < rows.end(); ++y) {
             const double pv = vmax - (y + 0.5) * dv;
-            const int j =
-                std::clamp(static_cast<int>(std::floor((pv - vmin) / cv)), 0, gv - 1);
             for (int x = 0; x < width; ++x) {
                 const double pu = umin + (x + 0.5) * du;
-                const int i =
-                    std::clamp(static_cast<int>(std::floor((pu - umin) / cu)), 0, gu - 1);
-                // Point location: the candidate whose smallest barycentric coordinate
-                // is largest, if that is ≥ −kInsideTolerance.
-                const size_t cell = static_cast<size_t>(j) * gu + i;
-                int best = -1;
-                double best_min = -kInsideTolerance, best_L2 = 0.0, best_L3 = 0.0;
-                for (int k = offsets[cell]; k < offsets[cell + 1]; ++k) {
-                    const Flat& f = flat[items[k]];
-                    const double px = pu - f.ax, py = pv - f.ay;
-                    const double L2 = f.inv[0] * px + f.inv[1] * py;
-                    const double L3 = f.inv[2] * px + f.inv[3] * py;
-                    const double lmin = std::min({1.0 - L2 - L3, L2, L3});
-                    if (lmin >= best_min) {
-                        best = f.element;
-                        best_min = lmin;
-                        best_L2 = L2;
-                        best_L3 = L3;
-                    }
-                }
-                if (best < 0)
+                const auto location = locator.locate_plane(pu, pv);
+                if (!location)
                     continue;
-                const Rgb B =
-                    reconstruct(mesh, nodes, best, clamp_barycentric(best_L2, best_L3));
+                const Rgb B = reconstruct(mesh, nodes, location->element, location->bary);
                 for (int ch = 0; ch < 3; ++ch)
                     image.at(x, y, ch) = static_cast<float>(B[ch]);
             }
         }
     });
     return image;
-}
-
-std::vector<int> surface_elements(const Mesh& mesh, int surface) {
-    std::vector<int> out;
-    for (int e = 0; e < static_cast<int>(mesh.elements.size()); ++e)
-        if (mesh.elements[e].surface == surface)
-            out.push_back(e);
-    if (out.empty())
-        throw InputError("image", "",
-                         "surface " + std::to_string(surface) + " has no elements");
-    return out;
 }
 
 // sRGB transfer function (IEC 61966-2-1) of a linear value in [0, 1].
@@ -540,9 +429,8 @@ Image render_camera(const Mesh& mesh, const std::vector<NodeResult>& nodes,
 Image render_surface_orthographic(const Mesh& mesh, const std::vector<NodeResult>& nodes,
                                   int surface, int width) {
     FEMRAD_CHECK_EQ(nodes.size(), mesh.nodes.size());
-    const std::vector<int> elements = surface_elements(mesh, surface);
-    const auto& v = mesh.elements[elements.front()].vertices;
-    return orthographic(mesh, nodes, surface, width, elements, v[1] - v[0]);
+    // u along the first edge of the surface's first element: the locator's default.
+    return orthographic(mesh, nodes, surface, width, Vec3(0.0));
 }
 
 Image render_surface_orthographic(const Scene& scene, const Mesh& mesh,
@@ -551,9 +439,8 @@ Image render_surface_orthographic(const Scene& scene, const Mesh& mesh,
     FEMRAD_CHECK_EQ(nodes.size(), mesh.nodes.size());
     if (surface < 0 || surface >= static_cast<int>(scene.surfaces.size()))
         throw InputError("image", "", "no surface " + std::to_string(surface));
-    const std::vector<int> elements = surface_elements(mesh, surface);
     const auto& v = scene.surfaces[surface].vertices;
-    return orthographic(mesh, nodes, surface, width, elements, v[1] - v[0]);
+    return orthographic(mesh, nodes, surface, width, v[1] - v[0]);
 }
 
 int find_surface(const Scene& scene, const std::string& name) {
