@@ -16,6 +16,7 @@
 #include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <chrono>
 
 namespace femrad {
 namespace {
@@ -79,6 +80,7 @@ RadiositySystem assemble_collocation(const Scene& scene, const Mesh& mesh,
     const std::vector<FormFactorPoint> points = node_points(mesh);
     FormFactorRows rows = form_factor_rows(mesh, points, options, false, hooks);
     sys.hemicubes = static_cast<std::int64_t>(points.size());
+    const auto t0 = std::chrono::steady_clock::now();
 
     // Energy points: ∫ f dA ≈ Σ_e a_e Σ_k V_k f(x_k) over the nodes of each element.
     const auto V = reference_V(mesh.degree);
@@ -95,6 +97,8 @@ RadiositySystem assemble_collocation(const Scene& scene, const Mesh& mesh,
     }
     sys.F = to_csr(rows.basis);  // [TM93, EQ 7] K_ij = ρ_{s(i)} F_j(x_i)
     fill_surface_data(scene, mesh, sys, true);
+    sys.assembly_seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return sys;
 }
 
@@ -116,6 +120,7 @@ RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int prec
             points.push_back({mesh.point(e, q.bary), e});
     FormFactorRows rows = form_factor_rows(mesh, points, options, false, hooks);
     sys.hemicubes = static_cast<std::int64_t>(points.size());
+    const auto t0 = std::chrono::steady_clock::now();
 
     // N_k(x_g) for every local node k and Gauss point g.
     std::vector<double> Ng(static_cast<size_t>(n_g) * per);
@@ -222,6 +227,8 @@ RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int prec
             sys.E[c][i] = Vi * s.emission[c];
     }
     sys.A = to_csr(A_rows);
+    sys.assembly_seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return sys;
 }
 

@@ -112,16 +112,15 @@ Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& canc
     RadiositySystem sys = galerkin
                               ? assemble_galerkin(job.scene, mesh, precision, ff, hooks)
                               : assemble_collocation(job.scene, mesh, ff, hooks);
-    // Form factors dominate; the assembly proper is timed inside as part of them.
-    result.timings.form_factors_s = seconds_since(t);
+    // The rows (hemicubes) and the assembly after them, timed apart.
+    result.timings.assembly_s = sys.assembly_seconds;
+    result.timings.form_factors_s = seconds_since(t) - sys.assembly_seconds;
     progress.phase(Phase::kAssembly);
-    t = Clock::now();
     result.counts.elements = static_cast<std::int64_t>(mesh.elements.size());
     result.counts.nodes = static_cast<std::int64_t>(mesh.nodes.size());
     result.counts.hemicubes = sys.hemicubes;
     result.counts.k_nonzeros = static_cast<std::int64_t>(sys.F.val.size());
     result.counts.k_bytes = static_cast<std::int64_t>(sys.F.bytes() + sys.A.bytes());
-    result.timings.assembly_s = seconds_since(t);
     if (cancel.cancelled())
         throw Cancelled();
 

@@ -32,6 +32,7 @@ struct RadiositySystem {
     std::array<std::vector<double>, 3> E;    // per channel, per row [TM93, EQ 7 / 8]
     std::array<std::vector<double>, 3> rho;  // ρ_{s(i)} per channel, per row
     std::int64_t hemicubes = 0;
+    double assembly_seconds = 0.0;  // time spent after the form-factor rows were done
     std::vector<EnergyPoint> energy_points;
     // Collocation: the row of node i is the row at point i, so the irradiance at a node
     // is (F B)_i and energy point k belongs to node energy_node[k].
