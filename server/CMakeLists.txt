@@ -2,6 +2,7 @@
 # the service.
 add_library(femrad_io STATIC
   src/io/job_json.cpp
+  src/io/json_util.cpp
   src/io/mesh_json.cpp
   src/io/obj_import.cpp
   src/io/scene_json.cpp

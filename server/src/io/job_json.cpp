@@ -17,6 +17,8 @@
 #include "femrad/mesher.hpp"
 #include "femrad/quadrature.hpp"
 
+#include "json_util.hpp"
+
 namespace femrad::io {
 namespace {
 
@@ -63,20 +65,18 @@ int default_precision(int degree) {
     return degree >= 2 ? 4 : 1;
 }
 
+const detail::JsonReader kReader("job");
+
 [[noreturn]] void fail(const Pointer& p, const std::string& reason) {
-    throw InputError("job", p.to_string(), reason);
+    kReader.fail(p, reason);
 }
 
-// "string", "number", "array of 2", … for "expected …, got <what>".
 std::string what(const json& j) {
-    if (j.is_array())
-        return "array of " + std::to_string(j.size());
-    return j.type_name();
+    return detail::json_kind(j);
 }
 
 void require_object(const json& j, const Pointer& p) {
-    if (!j.is_object())
-        fail(p, "expected an object, got " + what(j));
+    kReader.require_object(j, p);
 }
 
 // Rejects any key of `obj` not in `allowed`. Fields planned for later versions get a
@@ -94,9 +94,7 @@ void check_fields(const json& obj, const Pointer& p,
 }
 
 std::string read_string(const json& j, const Pointer& p) {
-    if (!j.is_string())
-        fail(p, "expected a string, got " + what(j));
-    return j.get<std::string>();
+    return kReader.read_string(j, p);
 }
 
 template <typename T, std::size_t N>
@@ -112,12 +110,7 @@ T read_enum(const json& j, const Pointer& p, const Name<T> (&table)[N]) {
 }
 
 double read_number(const json& j, const Pointer& p) {
-    if (!j.is_number())
-        fail(p, "expected a number, got " + what(j));
-    const double x = j.get<double>();
-    if (!std::isfinite(x))
-        fail(p, "expected a finite number");
-    return x;
+    return kReader.read_number(j, p);
 }
 
 // An integer as JSON Schema counts one: any number with no fractional part.

@@ -14,31 +14,14 @@
 
 #include "femrad/error.hpp"
 
+#include "json_util.hpp"
+
 namespace femrad::io {
 namespace {
 
 // Reflectance of a face without a material (no usemtl, or its MTL is missing): a
 // mid grey, so an untextured model still shows interreflection.
 constexpr double kDefaultReflectance = 0.5;
-
-// The whole file, or InputError("scene", "", "cannot read <path>: <why>").
-std::string read_text_file(const std::string& path) {
-    const auto fail_read = [&](int err) {
-        throw InputError("scene", "", "cannot read " + path + ": " + std::strerror(err));
-    };
-    std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(path.c_str(), "rb"),
-                                                      &std::fclose);
-    if (!f)
-        fail_read(errno);
-    std::string text;
-    char buf[1 << 16];
-    std::size_t n;
-    while ((n = std::fread(buf, 1, sizeof buf, f.get())) > 0)
-        text.append(buf, n);
-    if (std::ferror(f.get()))
-        fail_read(errno);
-    return text;
-}
 
 // 1-based line numbers of the face statements tinyobjloader keeps ("f" with at least 3
 // vertex references), in file order, which is the order of its shapes' faces.
@@ -92,7 +75,7 @@ void add_warnings(const std::string& path, const std::string& text,
 }  // namespace
 
 Scene import_obj(const std::string& path, std::vector<SceneWarning>* warnings) {
-    const std::string text = read_text_file(path);
+    const std::string text = detail::read_text_file(path, "scene");
     std::string mtl_dir = std::filesystem::path(path).parent_path().string();
     if (mtl_dir.empty())
         mtl_dir = ".";

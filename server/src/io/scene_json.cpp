@@ -19,26 +19,26 @@
 #include "femrad/error.hpp"
 #include "femrad/io/obj_import.hpp"
 
+#include "json_util.hpp"
+
 namespace femrad::io {
 namespace {
 
 using nlohmann::json;
 using Pointer = json::json_pointer;
 
+const detail::JsonReader kReader("scene");
+
 [[noreturn]] void fail(const Pointer& p, const std::string& reason) {
-    throw InputError("scene", p.to_string(), reason);
+    kReader.fail(p, reason);
 }
 
-// "string", "number", "array of 2", … for "expected …, got <what>".
 std::string what(const json& j) {
-    if (j.is_array())
-        return "array of " + std::to_string(j.size());
-    return j.type_name();
+    return detail::json_kind(j);
 }
 
 void require_object(const json& j, const Pointer& p) {
-    if (!j.is_object())
-        fail(p, "expected an object, got " + what(j));
+    kReader.require_object(j, p);
 }
 
 // Rejects any key of `obj` not in `allowed` and checks that `required` keys exist.
@@ -54,15 +54,11 @@ void check_fields(const json& obj, const Pointer& p,
 }
 
 double read_number(const json& j, const Pointer& p) {
-    if (!j.is_number())
-        fail(p, "expected a number, got " + what(j));
-    return j.get<double>();
+    return kReader.read_number(j, p);
 }
 
 std::string read_string(const json& j, const Pointer& p) {
-    if (!j.is_string())
-        fail(p, "expected a string, got " + what(j));
-    return j.get<std::string>();
+    return kReader.read_string(j, p);
 }
 
 std::array<double, 3> read_triple(const json& j, const Pointer& p) {
@@ -145,23 +141,8 @@ json triple_to_json(double a, double b, double c) {
     return json::array({a, b, c});
 }
 
-// The whole file, or InputError("scene", "", "cannot read <path>: <why>").
 std::string read_text_file(const std::string& path) {
-    const auto fail_read = [&](int err) {
-        throw InputError("scene", "", "cannot read " + path + ": " + std::strerror(err));
-    };
-    std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(path.c_str(), "rb"),
-                                                      &std::fclose);
-    if (!f)
-        fail_read(errno);
-    std::string text;
-    char buf[1 << 16];
-    std::size_t n;
-    while ((n = std::fread(buf, 1, sizeof buf, f.get())) > 0)
-        text.append(buf, n);
-    if (std::ferror(f.get()))
-        fail_read(errno);
-    return text;
+    return detail::read_text_file(path, "scene");
 }
 
 json parse_json_text(const std::string& text, const std::string& path) {
