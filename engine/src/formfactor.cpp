@@ -39,7 +39,16 @@ struct Accumulator {
         value[i] += v;
     }
     void take(SparseRow& row) {
-        std::sort(touched.begin(), touched.end());
+        // Ascending indices: for a dense row a scan of the marks is cheaper than a sort
+        // (the crossover, one touched entry in 16, is a measured rule of thumb).
+        if (touched.size() * 16 > marked.size()) {
+            size_t k = 0;
+            for (size_t i = 0; i < marked.size(); ++i)
+                if (marked[i])
+                    touched[k++] = static_cast<int>(i);
+        } else {
+            std::sort(touched.begin(), touched.end());
+        }
         row.index.assign(touched.begin(), touched.end());
         row.value.resize(touched.size());
         for (size_t k = 0; k < touched.size(); ++k) {
