@@ -163,6 +163,13 @@ Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& canc
     //   escaped  = ∫ B̃ (1 − Σ_j F_j) dA, what leaves without reaching a surface.
     // ∫_s H dA is Σ_{i ∈ s} (F B)_i for Galerkin (Σ_i N_i = 1 [TM93, EQ 9]) and the
     // node quadrature Σ a_e V_k (F B)_k for collocation.
+    std::vector<double> surface_area(job.scene.surfaces.size());
+    for (size_t s = 0; s < surface_area.size(); ++s)
+        surface_area[s] = polygon_frame(job.scene.surfaces[s].vertices).area;
+    std::vector<Rgb> B_at_points(sys.energy_points.size());
+    for (size_t k = 0; k < B_at_points.size(); ++k)
+        B_at_points[k] = reconstruct(mesh, result.nodes, sys.energy_points[k].element,
+                                     sys.energy_points[k].bary);
     for (int c = 0; c < 3; ++c) {
         std::vector<double> FB(n, 0.0);
         for (size_t i = 0; i < n; ++i)
@@ -170,8 +177,7 @@ Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& canc
                 FB[i] += sys.F.val[k] * B[c][sys.F.col[k]];
         double emitted = 0.0, absorbed = 0.0, escaped = 0.0;
         for (size_t s = 0; s < job.scene.surfaces.size(); ++s)
-            emitted += job.scene.surfaces[s].emission[c] *
-                       polygon_frame(job.scene.surfaces[s].vertices).area;
+            emitted += job.scene.surfaces[s].emission[c] * surface_area[s];
         if (galerkin) {
             for (size_t i = 0; i < n; ++i)
                 absorbed +=
@@ -185,9 +191,9 @@ Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& canc
                 absorbed += p.weight * (1.0 - rho) * FB[sys.energy_node[k]];
             }
         }
-        for (const EnergyPoint& p : sys.energy_points)
-            escaped += p.weight * reconstruct(mesh, result.nodes, p.element, p.bary)[c] *
-                       (1.0 - p.row_sum);
+        for (size_t k = 0; k < sys.energy_points.size(); ++k)
+            escaped += sys.energy_points[k].weight * B_at_points[k][c] *
+                       (1.0 - sys.energy_points[k].row_sum);
         result.energy.emitted[c] = emitted;
         result.energy.absorbed[c] = absorbed;
         result.energy.escaped[c] = escaped;

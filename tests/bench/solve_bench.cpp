@@ -9,14 +9,9 @@
 
 namespace {
 
-void BM_Fig1Degree2(benchmark::State& state, femrad::Method method) {
-    femrad::JobSpec job;
-    job.scene = femrad::builtin_scene("fig1");
-    job.degree = 2;
-    job.max_edge = 0.18;  // 918 elements, 2,151 nodes
-    job.method = method;
-    job.precision = method == femrad::Method::kGalerkin ? 4 : 0;
-    job.form_factors.resolution = 100;
+// Runs `job` once per benchmark iteration and reports the last result's size, memory
+// and phase times as counters.
+femrad::Result run_job(benchmark::State& state, const femrad::JobSpec& job) {
     femrad::ProgressSink sink;
     femrad::Result last;
     for (auto _ : state) {
@@ -33,6 +28,18 @@ void BM_Fig1Degree2(benchmark::State& state, femrad::Method method) {
     state.counters["form_factors_s"] = last.timings.form_factors_s;
     state.counters["solve_s"] = last.timings.solve_s;
     state.counters["iterations"] = last.solver.iterations;
+    return last;
+}
+
+void BM_Fig1Degree2(benchmark::State& state, femrad::Method method) {
+    femrad::JobSpec job;
+    job.scene = femrad::builtin_scene("fig1");
+    job.degree = 2;
+    job.max_edge = 0.18;  // 918 elements, 2,151 nodes
+    job.method = method;
+    job.precision = method == femrad::Method::kGalerkin ? 4 : 0;
+    job.form_factors.resolution = 100;
+    run_job(state, job);
 }
 
 BENCHMARK_CAPTURE(BM_Fig1Degree2, collocation, femrad::Method::kCollocation)
@@ -44,10 +51,6 @@ BENCHMARK_CAPTURE(BM_Fig1Degree2, galerkin_p4, femrad::Method::kGalerkin)
     ->UseRealTime()
     ->Iterations(2);
 
-}  // namespace
-
-namespace {
-
 // A 10,000-node collocation job must fit in 2 GB: cornell at degree 2, h = 45 mm
 // (10,072 nodes), N = 100. Prints K's bytes and the process's peak resident memory.
 void BM_Cornell10kNodes(benchmark::State& state) {
@@ -56,18 +59,7 @@ void BM_Cornell10kNodes(benchmark::State& state) {
     job.degree = 2;
     job.max_edge = 45.0;
     job.form_factors.resolution = 100;
-    femrad::ProgressSink sink;
-    femrad::Result last;
-    for (auto _ : state) {
-        femrad::CancelToken cancel;
-        last = femrad::solve(job, sink, cancel);
-        benchmark::DoNotOptimize(last.nodes.data());
-    }
-    rusage usage{};
-    getrusage(RUSAGE_SELF, &usage);
-    state.counters["nodes"] = static_cast<double>(last.counts.nodes);
-    state.counters["k_MB"] = static_cast<double>(last.counts.k_bytes) / 1e6;
-    state.counters["peak_rss_MB"] = static_cast<double>(usage.ru_maxrss) / 1e3;
+    run_job(state, job);
 }
 BENCHMARK(BM_Cornell10kNodes)->Unit(benchmark::kSecond)->UseRealTime()->Iterations(1);
 
@@ -86,15 +78,8 @@ void BM_SolverNearRhoOne(benchmark::State& state) {
     job.solver.kind = static_cast<femrad::SolverKind>(state.range(1));
     job.solver.tolerance = 1e-9;
     job.solver.max_iterations = 100000;
-    femrad::ProgressSink sink;
-    femrad::Result last;
-    for (auto _ : state) {
-        femrad::CancelToken cancel;
-        last = femrad::solve(job, sink, cancel);
-    }
+    const femrad::Result last = run_job(state, job);
     state.SetLabel(last.solver.name + (last.solver.converged ? "" : " (not converged)"));
-    state.counters["iterations"] = last.solver.iterations;
-    state.counters["solve_s"] = last.timings.solve_s;
 }
 BENCHMARK(BM_SolverNearRhoOne)
     ->ArgsProduct({{900, 990, 999},
