@@ -330,6 +330,27 @@ std::int64_t uniform_element_count(const Scene& scene, double h) {
     return element_count(coarse_triangulation(scene), h);
 }
 
+namespace {
+
+// The edge length h a mesh is built with: max_edge, or the h whose element count is
+// closest to target_elements, or the default fraction of the scene's diagonal.
+double resolve_edge(const Scene& scene, const std::vector<CoarseSurface>& coarse,
+                    const UniformMeshOptions& options) {
+    if (options.target_elements > 0)
+        return edge_for_target(coarse, options.target_elements);
+    if (options.max_edge > 0.0)
+        return options.max_edge;
+    return kDefaultRelativeEdge * scene_diagonal(scene);
+}
+
+}  // namespace
+
+UniformMeshSize uniform_mesh_size(const Scene& scene, const UniformMeshOptions& options) {
+    const std::vector<CoarseSurface> coarse = coarse_triangulation(scene);
+    const double h = resolve_edge(scene, coarse, options);
+    return {h, element_count(coarse, h)};
+}
+
 Mesh uniform_mesh(const Scene& scene, const UniformMeshOptions& options) {
     if (options.degree < 0 || options.degree > kMaxDegree)
         throw InputError("job", "/basis/degree",
@@ -349,12 +370,7 @@ Mesh uniform_mesh(const Scene& scene, const UniformMeshOptions& options) {
         throw InputError("scene", "/surfaces", "the scene is empty");
 
     const std::vector<CoarseSurface> coarse = coarse_triangulation(scene);
-    double h = options.max_edge;
-    if (options.target_elements > 0)
-        h = edge_for_target(coarse, options.target_elements);
-    else if (h == 0.0)
-        h = kDefaultRelativeEdge * scene_diagonal(scene);
-
+    const double h = resolve_edge(scene, coarse, options);
     const std::int64_t count = element_count(coarse, h);
     if (count > options.max_elements)
         throw InputError("job", "/mesh/max_edge",

@@ -67,6 +67,46 @@ std::string to_string(Phase phase) {
     return "unknown";
 }
 
+JobEstimate estimate(const JobSpec& job, std::int64_t mesh_limit) {
+    check_job(job);
+    JobEstimate est;
+    UniformMeshOptions mo;
+    mo.degree = job.degree;
+    mo.max_edge = job.max_edge;
+    mo.target_elements = job.target_elements;
+    const bool galerkin = job.method == Method::kGalerkin;
+    const int precision = galerkin ? galerkin_precision(job) : 0;
+    const UniformMeshSize size = uniform_mesh_size(job.scene, mo);
+    est.elements = size.elements;
+    if (size.elements <= mesh_limit) {
+        const Mesh mesh = uniform_mesh(job.scene, mo);
+        est.elements = static_cast<std::int64_t>(mesh.elements.size());
+        est.nodes = static_cast<std::int64_t>(mesh.nodes.size());
+        est.hemicubes =
+            galerkin ? galerkin_points(mesh, precision) : collocation_points(mesh);
+        est.meshed = true;
+    } else {
+        // Nodes of a degree-p triangulation: about p²/2 per element (one per element
+        // for p = 0), as the shared vertices and edges are counted once.
+        const double per_element = job.degree == 0 ? 1.0 : job.degree * job.degree / 2.0;
+        est.nodes =
+            static_cast<std::int64_t>(static_cast<double>(est.elements) * per_element);
+        est.hemicubes =
+            galerkin ? est.elements * triangle_rule_size(precision) : est.nodes;
+    }
+    const std::int64_t n = job.form_factors.resolution;
+    est.cells_per_hemicube =
+        job.form_factors.kernel == FormFactorKernel::kHemicube ? 3 * n * n : 0;
+    // K is nodes × nodes in CSR (a 4-byte column and an 8-byte value per entry). A row
+    // has at most one entry per node, and a hemicube row sees at most one element per
+    // cell; the analytic kernel's rows are dense.
+    const std::int64_t per_row = est.cells_per_hemicube > 0
+                                     ? std::min(est.nodes, est.cells_per_hemicube)
+                                     : est.nodes;
+    est.k_bytes = est.nodes * per_row * 12;
+    return est;
+}
+
 Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel) {
     const Clock::time_point t_start = Clock::now();
     check_job(job);

@@ -5,6 +5,7 @@
 //               [--out mesh.json] [--json]
 //   femrad solve JOB.json [-o RESULT.json] [--render out.exr] [--png out.png]
 //               [--floor floor.exr] [--exposure STOPS] [--no-mesh]
+//   femrad serve [--host H] [--port P] [--data DIR] [--workers N] ... (docs/service.md)
 //
 // Exit codes: 0 success, 1 solved but the solver did not converge, 2 bad input or
 // usage, 3 internal error.
@@ -15,6 +16,8 @@
 #include <femrad/io/scene_json.hpp>
 #include <femrad/job.hpp>
 #include <femrad/mesher.hpp>
+
+#include "service/http.hpp"
 
 #include <unistd.h>
 
@@ -53,9 +56,16 @@ const char* kUsage =
     "      run a radiosity job (docs/jobs.md) and write its result as JSON (stdout\n"
     "      without -o), the camera view as 32-bit float OpenEXR and/or a tone-mapped\n"
     "      PNG, and the floor's radiosity as an orthographic EXR\n"
+    "  serve [--host 127.0.0.1] [--port 8080] [--data ./var] [--workers 1]\n"
+    "        [--max-queue 16] [--http-threads 16] [--max-body BYTES]\n"
+    "        [--max-elements N] [--max-hemicubes N] [--max-cell-visits N]\n"
+    "        [--max-k-bytes BYTES]\n"
+    "      run the HTTP job service (docs/service.md) until SIGTERM or SIGINT;\n"
+    "      --port 0 picks a free port\n"
     "\n"
     "exit codes: 0 success, 1 solved but the solver did not converge, 2 bad input or\n"
-    "usage, 3 internal error\n";
+    "usage, 3 internal error; serve: 4 the store is in use by another server, 5 cannot\n"
+    "listen on the address\n";
 
 struct UsageError : std::runtime_error {
     using std::runtime_error::runtime_error;
@@ -306,6 +316,44 @@ int cmd_solve(int argc, char** argv) {
     return result.solver.converged ? 0 : kExitNotConverged;
 }
 
+int cmd_serve(const Args& args) {
+    femrad::service::ServeOptions o;
+    o.host = args.get("--host").value_or(o.host);
+    o.port = args.number<int>("--port").value_or(o.port);
+    o.data = args.get("--data").value_or(o.data);
+    o.http_threads = args.number<int>("--http-threads").value_or(o.http_threads);
+    const auto max_body = args.number<long long>("--max-body");
+    femrad::service::ManagerOptions& m = o.manager;
+    m.workers = args.number<int>("--workers").value_or(m.workers);
+    m.max_queue = args.number<int>("--max-queue").value_or(m.max_queue);
+    femrad::service::Limits& L = m.limits;
+    L.max_elements = args.number<std::int64_t>("--max-elements").value_or(L.max_elements);
+    L.max_hemicubes =
+        args.number<std::int64_t>("--max-hemicubes").value_or(L.max_hemicubes);
+    L.max_cell_visits =
+        args.number<double>("--max-cell-visits").value_or(L.max_cell_visits);
+    L.max_k_bytes = args.number<std::int64_t>("--max-k-bytes").value_or(L.max_k_bytes);
+    if (o.port < 0 || o.port > 65535)
+        throw UsageError("--port must be in [0, 65535]");
+    if (o.host.empty())
+        throw UsageError("--host must not be empty");
+    if (m.workers < 1 || m.workers > 256)
+        throw UsageError("--workers must be in [1, 256]");
+    if (m.max_queue < 0)
+        throw UsageError("--max-queue must be ≥ 0");
+    if (o.http_threads < 2 || o.http_threads > 1024)
+        throw UsageError("--http-threads must be in [2, 1024]");
+    if (max_body) {
+        if (*max_body < 1)
+            throw UsageError("--max-body must be positive");
+        o.max_body = static_cast<std::size_t>(*max_body);
+    }
+    if (L.max_elements < 1 || L.max_hemicubes < 1 || !(L.max_cell_visits >= 1) ||
+        L.max_k_bytes < 1)
+        throw UsageError("limits must be positive");
+    return femrad::service::serve(o);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -328,6 +376,13 @@ int main(int argc, char** argv) {
                      {"--json"}));
         if (cmd == "solve")
             return cmd_solve(argc, argv);
+        if (cmd == "serve")
+            return cmd_serve(
+                Args(argc, argv, 2,
+                     {"--host", "--port", "--data", "--workers", "--max-queue",
+                      "--http-threads", "--max-body", "--max-elements", "--max-hemicubes",
+                      "--max-cell-visits", "--max-k-bytes"},
+                     {}));
         throw UsageError("unknown command '" + cmd + "'");
     } catch (const UsageError& e) {
         std::fprintf(stderr, "femrad: %s\n\n%s", e.what(), kUsage);

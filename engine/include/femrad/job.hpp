@@ -119,6 +119,24 @@ struct Result {
 // solves may run at once.
 Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel);
 
+// What a job will cost, known before it runs: the sizes that drive its time (hemicubes
+// × cells) and its memory (the matrix K). Used to refuse a job that would exhaust the
+// machine before it is queued.
+struct JobEstimate {
+    std::int64_t elements = 0;
+    std::int64_t nodes = 0;
+    std::int64_t hemicubes = 0;           // form-factor rows: nodes, or Gauss points
+    std::int64_t cells_per_hemicube = 0;  // 3N² (N² top, 4 × N²/2 sides); 0 if analytic
+    std::int64_t k_bytes = 0;             // an upper estimate of K's CSR storage
+    bool meshed = false;  // nodes counted on the real mesh, not extrapolated
+};
+
+// Estimates a job's cost. When the mesh has at most `mesh_limit` elements it is built
+// (as solve() builds it, so the node and hemicube counts are exact); above, nothing is
+// allocated and the counts are extrapolated from the element count. Throws InputError
+// for the same bad jobs as solve().
+JobEstimate estimate(const JobSpec& job, std::int64_t mesh_limit);
+
 // B̃(x) = Σ_i N_i(x) B_i at barycentric L of element e [TM93, EQ 1].
 Rgb reconstruct(const Mesh& mesh, const std::vector<NodeResult>& nodes, int element,
                 const std::array<double, 3>& L);

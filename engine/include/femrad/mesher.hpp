@@ -31,6 +31,14 @@ Mesh uniform_mesh(const Scene& scene, const UniformMeshOptions& options);
 // The element count uniform_mesh would produce for an edge length h, without meshing.
 std::int64_t uniform_element_count(const Scene& scene, double h);
 
+// The edge length and element count uniform_mesh would produce for `options`, without
+// meshing (the options are not checked: call it for options uniform_mesh accepts).
+struct UniformMeshSize {
+    double max_edge = 0.0;
+    std::int64_t elements = 0;
+};
+UniformMeshSize uniform_mesh_size(const Scene& scene, const UniformMeshOptions& options);
+
 // Triangulation of one simple polygon (concave allowed) by ear clipping, choosing at
 // each step the ear with the largest minimum angle. Returns vertex index triples,
 // counter-clockwise about `normal`. Vertices collinear with both neighbours are skipped.

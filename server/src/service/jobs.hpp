@@ -1,0 +1,124 @@
+// femrad service — the job manager: admission (validation, cost estimate, limits,
+// idempotency, the bounded queue), the worker pool that runs femrad::solve, progress,
+// cancellation, and the job records in the store (docs/service.md).
+#pragma once
+
+#include <femrad/job.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <unordered_map>
+#include <vector>
+
+#include "problem.hpp"
+#include "store.hpp"
+
+namespace femrad::service {
+
+// Admission limits: a job whose estimate exceeds one is refused with 422
+// limit-exceeded before it is queued (docs/service.md).
+struct Limits {
+    std::int64_t max_elements = 2'000'000;
+    std::int64_t max_hemicubes = 2'000'000;
+    double max_cell_visits = 2e11;  // hemicubes × cells per hemicube
+    std::int64_t max_k_bytes = std::int64_t{8} << 30;
+};
+
+struct ManagerOptions {
+    int workers = 1;
+    int max_queue = 16;
+    Limits limits;
+};
+
+enum class JobState { kQueued, kRunning, kSucceeded, kFailed, kCancelled };
+
+struct Job;
+
+// A file a client may fetch from a finished job.
+struct JobFile {
+    std::string bytes;
+    std::string content_type;
+};
+
+class JobManager {
+  public:
+    // Loads every job in the store (docs/service.md, "The store") and starts the
+    // workers.
+    JobManager(Store& store, ManagerOptions options);
+    ~JobManager();
+    JobManager(const JobManager&) = delete;
+    JobManager& operator=(const JobManager&) = delete;
+
+    struct Submitted {
+        nlohmann::json status;
+        std::string id;
+        bool created = false;  // false: an idempotent repeat of an existing job
+    };
+    // Validates, estimates and queues a job. Throws Problem (422 invalid-job,
+    // limit-exceeded or idempotency-key-reused, 429 queue-full).
+    Submitted submit(const nlohmann::json& body, const std::string& idempotency_key);
+
+    // Validates and estimates a job without queueing it: {"valid", "job", "estimate",
+    // "warnings"}. Throws Problem as submit() does (but never queue-full).
+    nlohmann::json validate(const nlohmann::json& body) const;
+
+    // The status document. Throws Problem 404.
+    nlohmann::json status(const std::string& id) const;
+    // Newest first. `page_token` is empty or a token from a previous page.
+    nlohmann::json list(int page_size, const std::string& page_token) const;
+    // Throws Problem 404, or 409 when the job has finished.
+    nlohmann::json cancel(const std::string& id);
+    // Forgets a finished job. Throws Problem 404, or 409 when queued or running.
+    void remove(const std::string& id);
+    // "result.json", "result.nomesh.json", "render.exr", "render.png", "floor.exr".
+    // Throws Problem 404 (no such job or file) or 409 (not finished).
+    JobFile file(const std::string& id, const std::string& name) const;
+
+    nlohmann::json health() const;
+    // Seconds a client should wait before asking again when the queue is full.
+    int retry_after_seconds() const;
+
+    // Stops the workers: running solves are cancelled and go back to `queued` in the
+    // store, so that the next start solves them again. Idempotent.
+    void shutdown();
+
+  private:
+    struct Admission;
+    Admission admit(const nlohmann::json& body) const;
+    void load();
+    void worker_loop();
+    void run(const std::shared_ptr<Job>& job);
+    void persist_status(const std::shared_ptr<Job>& job);
+    nlohmann::json status_locked(const Job& job) const;
+    std::shared_ptr<Job> find_locked(const std::string& id) const;
+
+    Store& m_store;
+    ManagerOptions m_options;
+    std::chrono::steady_clock::time_point m_started;
+
+    mutable std::mutex m_mutex;  // guards everything below and every Job's fields
+    std::condition_variable m_wake;
+    std::map<std::int64_t, std::shared_ptr<Job>> m_jobs;  // by sequence number
+    std::unordered_map<std::string, std::shared_ptr<Job>> m_by_id;
+    std::unordered_map<std::string, std::shared_ptr<Job>> m_by_key;  // idempotency
+    std::deque<std::shared_ptr<Job>> m_queue;
+    std::int64_t m_next_seq = 1;
+    int m_running = 0;
+    bool m_stopping = false;
+    double m_recent_seconds = 0.0;  // a running mean of solve times, for Retry-After
+
+    std::mutex m_submit_mutex;  // one admission at a time writes to the store
+    std::vector<std::thread> m_workers;
+};
+
+}  // namespace femrad::service
