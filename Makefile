@@ -15,7 +15,8 @@ DEB_PACKAGES := cmake g++ make pkg-config clang-format \
 
 CMAKE_FLAGS := -DCMAKE_BUILD_TYPE=$(BUILD_TYPE) -DFEMRAD_WERROR=$(WERROR)
 
-.PHONY: all deps configure build test test-all slow bench run format format-check clean
+.PHONY: all deps configure build test test-all slow bench bench-service run format \
+	format-check clean
 
 all: build
 
@@ -49,11 +50,19 @@ slow: build
 bench: build
 	$(BUILD_DIR)/tests/bench/femrad_bench
 
-# The main job. Until the service exists: mesh the default scene and print its
-# statistics.
+# The job service: overhead over `femrad solve`, and GET throughput under a solve.
+bench-service: build
+	$(BUILD_DIR)/tests/bench/femrad_service_load $(BUILD_DIR)/server/femrad
+
+# The service, in the foreground, on 127.0.0.1 with its store in ./var (Ctrl-C stops it).
+HOST ?= 127.0.0.1
+PORT ?= 8080
+DATA ?= var
 run: build
-	$(BUILD_DIR)/server/femrad scenes
-	$(BUILD_DIR)/server/femrad mesh --scene cornell --degree 2 --max-edge 50
+	@echo "femrad: post jobs to http://$(HOST):$(PORT)/v1/jobs, e.g."
+	@echo "  curl -si -H 'Content-Type: application/json' -d '{\"scene\": \"cornell\"}' http://$(HOST):$(PORT)/v1/jobs"
+	@echo "femrad: API description at http://$(HOST):$(PORT)/openapi.json; docs/service.md"
+	exec $(BUILD_DIR)/server/femrad serve --host $(HOST) --port $(PORT) --data $(DATA)
 
 FORMAT_FILES = $$(git ls-files 'engine/*.cpp' 'engine/*.hpp' 'server/*.cpp' \
 	'server/*.hpp' 'tests/*.cpp' 'tests/*.hpp')

@@ -30,7 +30,7 @@ add_custom_command(
 # The HTTP job service (docs/service.md). cpp-httplib comes from pkg-config only; its
 # Cflags select the ABI of Debian's shared library and are mandatory.
 find_package(PkgConfig REQUIRED)
-pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 add_library(femrad_service STATIC
   src/service/http.cpp
   src/service/jobs.cpp

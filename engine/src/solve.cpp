@@ -98,11 +98,17 @@ JobEstimate estimate(const JobSpec& job, std::int64_t mesh_limit) {
     est.cells_per_hemicube =
         job.form_factors.kernel == FormFactorKernel::kHemicube ? 3 * n * n : 0;
     // K is nodes × nodes in CSR (a 4-byte column and an 8-byte value per entry). A row
-    // has at most one entry per node, and a hemicube row sees at most one element per
-    // cell; the analytic kernel's rows are dense.
-    const std::int64_t per_row = est.cells_per_hemicube > 0
-                                     ? std::min(est.nodes, est.cells_per_hemicube)
-                                     : est.nodes;
+    // has at most one entry per node. A hemicube sees at most one element per cell,
+    // and each element touches (p+1)(p+2)/2 nodes; a Galerkin row gathers the
+    // hemicubes of every Gauss point of the elements around its node (taken as at most
+    // 8 elements: the uniform mesher's valence is 6 inside a surface). The analytic
+    // kernel's rows are dense.
+    const std::int64_t per_element = (job.degree + 1) * (job.degree + 2) / 2;
+    const std::int64_t points = galerkin ? triangle_rule_size(precision) * 8 : 1;
+    const std::int64_t per_row =
+        est.cells_per_hemicube > 0
+            ? std::min(est.nodes, est.cells_per_hemicube * per_element * points)
+            : est.nodes;
     est.k_bytes = est.nodes * per_row * 12;
     return est;
 }

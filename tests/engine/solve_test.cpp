@@ -453,5 +453,50 @@ TEST(Solve, ReportsHemicubeCounts) {
     EXPECT_GT(g.counts.k_bytes, 0);
 }
 
+// The estimate a service admits jobs by: exact counts when it meshes, and an upper
+// bound on K's entries.
+TEST(Solve, EstimateMatchesTheSolve) {
+    for (Method method : {Method::kCollocation, Method::kGalerkin}) {
+        for (int degree : {0, 1, 3}) {
+            JobSpec job;
+            job.scene = builtin_scene("fig1");
+            job.degree = degree;
+            job.method = method;
+            job.max_edge = 0.3;
+            job.form_factors.resolution = 16;
+            const JobEstimate e = estimate(job, 1'000'000);
+            const Result r = run(job);
+            EXPECT_TRUE(e.meshed);
+            EXPECT_EQ(e.elements, r.counts.elements);
+            EXPECT_EQ(e.nodes, r.counts.nodes);
+            EXPECT_EQ(e.hemicubes, r.counts.hemicubes);
+            EXPECT_EQ(e.cells_per_hemicube, 3 * 16 * 16);
+            EXPECT_GE(e.k_bytes, r.counts.k_nonzeros * 12);
+        }
+    }
+}
+
+TEST(Solve, EstimateAboveTheMeshLimitExtrapolates) {
+    JobSpec job;
+    job.scene = builtin_scene("cornell");
+    job.degree = 2;
+    job.max_edge = 20.0;
+    const JobEstimate exact = estimate(job, 10'000'000);
+    const JobEstimate guess = estimate(job, 10);
+    ASSERT_TRUE(exact.meshed);
+    EXPECT_FALSE(guess.meshed);
+    EXPECT_EQ(guess.elements, exact.elements);
+    // p²/2 nodes per element leaves out the surfaces' boundaries: within 10 %.
+    EXPECT_NEAR(static_cast<double>(guess.nodes), static_cast<double>(exact.nodes),
+                0.1 * static_cast<double>(exact.nodes));
+    // A huge job is estimated without being meshed.
+    job.max_edge = 0.05;
+    const JobEstimate huge = estimate(job, 1'000'000);
+    EXPECT_FALSE(huge.meshed);
+    EXPECT_GT(huge.elements, 100'000'000);
+    job.degree = 7;
+    EXPECT_THROW(estimate(job, 10), InputError);
+}
+
 }  // namespace
 }  // namespace femrad

@@ -430,6 +430,7 @@ void configure(httplib::Server& svr, const ServeOptions& options) {
     const int threads = std::max(2, options.http_threads);
     svr.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
     svr.set_payload_max_length(options.max_body);
+    svr.set_tcp_nodelay(true);  // small responses: no 40 ms Nagle–delayed-ACK stalls
     svr.set_keep_alive_max_count(1000);
     svr.set_keep_alive_timeout(5);
     svr.set_read_timeout(10);
