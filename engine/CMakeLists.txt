@@ -14,6 +14,7 @@ add_library(femrad_engine STATIC
   src/reconstruct.cpp
   src/scene.cpp
   src/scenes.cpp
+  src/metrics.cpp
   src/solve.cpp
   src/solver.cpp
 )

@@ -24,6 +24,9 @@ gtest_discover_tests(engine_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 # io-layer tests: JSON and OBJ, no sockets.
 add_subdirectory(io)
 
+# The job service: the real binary on a free loopback port (Python, label `service`).
+add_subdirectory(server)
+
 # The command-line program, run as a user would.
 add_test(NAME cli.scenes COMMAND femrad scenes)
 add_test(NAME cli.mesh_default COMMAND femrad mesh --scene cornell --degree 2 --max-edge 100)

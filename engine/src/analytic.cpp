@@ -49,6 +49,13 @@ constexpr double kNearRatio = 1.0;
 // point at the foot of a wall) before the near-x part is under-resolved; the cap then
 // accepts the last estimate instead of recursing further.
 constexpr int kMaxDepth = 48;
+// Budget of splits for one element. Where x lies on an edge the element shares with
+// x's own surface's neighbour (a node on the joint of two perpendicular walls), the
+// near-x criterion holds along the whole edge and the depth cap alone let a single
+// element take minutes; past the budget the integrator accepts its current estimates.
+// 20,000 splits are 2.6 million kernel evaluations, a few tens of milliseconds, and
+// are reached only in that case: a separated element needs a few dozen.
+constexpr int kMaxSplits = 20'000;
 // Uniform subdivisions m per edge of each fan triangle in polygon_polygon_form_factor.
 // For separated polygons (C-11) F(x → to) is analytic over `from` and the degree-20 rule
 // is exact to rounding (≲ 3e−15) already at m = 4. For polygons sharing an edge (C-14),
@@ -265,15 +272,17 @@ class BasisIntegrator {
         for (int j = 0; j < m_nodes; ++j)
             err = std::max(err, std::abs(fine.F[j] - coarse.F[j]));
         const double tol = std::max(m_rel_tol * fine.G, m_tol_per_area * t.area);
-        if (depth >= kMaxDepth || (!near && err <= tol)) {
+        if (depth >= kMaxDepth || m_splits_left <= 0 || (!near && err <= tol)) {
             sum += fine;
             return;
         }
+        --m_splits_left;
         for (int c4 = 0; c4 < 4; ++c4)
             refine(child[c4], est[c4], depth + 1, sum);
     }
 
     Vec3 m_n, m_n_e;
+    mutable int m_splits_left = kMaxSplits;
     int m_degree, m_nodes;
     const TriangleRule& m_rule;
     double m_rel_tol, m_tol_per_area;

@@ -4,6 +4,7 @@
 #include <femrad/error.hpp>
 #include <femrad/job.hpp>
 #include <femrad/mesher.hpp>
+#include <femrad/metrics.hpp>
 #include <femrad/quadrature.hpp>
 
 #include <glm/geometric.hpp>
@@ -61,6 +62,10 @@ std::string to_string(Phase phase) {
             return "assembly";
         case Phase::kSolve:
             return "solve";
+        case Phase::kReference:
+            return "reference";
+        case Phase::kMetrics:
+            return "metrics";
         case Phase::kDone:
             return "done";
     }
@@ -113,7 +118,63 @@ JobEstimate estimate(const JobSpec& job, std::int64_t mesh_limit) {
     return est;
 }
 
+namespace {
+
+// Measures a solved job as job.error asks [TM93, EQ 10 and EQ 4].
+void measure(const JobSpec& job, Result& result, ReferenceSource& references,
+             ProgressSink& progress, const CancelToken& cancel) {
+    const ErrorSpec& spec = job.error;
+    if (spec.reference == ErrorSpec::Reference::kNone && spec.residual_points == 0)
+        return;
+    Metrics m;
+    double seconds = 0.0;
+    if (spec.reference != ErrorSpec::Reference::kNone) {
+        progress.phase(Phase::kReference);
+        m.recipe = spec.reference == ErrorSpec::Reference::kAuto ? ReferenceRecipe{}
+                                                                 : spec.recipe;
+        // The reference's own solves report nothing: the job stays in its
+        // "reference" phase until they are done.
+        ProgressSink quiet;
+        const std::shared_ptr<const Reference> ref =
+            references.get(job.scene, m.recipe, quiet, cancel, m.reference_origin);
+        m.reference_mesh_type = ref->mesh_type;
+        m.reference_nodes = static_cast<std::int64_t>(ref->mean.size());
+        m.reference_seconds = ref->seconds;
+
+        progress.phase(Phase::kMetrics);
+        const Clock::time_point t = Clock::now();
+        const std::vector<SurfaceSample> samples =
+            surface_samples(job.scene, spec.sampling);
+        m.error = std::make_unique<ErrorMetrics>(
+            compare(job.scene, samples, mesh_field(result.mesh, result.nodes),
+                    mesh_field(ref->mesh, ref->mean)));
+        m.error->spacing = sample_spacing(job.scene, spec.sampling);
+        m.error->pattern = spec.sampling.pattern;
+        m.uncertainty = std::make_unique<ReferenceUncertainty>(
+            reference_uncertainty(job.scene, *ref, samples));
+        seconds += seconds_since(t);
+    }
+    if (spec.residual_points > 0) {
+        progress.phase(Phase::kMetrics);
+        const Clock::time_point t = Clock::now();
+        m.residual = std::make_unique<ResidualEstimate>(residual_estimate(
+            job.scene, result.mesh, result.nodes, spec.residual_points,
+            spec.residual_resolution, job.seed, job.form_factors.threads, cancel));
+        seconds += seconds_since(t);
+    }
+    m.seconds = seconds;
+    result.metrics = std::move(m);
+}
+
+}  // namespace
+
 Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel) {
+    ComputeReferences references;
+    return solve(job, progress, cancel, references);
+}
+
+Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel,
+             ReferenceSource& references) {
     const Clock::time_point t_start = Clock::now();
     check_job(job);
     Result result;
@@ -246,7 +307,9 @@ Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& canc
         result.energy.imbalance[c] =
             emitted > 0.0 ? std::abs(emitted - absorbed - escaped) / emitted : 0.0;
     }
+    // The solve's time; measuring it is timed apart (Metrics::seconds).
     result.timings.total_s = seconds_since(t_start);
+    measure(job, result, references, progress, cancel);
     progress.phase(Phase::kDone);
     return result;
 }

@@ -426,12 +426,56 @@ TEST(JobJson, PrecisionOnlyForGalerkin) {
     EXPECT_EQ(job_from_json(j).precision, 4);
 }
 
+TEST(JobJson, ErrorBlock) {
+    // Absent: nothing measured. Present: the EQ 10 error against the default
+    // reference and the residual estimate.
+    EXPECT_EQ(job_from_json(minimal_job()).error.reference, ErrorSpec::Reference::kNone);
+    EXPECT_EQ(job_from_json(minimal_job()).error.residual_points, 0);
+    const JobSpec a = job_from_json(with(minimal_job(), "/error", json::object()));
+    EXPECT_EQ(a.error.reference, ErrorSpec::Reference::kAuto);
+    EXPECT_EQ(a.error.residual_points, 300);
+    const json full = with(minimal_job(), "/error",
+                           {{"reference",
+                             {{"degree", 3},
+                              {"target_elements", 500},
+                              {"resolution", 200},
+                              {"solves", 4},
+                              {"seed", 9}}},
+                            {"sample_spacing", 5.0},
+                            {"sampling", "jittered"},
+                            {"residual", {{"points", 0}, {"resolution", 64}}}});
+    const JobSpec b = job_from_json(full);
+    EXPECT_EQ(b.error.reference, ErrorSpec::Reference::kRecipe);
+    EXPECT_EQ(b.error.recipe.degree, 3);
+    EXPECT_EQ(b.error.recipe.target_elements, 500);
+    EXPECT_EQ(b.error.recipe.resolution, 200);
+    EXPECT_EQ(b.error.recipe.solves, 4);
+    EXPECT_EQ(b.error.recipe.seed, 9u);
+    EXPECT_EQ(b.error.sampling.spacing, 5.0);
+    EXPECT_EQ(b.error.sampling.pattern, SamplePattern::kJittered);
+    EXPECT_EQ(b.error.residual_points, 0);
+    // Normalising keeps the block and is stable.
+    const json n = job_to_json(b);
+    EXPECT_EQ(job_to_json(job_from_json(n)), n);
+    EXPECT_EQ(n["error"]["reference"]["target_elements"], 500);
+
+    expect_rejected(with(minimal_job(), "/error/reference", "exact"), "/error/reference",
+                    "\"exact\" is not one of \"auto\", \"none\" or a recipe object");
+    expect_rejected(with(minimal_job(), "/error/sample_spacing", 0), "/error/sample_spacing",
+                    "0 is not a positive number");
+    expect_rejected(with(minimal_job(), "/error/reference", {{"solves", 0}}),
+                    "/error/reference/solves", "0 is not in [1, 64]");
+    expect_rejected(with(minimal_job(), "/error/reference", {{"resolution", 3}}),
+                    "/error/reference/resolution", "3 is not an even number in [2, 2048]");
+    expect_rejected(with(minimal_job(), "/error/residual", {{"points", -1}}),
+                    "/error/residual/points", "-1 is not in [0, 1000000]");
+}
+
 TEST(JobJson, RejectsUnknownFields) {
     expect_rejected(with(minimal_job(), "/colour", "red"), "/colour",
                     "unknown field \"colour\"");
-    expect_rejected(with(minimal_job(), "/error", {{"reference", "auto"}}), "/error",
-                    "unknown field \"error\" (error measurement against a reference is "
-                    "not supported yet)");
+    expect_rejected(with(minimal_job(), "/error/norm", "l2"), "/error/norm",
+                    "unknown field \"norm\"");
     expect_rejected(with(minimal_job(), "/hemicube/size", 100), "/hemicube/size",
                     "unknown field \"size\"");
     expect_rejected(with(minimal_job(), "/solver/omega", 1.5), "/solver/omega",
@@ -440,7 +484,6 @@ TEST(JobJson, RejectsUnknownFields) {
                     "unknown field \"kind\"");
     expect_rejected(with(minimal_job(), "/mesh/min_edge", 0.1), "/mesh/min_edge",
                     "unknown field \"min_edge\"");
-    // The reason for "error" is only for the top-level block.
     expect_rejected(with(minimal_job(), "/solver/error", 1), "/solver/error",
                     "unknown field \"error\"");
     json j = minimal_job();
@@ -838,19 +881,73 @@ TEST(JobJson, NonFiniteNumbersAreWrittenAsNull) {
 // pointer listed here (each invalid example must be listed).
 TEST(JobJson, SchemaExamples) {
     const std::map<std::string, std::string> expected_pointer = {
+        {"job-invalid-cells.json", "/hemicube/cells"},
+        {"job-invalid-degree-fraction.json", "/basis/degree"},
+        {"job-invalid-degree-negative.json", "/basis/degree"},
         {"job-invalid-degree.json", "/basis/degree"},
-        {"job-invalid-error-block.json", "/error"},
+        {"job-invalid-error-reference.json", "/error/reference"},
+        {"job-invalid-error-spacing.json", "/error/sample_spacing"},
+        {"job-invalid-error-unknown.json", "/error/norm"},
+        {"job-invalid-form-factors.json", "/form_factors"},
+        {"job-invalid-geometry-camera-look-at.json", "/scene/camera/look_at"},
+        {"job-invalid-geometry-camera-up.json", "/scene/camera/up"},
+        {"job-invalid-geometry-collinear.json", "/scene/surfaces/0/vertices"},
         {"job-invalid-geometry-non-planar.json", "/scene/surfaces/0/vertices/3"},
+        {"job-invalid-geometry-repeated-vertex.json", "/scene/surfaces/0/vertices/3"},
+        {"job-invalid-geometry-self-intersecting.json", "/scene/surfaces/0/vertices"},
+        {"job-invalid-max-edge-negative.json", "/mesh/max_edge"},
+        {"job-invalid-max-edge-zero.json", "/mesh/max_edge"},
+        {"job-invalid-max-iterations-too-many.json", "/solver/max_iterations"},
+        {"job-invalid-max-iterations-zero.json", "/solver/max_iterations"},
         {"job-invalid-mesh-both.json", "/mesh"},
+        {"job-invalid-mesh-type.json", "/mesh/type"},
         {"job-invalid-method.json", "/method"},
         {"job-invalid-missing-scene.json", ""},
+        {"job-invalid-precision-0.json", "/precision"},
+        {"job-invalid-precision-21.json", "/precision"},
         {"job-invalid-precision-collocation.json", "/precision"},
+        {"job-invalid-precision-no-method.json", "/precision"},
+        {"job-invalid-resolution-2050.json", "/hemicube/resolution"},
+        {"job-invalid-resolution-odd-small.json", "/hemicube/resolution"},
         {"job-invalid-resolution-odd.json", "/hemicube/resolution"},
+        {"job-invalid-resolution-zero.json", "/hemicube/resolution"},
+        {"job-invalid-rotation.json", "/hemicube/rotation"},
+        {"job-invalid-scene-array.json", "/scene"},
+        {"job-invalid-scene-camera-width.json", "/scene/camera/width"},
+        {"job-invalid-scene-empty-name.json", "/scene"},
         {"job-invalid-scene-file.json", "/scene"},
+        {"job-invalid-scene-name.json", "/scene"},
+        {"job-invalid-scene-negative-emission.json", "/scene/surfaces/1/emission/1"},
+        {"job-invalid-scene-no-surfaces.json", "/scene/surfaces"},
+        {"job-invalid-scene-null.json", "/scene"},
+        {"job-invalid-scene-number.json", "/scene"},
+        {"job-invalid-scene-reflectance-one.json", "/scene/surfaces/0/reflectance/1"},
         {"job-invalid-scene-reflectance.json", "/scene/surfaces/0/reflectance/1"},
+        {"job-invalid-scene-two-vertices.json", "/scene/surfaces/0/vertices"},
+        {"job-invalid-scene-unknown-field.json", "/scene/units"},
+        {"job-invalid-scene-unknown-surface-field.json", "/scene/surfaces/0/specular"},
+        {"job-invalid-scene-vertex-2d.json", "/scene/surfaces/1/vertices/2"},
+        {"job-invalid-seed-2p53.json", "/seed"},
         {"job-invalid-seed.json", "/seed"},
+        {"job-invalid-solver-kind.json", "/solver/kind"},
+        {"job-invalid-target-elements-fraction.json", "/mesh/target_elements"},
+        {"job-invalid-target-elements-too-many.json", "/mesh/target_elements"},
+        {"job-invalid-target-elements-zero.json", "/mesh/target_elements"},
+        {"job-invalid-threads-1025.json", "/threads"},
+        {"job-invalid-threads-negative.json", "/threads"},
+        {"job-invalid-tolerance-negative.json", "/solver/tolerance"},
+        {"job-invalid-tolerance-one.json", "/solver/tolerance"},
         {"job-invalid-tolerance.json", "/solver/tolerance"},
+        {"job-invalid-unknown-basis.json", "/basis/family"},
+        {"job-invalid-unknown-mesh.json", "/mesh/refine"},
         {"job-invalid-unknown-nested.json", "/hemicube/size"},
+        {"job-invalid-unknown-solver.json", "/solver/omega"},
+        {"job-invalid-unknown-top.json", "/priority"},
+        {"job-invalid-wrong-type-block.json", "/solver"},
+        {"job-invalid-wrong-type-bool.json", "/seed"},
+        {"job-invalid-wrong-type-method.json", "/method"},
+        {"job-invalid-wrong-type-nested.json", "/hemicube/resolution"},
+        {"job-invalid-wrong-type-null.json", "/basis"},
         {"job-invalid-wrong-type.json", "/threads"},
     };
     std::vector<fs::path> files;

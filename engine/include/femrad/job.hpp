@@ -12,6 +12,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -24,6 +25,40 @@ enum class Method {
 };
 
 enum class MeshType { kUniform };
+
+// How EQ 10 samples the surfaces (femrad/metrics.hpp).
+enum class SamplePattern { kCentred, kJittered };
+struct SampleOptions {
+    double spacing = 0.0;  // world units; 0 = 1 % of the scene's bounding-box diagonal
+    SamplePattern pattern = SamplePattern::kCentred;
+    std::uint64_t seed = 1;  // of the jitter
+};
+
+// How a reference solution is made [TM93, §5.1]: the paper's recipe is quadratic
+// elements (on a discontinuity mesh), a 314 × 314 × 157 hemicube, random rotation, and
+// several solves averaged. Until discontinuity meshes exist the mesh is the finest
+// uniform one within a budget: `target_elements` (default 3,000) or `max_edge`.
+struct ReferenceRecipe {
+    int degree = 2;
+    Method method = Method::kCollocation;
+    int precision = 0;  // Galerkin only; 0 = the degree's default
+    double max_edge = 0.0;
+    std::int64_t target_elements = 0;  // 0 with max_edge 0: kDefaultReferenceElements
+    int resolution = 314;
+    int solves = 3;
+    std::uint64_t seed = 1;  // solve k uses seed + k
+};
+constexpr std::int64_t kDefaultReferenceElements = 3000;
+
+// What a job measures about its own solution (all off by default).
+struct ErrorSpec {
+    enum class Reference { kNone, kAuto, kRecipe };
+    Reference reference = Reference::kNone;
+    ReferenceRecipe recipe;  // kAuto: the default recipe; kRecipe: this one
+    SampleOptions sampling;
+    int residual_points = 0;  // 0: no residual estimate [TM93, EQ 4]
+    int residual_resolution = 200;
+};
 
 struct JobSpec {
     Scene scene;
@@ -38,12 +73,13 @@ struct JobSpec {
     int precision = 0;
     SolverOptions solver;
     std::uint64_t seed = 1;
+    ErrorSpec error;
 };
 
 // The precision Galerkin uses for a job (resolving 0 to the default).
 int galerkin_precision(const JobSpec& job);
 
-enum class Phase { kMesh, kFormFactors, kAssembly, kSolve, kDone };
+enum class Phase { kMesh, kFormFactors, kAssembly, kSolve, kReference, kMetrics, kDone };
 std::string to_string(Phase phase);
 
 // Receives progress from solve(), possibly from several threads at once.
@@ -99,6 +135,34 @@ struct Energy {
     Rgb imbalance{};  // |emitted − absorbed − escaped| / emitted
 };
 
+struct ErrorMetrics;
+struct ResidualEstimate;
+struct ReferenceUncertainty;
+class ReferenceSource;
+
+// What a job measured about its solution (ErrorSpec). The types are in
+// femrad/metrics.hpp.
+struct Metrics {
+    Metrics();
+    ~Metrics();
+    Metrics(const Metrics&);
+    Metrics& operator=(const Metrics&);
+    Metrics(Metrics&&) noexcept;
+    Metrics& operator=(Metrics&&) noexcept;
+
+    // EQ 10 against the reference, when the job asked for one.
+    std::unique_ptr<ErrorMetrics> error;
+    ReferenceRecipe recipe;
+    std::string reference_mesh_type;
+    std::int64_t reference_nodes = 0;
+    std::string reference_origin;  // "computed" or "hit" (a cached reference)
+    double reference_seconds = 0.0;
+    std::unique_ptr<ReferenceUncertainty> uncertainty;
+    // EQ 4, when the job asked for it.
+    std::unique_ptr<ResidualEstimate> residual;
+    double seconds = 0.0;  // measuring, without the reference
+};
+
 struct Result {
     std::string scene_name;
     Method method = Method::kCollocation;
@@ -111,6 +175,7 @@ struct Result {
     SolverResult solver;
     Energy energy;
     std::vector<std::string> warnings;
+    std::optional<Metrics> metrics;  // when job.error asks for any
 };
 
 // Runs a job. Throws InputError for a bad job (with the JSON pointer of the field),
@@ -118,6 +183,10 @@ struct Result {
 // for valid input (internal failures are InternalError). No global state: several
 // solves may run at once.
 Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel);
+// The same, taking the references a job's error measurement needs from `references`
+// (a cache, say) instead of computing them.
+Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel,
+             ReferenceSource& references);
 
 // What a job will cost, known before it runs: the sizes that drive its time (hemicubes
 // × cells) and its memory (the matrix K). Used to refuse a job that would exhaust the

@@ -15,6 +15,7 @@
 #include "femrad/hemicube.hpp"
 #include "femrad/io/scene_json.hpp"
 #include "femrad/mesher.hpp"
+#include "femrad/metrics.hpp"
 #include "femrad/quadrature.hpp"
 
 #include "json_util.hpp"
@@ -44,6 +45,10 @@ constexpr Name<HemicubeRotation> kRotations[] = {{"random", HemicubeRotation::kR
                                                  {"none", HemicubeRotation::kNone}};
 constexpr Name<CellFormFactors> kCells[] = {{"exact", CellFormFactors::kExact},
                                             {"midpoint", CellFormFactors::kMidpoint}};
+constexpr Name<SamplePattern> kPatterns[] = {{"centred", SamplePattern::kCentred},
+                                             {"jittered", SamplePattern::kJittered}};
+constexpr int kMaxResidualPoints = 1'000'000;
+constexpr int kMaxReferenceSolves = 64;
 constexpr Name<SolverKind> kSolverKinds[] = {
     {"auto", SolverKind::kAuto},
     {"gauss-seidel", SolverKind::kGaussSeidel},
@@ -86,10 +91,7 @@ void check_fields(const json& obj, const Pointer& p,
     for (const auto& [key, value] : obj.items()) {
         if (std::find(allowed.begin(), allowed.end(), key) != allowed.end())
             continue;
-        std::string reason = "unknown field \"" + key + "\"";
-        if (p.empty() && key == "error")
-            reason += " (error measurement against a reference is not supported yet)";
-        fail(p / key, reason);
+        fail(p / key, "unknown field \"" + key + "\"");
     }
 }
 
@@ -247,6 +249,118 @@ void read_solver(const json& j, const Pointer& p, SolverOptions& solver) {
             read_int_in(j.at("max_iterations"), p / "max_iterations", 1, kMaxIterations);
 }
 
+void read_recipe(const json& j, const Pointer& p, ReferenceRecipe& r) {
+    require_object(j, p);
+    check_fields(j, p,
+                 {"degree", "method", "precision", "max_edge", "target_elements",
+                  "resolution", "solves", "seed"});
+    if (j.contains("degree"))
+        r.degree = read_int_in(j.at("degree"), p / "degree", 0, kMaxDegree);
+    if (j.contains("method"))
+        r.method = read_enum(j.at("method"), p / "method", kMethods);
+    if (j.contains("precision")) {
+        r.precision = read_int_in(j.at("precision"), p / "precision",
+                                  kMinQuadratureDegree, kMaxQuadratureDegree);
+        if (r.method != Method::kGalerkin)
+            fail(p / "precision", "precision applies only to method \"galerkin\"");
+    }
+    if (j.contains("max_edge") && j.contains("target_elements"))
+        fail(p, "give at most one of \"max_edge\" and \"target_elements\"");
+    if (j.contains("max_edge")) {
+        r.max_edge = read_number(j.at("max_edge"), p / "max_edge");
+        if (!(r.max_edge > 0.0))
+            fail(p / "max_edge", j.at("max_edge").dump() + " is not a positive number");
+    }
+    if (j.contains("target_elements"))
+        r.target_elements =
+            read_integer_in(j.at("target_elements"), p / "target_elements", 1,
+                            UniformMeshOptions{}.max_elements);
+    if (j.contains("resolution")) {
+        const Pointer rp = p / "resolution";
+        const std::int64_t n = read_integer(j.at("resolution"), rp);
+        if (n < kMinHemicubeResolution || n > kMaxHemicubeResolution || n % 2 != 0)
+            fail(rp, j.at("resolution").dump() + " is not an even number in [" +
+                         std::to_string(kMinHemicubeResolution) + ", " +
+                         std::to_string(kMaxHemicubeResolution) + "]");
+        r.resolution = static_cast<int>(n);
+    }
+    if (j.contains("solves"))
+        r.solves = read_int_in(j.at("solves"), p / "solves", 1, kMaxReferenceSolves);
+    if (j.contains("seed"))
+        r.seed = static_cast<std::uint64_t>(
+            read_integer_in(j.at("seed"), p / "seed", 0, kMaxSeed));
+}
+
+// The "error" block: an error block asks for the EQ 10 error against the default
+// reference and for the residual estimate unless it says otherwise.
+void read_error(const json& j, const Pointer& p, ErrorSpec& e) {
+    require_object(j, p);
+    check_fields(j, p, {"reference", "sample_spacing", "sampling", "residual"});
+    e.reference = ErrorSpec::Reference::kAuto;
+    e.residual_points = 300;
+    if (j.contains("reference")) {
+        const json& r = j.at("reference");
+        const Pointer rp = p / "reference";
+        if (r.is_string()) {
+            const std::string s = r.get<std::string>();
+            if (s == "auto")
+                e.reference = ErrorSpec::Reference::kAuto;
+            else if (s == "none")
+                e.reference = ErrorSpec::Reference::kNone;
+            else
+                fail(rp,
+                     "\"" + s + "\" is not one of \"auto\", \"none\" or a recipe object");
+        } else if (r.is_object()) {
+            e.reference = ErrorSpec::Reference::kRecipe;
+            read_recipe(r, rp, e.recipe);
+        } else {
+            fail(rp, "expected \"auto\", \"none\" or a recipe object, got " + what(r));
+        }
+    }
+    if (j.contains("sample_spacing")) {
+        const Pointer sp = p / "sample_spacing";
+        e.sampling.spacing = read_number(j.at("sample_spacing"), sp);
+        if (!(e.sampling.spacing > 0.0))
+            fail(sp, j.at("sample_spacing").dump() + " is not a positive number");
+    }
+    if (j.contains("sampling"))
+        e.sampling.pattern = read_enum(j.at("sampling"), p / "sampling", kPatterns);
+    if (j.contains("residual")) {
+        const json& r = j.at("residual");
+        const Pointer rp = p / "residual";
+        require_object(r, rp);
+        check_fields(r, rp, {"points", "resolution"});
+        if (r.contains("points"))
+            e.residual_points =
+                read_int_in(r.at("points"), rp / "points", 0, kMaxResidualPoints);
+        if (r.contains("resolution")) {
+            const Pointer np = rp / "resolution";
+            const std::int64_t n = read_integer(r.at("resolution"), np);
+            if (n < kMinHemicubeResolution || n > kMaxHemicubeResolution || n % 2 != 0)
+                fail(np, r.at("resolution").dump() + " is not an even number in [" +
+                             std::to_string(kMinHemicubeResolution) + ", " +
+                             std::to_string(kMaxHemicubeResolution) + "]");
+            e.residual_resolution = static_cast<int>(n);
+        }
+    }
+}
+
+json recipe_to_json(const ReferenceRecipe& r) {
+    json j = {{"degree", r.degree},
+              {"method", name_of(kMethods, r.method)},
+              {"resolution", r.resolution},
+              {"solves", r.solves},
+              {"seed", r.seed}};
+    if (r.method == Method::kGalerkin)
+        j["precision"] = r.precision > 0 ? r.precision : default_precision(r.degree);
+    if (r.max_edge > 0.0)
+        j["max_edge"] = r.max_edge;
+    else
+        j["target_elements"] =
+            r.target_elements > 0 ? r.target_elements : kDefaultReferenceElements;
+    return j;
+}
+
 // A double, or null when it is not finite (JSON has no NaN or infinity).
 json num(double x) {
     return std::isfinite(x) ? json(x) : json(nullptr);
@@ -281,7 +395,7 @@ JobSpec job_from_json(const json& j, std::vector<std::string>* warnings) {
     require_object(j, root);
     check_fields(j, root,
                  {"scene", "mesh", "basis", "method", "hemicube", "form_factors",
-                  "precision", "solver", "threads", "seed"});
+                  "precision", "solver", "threads", "seed", "error"});
     if (!j.contains("scene"))
         fail(root, "missing required field \"scene\"");
 
@@ -322,6 +436,8 @@ JobSpec job_from_json(const json& j, std::vector<std::string>* warnings) {
             read_integer_in(j.at("seed"), root / "seed", 0, kMaxSeed));
     }
     job.form_factors.seed = job.seed;
+    if (j.contains("error"))
+        read_error(j.at("error"), root / "error", job.error);
 
     // Last, so that every cheap field is checked before the scene is validated.
     job.scene = read_scene(j.at("scene"), root / "scene", warnings);
@@ -355,8 +471,102 @@ json job_to_json(const JobSpec& job) {
     if (job.method == Method::kGalerkin)
         j["precision"] =
             job.precision > 0 ? job.precision : default_precision(job.degree);
+    const ErrorSpec& e = job.error;
+    if (e.reference != ErrorSpec::Reference::kNone || e.residual_points > 0) {
+        json err = {
+            {"sampling", name_of(kPatterns, e.sampling.pattern)},
+            {"residual",
+             {{"points", e.residual_points}, {"resolution", e.residual_resolution}}}};
+        if (e.reference == ErrorSpec::Reference::kNone)
+            err["reference"] = "none";
+        else if (e.reference == ErrorSpec::Reference::kAuto)
+            err["reference"] = "auto";
+        else
+            err["reference"] = recipe_to_json(e.recipe);
+        if (e.sampling.spacing > 0.0)
+            err["sample_spacing"] = e.sampling.spacing;
+        j["error"] = std::move(err);
+    }
     return j;
 }
+
+namespace {
+
+json log10_or_null(double x) {
+    return x > 0.0 ? json(std::log10(x)) : json(nullptr);
+}
+
+json log10_rgb(const Rgb& c) {
+    return json::array({log10_or_null(c[0]), log10_or_null(c[1]), log10_or_null(c[2])});
+}
+
+json optional_num(const std::optional<double>& x) {
+    return x ? num(*x) : json(nullptr);
+}
+
+json metrics_to_json(const Metrics& m) {
+    json j = {{"seconds", num(m.seconds)}};
+    if (m.error) {
+        const ErrorMetrics& e = *m.error;
+        json ref = {
+            {"recipe", recipe_to_json(m.recipe)}, {"cache", m.reference_origin},
+            {"mesh", m.reference_mesh_type},      {"nodes", m.reference_nodes},
+            {"solves", m.recipe.solves},          {"seconds", num(m.reference_seconds)}};
+        if (m.uncertainty) {
+            const ReferenceUncertainty& u = *m.uncertainty;
+            ref["uncertainty"] = {
+                {"spread_abs", rgb(u.spread_abs)},
+                {"spread_abs_luminance", num(u.spread_abs_luminance)},
+                {"rms_abs", u.uncertainty_abs ? rgb(*u.uncertainty_abs) : json(nullptr)},
+                {"rms_abs_luminance", optional_num(u.uncertainty_abs_luminance)},
+                {"rms_rel_luminance", optional_num(u.uncertainty_rel_luminance)},
+                {"log10_rel_luminance", u.uncertainty_rel_luminance
+                                            ? log10_or_null(*u.uncertainty_rel_luminance)
+                                            : json(nullptr)}};
+        }
+        j["reference"] = std::move(ref);
+        j["sampling"] = {{"spacing", num(e.spacing)},
+                         {"pattern", name_of(kPatterns, e.pattern)},
+                         {"samples", e.samples},
+                         {"skipped", e.skipped}};
+        j["rms_abs"] = rgb(e.rms_abs);
+        j["rms_abs_luminance"] = num(e.rms_abs_luminance);
+        j["rms_ref"] = rgb(e.rms_ref);
+        j["rms_ref_luminance"] = num(e.rms_ref_luminance);
+        j["rms_rel"] = rgb(e.rms_rel);
+        j["rms_rel_luminance"] = num(e.rms_rel_luminance);
+        j["log10_abs"] = log10_rgb(e.rms_abs);
+        j["log10_abs_luminance"] = log10_or_null(e.rms_abs_luminance);
+        j["log10_rel"] = log10_rgb(e.rms_rel);
+        j["log10_rel_luminance"] = log10_or_null(e.rms_rel_luminance);
+        static const char* kChannel[] = {"r", "g", "b"};
+        j["max_abs"] = {{"value", num(e.max_abs)},
+                        {"channel", kChannel[e.max_channel]},
+                        {"surface", e.max_surface},
+                        {"position", vec3(e.max_position)}};
+        json surfaces = json::array();
+        for (const SurfaceError& s : e.surfaces)
+            surfaces.push_back({{"surface", s.surface},
+                                {"name", s.name},
+                                {"samples", s.samples},
+                                {"rms_abs", rgb(s.rms_abs)},
+                                {"rms_abs_luminance", num(s.rms_abs_luminance)},
+                                {"rms_rel_luminance", num(s.rms_rel_luminance)}});
+        j["surfaces"] = std::move(surfaces);
+    }
+    if (m.residual) {
+        const ResidualEstimate& r = *m.residual;
+        j["residual"] = {{"points", r.points},
+                         {"resolution", r.resolution},
+                         {"rms_abs", rgb(r.rms_abs)},
+                         {"rms_abs_luminance", num(r.rms_abs_luminance)},
+                         {"rms_rel_luminance", num(r.rms_rel_luminance)},
+                         {"log10_rel_luminance", log10_or_null(r.rms_rel_luminance)}};
+    }
+    return j;
+}
+
+}  // namespace
 
 json result_to_json(const Result& r, bool include_mesh) {
     json nodes = json::object();
@@ -414,6 +624,8 @@ json result_to_json(const Result& r, bool include_mesh) {
           {"imbalance", rgb(e.imbalance)}}},
         {"warnings", r.warnings},
     };
+    if (r.metrics)
+        j["metrics"] = metrics_to_json(*r.metrics);
 
     if (include_mesh) {
         const Mesh& m = r.mesh;

@@ -35,14 +35,20 @@ constexpr int kDefaultPageSize = 20;
 constexpr int kMaxPageSize = 100;
 constexpr std::size_t kMaxIdempotencyKey = 200;
 
+// Bytes from a request (an invalid body quoted in a parse error, a path) may not be
+// UTF-8: they are replaced (U+FFFD), never allowed to fail the response.
+std::string dump(const json& j) {
+    return j.dump(-1, ' ', false, json::error_handler_t::replace);
+}
+
 void send_json(httplib::Response& res, int status, const json& body) {
     res.status = status;
-    res.set_content(body.dump(), "application/json");
+    res.set_content(dump(body), "application/json");
 }
 
 void send_problem(httplib::Response& res, const Problem& p, const std::string& instance) {
     res.status = p.status();
-    res.set_content(p.to_json(instance).dump(), "application/problem+json");
+    res.set_content(dump(p.to_json(instance)), "application/problem+json");
 }
 
 // The generic problem for a status httplib produced on its own (413, 400, 414 ...).
@@ -174,12 +180,20 @@ json read_job_body(const httplib::Request& req) {
         throw Problem(415, "unsupported-media-type", "The body must be JSON",
                       "Content-Type is \"" + req.get_header_value("Content-Type") +
                           "\"; send the job as application/json");
+    if (req.body.find('\0') != std::string::npos)
+        throw Problem(400, "invalid-json", "The body is not valid JSON",
+                      "the body contains a NUL byte");
     if (json_depth(req.body) > kMaxJsonDepth)
         throw Problem(400, "invalid-json", "The body is not a usable JSON document",
                       "the body nests arrays and objects more than " +
                           std::to_string(kMaxJsonDepth) + " deep");
     try {
-        return json::parse(req.body);
+        json j = json::parse(req.body);
+        (void)j.dump();  // throws for strings that are not UTF-8 (RFC 8259 §8.1)
+        return j;
+    } catch (const json::type_error& e) {
+        throw Problem(400, "invalid-json", "The body is not valid JSON",
+                      std::string("the body is not UTF-8: ") + e.what());
     } catch (const json::parse_error& e) {
         throw Problem(400, "invalid-json", "The body is not valid JSON", e.what());
     } catch (const json::out_of_range&) {
@@ -251,10 +265,10 @@ const std::vector<KnownPath>& known_paths() {
         {std::regex("/v1/scenes"), "GET, HEAD"},
         {std::regex("/v1/jobs"), "GET, HEAD, POST"},
         {std::regex("/v1/jobs:validate"), "POST"},
-        {std::regex("/v1/jobs/[^/]+:cancel"), "POST"},
-        {std::regex("/v1/jobs/[^/]+/(result|render\\.exr|render\\.png|floor\\.exr)"),
+        {std::regex("/v1/jobs/[^/:]+:cancel"), "POST"},
+        {std::regex("/v1/jobs/[^/:]+/(result|render\\.exr|render\\.png|floor\\.exr)"),
          "GET, HEAD"},
-        {std::regex("/v1/jobs/[^/]+"), "GET, HEAD, DELETE"},
+        {std::regex("/v1/jobs/[^/:]+"), "GET, HEAD, DELETE"},
     };
     return paths;
 }
@@ -444,6 +458,20 @@ void configure(httplib::Server& svr, const ServeOptions& options) {
                                  "send the body with a Content-Length; Transfer-Encoding "
                                  "(chunked bodies) is not accepted"),
                          req.path);
+            return httplib::Server::HandlerResponse::Handled;
+        }
+        // A job body must be JSON. Checked before httplib reads the body, which it
+        // would otherwise parse as a form or as multipart by its content type.
+        if (req.method == "POST" &&
+            (req.path == "/v1/jobs" || req.path == "/v1/jobs:validate") &&
+            !is_json_media_type(req.get_header_value("Content-Type"))) {
+            res.set_header("Connection", "close");
+            send_problem(
+                res,
+                Problem(415, "unsupported-media-type", "The body must be JSON",
+                        "Content-Type is \"" + req.get_header_value("Content-Type") +
+                            "\"; send the job as application/json"),
+                req.path);
             return httplib::Server::HandlerResponse::Handled;
         }
         return httplib::Server::HandlerResponse::Unhandled;

@@ -291,6 +291,15 @@ void JobManager::load() {
                 status["progress"]["phase"].is_string())
                 job->phase = status["progress"]["phase"].get<std::string>();
             job->fraction = *state == JobState::kSucceeded ? 1.0 : 0.0;
+            if (const json& pr = status["progress"]; pr.is_object()) {
+                if (pr.value("fraction", json()).is_number())
+                    job->fraction = pr["fraction"].get<double>();
+                if (pr.value("hemicubes_done", json()).is_number_unsigned())
+                    job->hemicubes_done = pr["hemicubes_done"].get<std::size_t>();
+                if (pr.value("hemicubes_total", json()).is_number_unsigned())
+                    job->hemicubes_total = pr["hemicubes_total"].get<std::size_t>();
+            }
+            job->cancel_requested = status.value("cancel_requested", false) == true;
             job->has_result =
                 m_store.exists(id, kResultFile) && m_store.exists(id, kResultNoMeshFile);
             job->has_render =

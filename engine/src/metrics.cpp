@@ -1,0 +1,403 @@
+// femrad — EQ 10 error metric, reference solutions and the EQ 4 residual estimate
+// [TM93, §5.1; EQUATIONS.md, "EQ 10", "EQ 4"].
+#include <femrad/error.hpp>
+#include <femrad/formfactor.hpp>
+#include <femrad/locate.hpp>
+#include <femrad/metrics.hpp>
+
+#include <glm/geometric.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+namespace femrad {
+
+Metrics::Metrics() = default;
+Metrics::~Metrics() = default;
+Metrics::Metrics(Metrics&&) noexcept = default;
+Metrics& Metrics::operator=(Metrics&&) noexcept = default;
+Metrics::Metrics(const Metrics& o)
+    : error(o.error ? std::make_unique<ErrorMetrics>(*o.error) : nullptr),
+      recipe(o.recipe),
+      reference_mesh_type(o.reference_mesh_type),
+      reference_nodes(o.reference_nodes),
+      reference_origin(o.reference_origin),
+      reference_seconds(o.reference_seconds),
+      uncertainty(o.uncertainty ? std::make_unique<ReferenceUncertainty>(*o.uncertainty)
+                                : nullptr),
+      residual(o.residual ? std::make_unique<ResidualEstimate>(*o.residual) : nullptr),
+      seconds(o.seconds) {}
+Metrics& Metrics::operator=(const Metrics& o) {
+    if (this != &o)
+        *this = Metrics(o);
+    return *this;
+}
+
+namespace {
+
+// SplitMix64 [Steele, Lea & Flood 2014]: a small, fast, well-mixed generator whose
+// output depends only on the seed, on every platform.
+class SplitMix64 {
+  public:
+    explicit SplitMix64(std::uint64_t seed) : m_state(seed) {}
+    std::uint64_t next() {
+        std::uint64_t z = (m_state += 0x9e3779b97f4a7c15ULL);
+        z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+        z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+        return z ^ (z >> 31);
+    }
+    // Uniform in [0, 1).
+    double uniform() { return static_cast<double>(next() >> 11) * 0x1.0p-53; }
+
+  private:
+    std::uint64_t m_state;
+};
+
+double scene_diagonal(const Scene& scene) {
+    Vec3 lo(std::numeric_limits<double>::infinity()), hi(-lo);
+    for (const Surface& s : scene.surfaces)
+        for (const Vec3& p : s.vertices) {
+            lo = glm::min(lo, p);
+            hi = glm::max(hi, p);
+        }
+    return scene.surfaces.empty() ? 0.0 : glm::length(hi - lo);
+}
+
+// Even–odd point-in-polygon test in the plane.
+bool inside(const std::vector<std::array<double, 2>>& poly, double x, double y) {
+    bool in = false;
+    for (size_t i = 0, j = poly.size() - 1; i < poly.size(); j = i++) {
+        const auto& a = poly[i];
+        const auto& b = poly[j];
+        if ((a[1] > y) != (b[1] > y) &&
+            x < (b[0] - a[0]) * (y - a[1]) / (b[1] - a[1]) + a[0])
+            in = !in;
+    }
+    return in;
+}
+
+double safe_ratio(double num, double den) {
+    return den > 0.0 ? num / den : 0.0;
+}
+
+}  // namespace
+
+double luminance(const Rgb& c) {
+    return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
+}
+
+double sample_spacing(const Scene& scene, const SampleOptions& options) {
+    return options.spacing > 0.0 ? options.spacing : 0.01 * scene_diagonal(scene);
+}
+
+std::vector<SurfaceSample> surface_samples(const Scene& scene,
+                                           const SampleOptions& options) {
+    const double h = sample_spacing(scene, options);
+    if (!(h > 0.0) || !std::isfinite(h))
+        throw InputError("job", "/error/sample_spacing", "must be a positive length");
+    std::vector<SurfaceSample> out;
+    SplitMix64 rng(options.seed);
+    for (size_t s = 0; s < scene.surfaces.size(); ++s) {
+        const std::vector<Vec3>& v = scene.surfaces[s].vertices;
+        const Vec3 n = polygon_frame(v).normal;
+        const Vec3 u = glm::normalize(v[1] - v[0]);
+        const Vec3 w = glm::cross(n, u);
+        std::vector<std::array<double, 2>> poly;
+        double lo[2] = {std::numeric_limits<double>::infinity(),
+                        std::numeric_limits<double>::infinity()};
+        double hi[2] = {-lo[0], -lo[1]};
+        for (const Vec3& p : v) {
+            const std::array<double, 2> q{glm::dot(p - v[0], u), glm::dot(p - v[0], w)};
+            poly.push_back(q);
+            for (int k = 0; k < 2; ++k) {
+                lo[k] = std::min(lo[k], q[k]);
+                hi[k] = std::max(hi[k], q[k]);
+            }
+        }
+        const auto nu = static_cast<std::int64_t>(std::ceil((hi[0] - lo[0]) / h));
+        const auto nv = static_cast<std::int64_t>(std::ceil((hi[1] - lo[1]) / h));
+        if (nu * nv > 200'000'000)
+            throw InputError(
+                "job", "/error/sample_spacing",
+                "gives more than 2e8 samples on surface " + std::to_string(s));
+        for (std::int64_t j = 0; j < nv; ++j)
+            for (std::int64_t i = 0; i < nu; ++i) {
+                double a = 0.5, b = 0.5;
+                if (options.pattern == SamplePattern::kJittered) {
+                    a = rng.uniform();
+                    b = rng.uniform();
+                }
+                const double x = lo[0] + (static_cast<double>(i) + a) * h;
+                const double y = lo[1] + (static_cast<double>(j) + b) * h;
+                if (inside(poly, x, y))
+                    out.push_back({static_cast<int>(s), v[0] + x * u + y * w});
+            }
+    }
+    return out;
+}
+
+Field mesh_field(const Mesh& mesh, const std::vector<NodeResult>& nodes) {
+    struct State {
+        Mesh mesh;
+        std::vector<NodeResult> nodes;
+        std::vector<std::unique_ptr<SurfaceLocator>> locators;
+    };
+    auto state = std::make_shared<State>();
+    state->mesh = mesh;
+    state->nodes = nodes;
+    std::vector<bool> has(mesh.surface_normals.size(), false);
+    for (const Element& e : mesh.elements)
+        if (e.surface >= 0 && e.surface < static_cast<int>(has.size()))
+            has[e.surface] = true;
+    for (size_t s = 0; s < has.size(); ++s)
+        state->locators.push_back(
+            has[s] ? std::make_unique<SurfaceLocator>(state->mesh, static_cast<int>(s))
+                   : nullptr);
+    return [state](int surface, const Vec3& x) -> std::optional<Rgb> {
+        if (surface < 0 || surface >= static_cast<int>(state->locators.size()) ||
+            !state->locators[surface])
+            return std::nullopt;
+        return reconstruct_at(state->mesh, state->nodes, *state->locators[surface], x);
+    };
+}
+
+ErrorMetrics compare(const Scene& scene, const std::vector<SurfaceSample>& samples,
+                     const Field& test, const Field& reference) {
+    ErrorMetrics m;
+    struct Sums {
+        std::int64_t n = 0;
+        Rgb d2{}, r2{};
+        double dy2 = 0.0, ry2 = 0.0;
+    };
+    std::vector<Sums> per(scene.surfaces.size());
+    Sums all;
+    for (const SurfaceSample& p : samples) {
+        const std::optional<Rgb> t = test(p.surface, p.position);
+        const std::optional<Rgb> r = reference(p.surface, p.position);
+        if (!t || !r) {
+            ++m.skipped;
+            continue;
+        }
+        Sums& s = per[p.surface];
+        for (int c = 0; c < 3; ++c) {
+            const double d = (*r)[c] - (*t)[c];
+            s.d2[c] += d * d;
+            s.r2[c] += (*r)[c] * (*r)[c];
+            if (std::abs(d) > m.max_abs) {
+                m.max_abs = std::abs(d);
+                m.max_channel = c;
+                m.max_surface = p.surface;
+                m.max_position = p.position;
+            }
+        }
+        const double dy = luminance(*r) - luminance(*t);
+        s.dy2 += dy * dy;
+        s.ry2 += luminance(*r) * luminance(*r);
+        ++s.n;
+    }
+    for (size_t i = 0; i < per.size(); ++i) {
+        const Sums& s = per[i];
+        all.n += s.n;
+        for (int c = 0; c < 3; ++c) {
+            all.d2[c] += s.d2[c];
+            all.r2[c] += s.r2[c];
+        }
+        all.dy2 += s.dy2;
+        all.ry2 += s.ry2;
+        if (s.n == 0)
+            continue;
+        SurfaceError e;
+        e.surface = static_cast<int>(i);
+        e.name = scene.surfaces[i].name;
+        e.samples = s.n;
+        const double inv = 1.0 / static_cast<double>(s.n);
+        for (int c = 0; c < 3; ++c)
+            e.rms_abs[c] = std::sqrt(s.d2[c] * inv);
+        e.rms_abs_luminance = std::sqrt(s.dy2 * inv);
+        e.rms_rel_luminance = safe_ratio(e.rms_abs_luminance, std::sqrt(s.ry2 * inv));
+        m.surfaces.push_back(e);
+    }
+    m.samples = all.n;
+    if (all.n > 0) {
+        const double inv = 1.0 / static_cast<double>(all.n);
+        for (int c = 0; c < 3; ++c) {
+            m.rms_abs[c] = std::sqrt(all.d2[c] * inv);
+            m.rms_ref[c] = std::sqrt(all.r2[c] * inv);
+            m.rms_rel[c] = safe_ratio(m.rms_abs[c], m.rms_ref[c]);
+        }
+        m.rms_abs_luminance = std::sqrt(all.dy2 * inv);
+        m.rms_ref_luminance = std::sqrt(all.ry2 * inv);
+        m.rms_rel_luminance = safe_ratio(m.rms_abs_luminance, m.rms_ref_luminance);
+    }
+    return m;
+}
+
+JobSpec reference_job(const Scene& scene, const ReferenceRecipe& recipe, int solve) {
+    JobSpec job;
+    job.scene = scene;
+    job.degree = recipe.degree;
+    job.method = recipe.method;
+    job.precision = recipe.precision;
+    job.max_edge = recipe.max_edge;
+    job.target_elements = recipe.target_elements;
+    if (recipe.max_edge <= 0.0 && recipe.target_elements <= 0)
+        job.target_elements = kDefaultReferenceElements;
+    job.form_factors.resolution = recipe.resolution;
+    job.form_factors.rotation = HemicubeRotation::kRandom;
+    job.solver.tolerance = 1e-9;
+    job.solver.max_iterations = 100'000;
+    job.seed = recipe.seed + static_cast<std::uint64_t>(solve);
+    return job;
+}
+
+Reference compute_reference(const Scene& scene, const ReferenceRecipe& recipe,
+                            ProgressSink& progress, const CancelToken& cancel) {
+    if (recipe.solves < 1 || recipe.solves > 64)
+        throw InputError("job", "/error/reference/solves", "must be in [1, 64]");
+    const auto t0 = std::chrono::steady_clock::now();
+    Reference ref;
+    ref.recipe = recipe;
+    for (int k = 0; k < recipe.solves; ++k) {
+        Result r = solve(reference_job(scene, recipe, k), progress, cancel);
+        if (!r.solver.converged)
+            throw InternalError("reference solve " + std::to_string(k) +
+                                " did not converge (residual " +
+                                std::to_string(r.solver.residual) + ")");
+        std::vector<Rgb> b;
+        b.reserve(r.nodes.size());
+        for (const NodeResult& n : r.nodes)
+            b.push_back(n.radiosity);
+        ref.solves.push_back(std::move(b));
+        if (k == 0) {
+            ref.mesh = std::move(r.mesh);
+            ref.mean = std::move(r.nodes);
+        }
+    }
+    const double inv = 1.0 / static_cast<double>(recipe.solves);
+    for (size_t i = 0; i < ref.mean.size(); ++i)
+        for (int c = 0; c < 3; ++c) {
+            double sum = 0.0;
+            for (const auto& b : ref.solves)
+                sum += b[i][c];
+            ref.mean[i].radiosity[c] = sum * inv;
+        }
+    ref.seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return ref;
+}
+
+ReferenceUncertainty reference_uncertainty(const Scene& scene, const Reference& reference,
+                                           const std::vector<SurfaceSample>& samples) {
+    ReferenceUncertainty u;
+    const Field mean = mesh_field(reference.mesh, reference.mean);
+    const int k = static_cast<int>(reference.solves.size());
+    double y2 = 0.0, ref_y = 0.0;
+    Rgb d2{};
+    for (const auto& b : reference.solves) {
+        std::vector<NodeResult> nodes = reference.mean;
+        for (size_t i = 0; i < nodes.size(); ++i)
+            nodes[i].radiosity = b[i];
+        const ErrorMetrics e =
+            compare(scene, samples, mesh_field(reference.mesh, nodes), mean);
+        for (int c = 0; c < 3; ++c)
+            d2[c] += e.rms_abs[c] * e.rms_abs[c];
+        y2 += e.rms_abs_luminance * e.rms_abs_luminance;
+        ref_y = e.rms_ref_luminance;
+    }
+    for (int c = 0; c < 3; ++c)
+        u.spread_abs[c] = std::sqrt(d2[c] / k);
+    u.spread_abs_luminance = std::sqrt(y2 / k);
+    if (k > 1) {
+        const double f = 1.0 / std::sqrt(static_cast<double>(k - 1));
+        Rgb a{};
+        for (int c = 0; c < 3; ++c)
+            a[c] = u.spread_abs[c] * f;
+        u.uncertainty_abs = a;
+        u.uncertainty_abs_luminance = u.spread_abs_luminance * f;
+        u.uncertainty_rel_luminance = safe_ratio(*u.uncertainty_abs_luminance, ref_y);
+    }
+    return u;
+}
+
+std::shared_ptr<const Reference> ComputeReferences::get(const Scene& scene,
+                                                        const ReferenceRecipe& recipe,
+                                                        ProgressSink& progress,
+                                                        const CancelToken& cancel,
+                                                        std::string& origin) {
+    origin = "computed";
+    return std::make_shared<Reference>(
+        compute_reference(scene, recipe, progress, cancel));
+}
+
+ResidualEstimate residual_estimate(const Scene& scene, const Mesh& mesh,
+                                   const std::vector<NodeResult>& nodes, int points,
+                                   int resolution, std::uint64_t seed, int threads,
+                                   const CancelToken& cancel) {
+    if (points < 1)
+        throw InputError("job", "/error/residual/points", "must be ≥ 1");
+    ResidualEstimate est;
+    est.points = points;
+    est.resolution = resolution;
+    if (mesh.elements.empty())
+        return est;
+    // Area-uniform points: an element by its share of the area, then a uniform point in
+    // it (L1 = 1 − √a, L2 = √a (1 − b), L3 = √a b).
+    std::vector<double> cdf;
+    double total = 0.0;
+    for (const Element& e : mesh.elements)
+        cdf.push_back(total += e.area);
+    SplitMix64 rng(seed ^ 0x5eed5eed5eed5eedULL);
+    std::vector<FormFactorPoint> pts;
+    std::vector<std::array<double, 3>> bary;
+    for (int i = 0; i < points; ++i) {
+        const double pick = rng.uniform() * total;
+        const int e = static_cast<int>(
+            std::min<size_t>(std::upper_bound(cdf.begin(), cdf.end(), pick) - cdf.begin(),
+                             mesh.elements.size() - 1));
+        const double a = std::sqrt(rng.uniform()), b = rng.uniform();
+        const std::array<double, 3> L{1.0 - a, a * (1.0 - b), a * b};
+        pts.push_back({mesh.point(e, L), e});
+        bary.push_back(L);
+    }
+    FormFactorOptions ff;
+    ff.resolution = resolution;
+    ff.rotation = HemicubeRotation::kRandom;
+    ff.seed = seed;
+    ff.threads = threads;
+    FormFactorHooks hooks;
+    hooks.cancel = cancel.flag();
+    const FormFactorRows rows = form_factor_rows(mesh, pts, ff, false, hooks);
+    if (cancel.cancelled())
+        throw Cancelled();
+    Rgb r2{};
+    double y2 = 0.0, b2 = 0.0;
+    for (int i = 0; i < points; ++i) {
+        const int e = pts[i].element;
+        const Surface& s = scene.surfaces[mesh.elements[e].surface];
+        const Rgb bt = reconstruct(mesh, nodes, e, bary[i]);
+        // ∫ G B̃ dA = Σ_j F_j(x) B_j [TM93, EQ 7].
+        Rgb gathered{};
+        const SparseRow& row = rows.basis[i];
+        for (size_t k = 0; k < row.index.size(); ++k)
+            for (int c = 0; c < 3; ++c)
+                gathered[c] += row.value[k] * nodes[row.index[k]].radiosity[c];
+        Rgb r{};
+        for (int c = 0; c < 3; ++c) {
+            r[c] =
+                bt[c] - s.emission[c] - s.reflectance[c] * gathered[c];  // [TM93, EQ 4]
+            r2[c] += r[c] * r[c];
+        }
+        y2 += luminance(r) * luminance(r);
+        b2 += luminance(bt) * luminance(bt);
+    }
+    const double inv = 1.0 / points;
+    for (int c = 0; c < 3; ++c)
+        est.rms_abs[c] = std::sqrt(r2[c] * inv);
+    est.rms_abs_luminance = std::sqrt(y2 * inv);
+    est.rms_rel_luminance = safe_ratio(est.rms_abs_luminance, std::sqrt(b2 * inv));
+    return est;
+}
+
+}  // namespace femrad
