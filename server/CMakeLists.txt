@@ -5,6 +5,7 @@ add_library(femrad_io STATIC
   src/io/json_util.cpp
   src/io/mesh_json.cpp
   src/io/obj_import.cpp
+  src/io/reference_cache.cpp
   src/io/scene_json.cpp
 )
 add_library(femrad::io ALIAS femrad_io)

@@ -5,6 +5,7 @@
 //               [--out mesh.json] [--json]
 //   femrad solve JOB.json [-o RESULT.json] [--render out.exr] [--png out.png]
 //               [--floor floor.exr] [--exposure STOPS] [--no-mesh]
+//               [--reference-cache DIR]
 //   femrad serve [--host H] [--port P] [--data DIR] [--workers N] ... (docs/service.md)
 //
 // Exit codes: 0 success, 1 solved but the solver did not converge, 2 bad input or
@@ -13,6 +14,7 @@
 #include <femrad/image.hpp>
 #include <femrad/io/job_json.hpp>
 #include <femrad/io/mesh_json.hpp>
+#include <femrad/io/reference_cache.hpp>
 #include <femrad/io/scene_json.hpp>
 #include <femrad/job.hpp>
 #include <femrad/mesher.hpp>
@@ -52,10 +54,11 @@ const char* kUsage =
     "1)\n"
     "      and print its statistics; --out writes the mesh as JSON\n"
     "  solve JOB.json [-o RESULT.json] [--render out.exr] [--png out.png]\n"
-    "       [--floor floor.exr] [--exposure STOPS] [--no-mesh]\n"
+    "       [--floor floor.exr] [--exposure STOPS] [--no-mesh] [--reference-cache DIR]\n"
     "      run a radiosity job (docs/jobs.md) and write its result as JSON (stdout\n"
     "      without -o), the camera view as 32-bit float OpenEXR and/or a tone-mapped\n"
-    "      PNG, and the floor's radiosity as an orthographic EXR\n"
+    "      PNG, and the floor's radiosity as an orthographic EXR; a job that measures\n"
+    "      its error (\"error\" block) keeps its references in --reference-cache DIR\n"
     "  serve [--host 127.0.0.1] [--port 8080] [--data ./var] [--workers 1]\n"
     "        [--max-queue 16] [--http-threads 16] [--max-body BYTES]\n"
     "        [--max-elements N] [--max-hemicubes N] [--max-cell-visits N]\n"
@@ -263,14 +266,21 @@ int cmd_solve(int argc, char** argv) {
     if (argc < 3 || argv[2][0] == '-')
         throw UsageError("solve: JOB.json is required");
     const std::string job_path = argv[2];
-    const Args args(argc, argv, 3, {"-o", "--render", "--png", "--floor", "--exposure"},
+    const Args args(argc, argv, 3,
+                    {"-o", "--render", "--png", "--floor", "--exposure", "--reference-cache"},
                     {"--no-mesh"});
     std::vector<std::string> warnings;
     const femrad::JobSpec job =
         femrad::io::job_from_json(read_json_file(job_path), &warnings);
     TerminalProgress progress;
     femrad::CancelToken cancel;
-    femrad::Result result = femrad::solve(job, progress, cancel);
+    // References come from the cache when one is given, else they are computed.
+    std::unique_ptr<femrad::ReferenceSource> references;
+    if (const auto dir = args.get("--reference-cache"))
+        references = std::make_unique<femrad::io::ReferenceCache>(*dir);
+    else
+        references = std::make_unique<femrad::ComputeReferences>();
+    femrad::Result result = femrad::solve(job, progress, cancel, *references);
     for (auto& w : warnings)
         result.warnings.insert(result.warnings.begin(), w);
     for (const auto& w : result.warnings)

@@ -345,6 +345,8 @@ void read_error(const json& j, const Pointer& p, ErrorSpec& e) {
     }
 }
 
+}  // namespace
+
 json recipe_to_json(const ReferenceRecipe& r) {
     json j = {{"degree", r.degree},
               {"method", name_of(kMethods, r.method)},
@@ -360,6 +362,8 @@ json recipe_to_json(const ReferenceRecipe& r) {
             r.target_elements > 0 ? r.target_elements : kDefaultReferenceElements;
     return j;
 }
+
+namespace {
 
 // A double, or null when it is not finite (JSON has no NaN or infinity).
 json num(double x) {

@@ -216,13 +216,20 @@ double phase_fraction(const Job& job) {
         return 0.9;
     if (job.phase == "solve")
         return 0.95;
+    if (job.phase == "reference")
+        return 0.96;
+    if (job.phase == "metrics")
+        return 0.98;
     return 1.0;
 }
 
 }  // namespace
 
 JobManager::JobManager(Store& store, ManagerOptions options)
-    : m_store(store), m_options(options), m_started(Clock::now()) {
+    : m_store(store),
+      m_options(options),
+      m_references(store.dir() / "references"),
+      m_started(Clock::now()) {
     load();
     for (int i = 0; i < std::max(1, m_options.workers); ++i)
         m_workers.emplace_back([this] { worker_loop(); });
@@ -719,7 +726,7 @@ void JobManager::run(const std::shared_ptr<Job>& job) {
                 no_floor = "the scene has no surface named \"floor\"";
     const JobSpec& spec = *job->spec;
     try {
-        Result result = femrad::solve(spec, progress, job->cancel);
+        Result result = femrad::solve(spec, progress, job->cancel, m_references);
         m_store.write(job->id, kResultFile, io::result_to_json(result, true).dump());
         m_store.write(job->id, kResultNoMeshFile,
                       io::result_to_json(result, false).dump());

@@ -3,6 +3,7 @@
 // cancellation, and the job records in the store (docs/service.md).
 #pragma once
 
+#include <femrad/io/reference_cache.hpp>
 #include <femrad/job.hpp>
 
 #include <nlohmann/json.hpp>
@@ -104,6 +105,7 @@ class JobManager {
 
     Store& m_store;
     ManagerOptions m_options;
+    io::ReferenceCache m_references;  // DIR/references
     std::chrono::steady_clock::time_point m_started;
 
     mutable std::mutex m_mutex;  // guards everything below and every Job's fields

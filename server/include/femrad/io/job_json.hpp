@@ -34,6 +34,9 @@ nlohmann::json job_to_json(const JobSpec& job);
 // surfaces, the "elements" block) is left out and only the nodal radiosity, counts,
 // timings, solver report, energy balance and warnings remain. Non-finite numbers (a
 // diverged solve) are written as null.
+// A reference recipe as written in a job's "error" block, every field filled in.
+nlohmann::json recipe_to_json(const ReferenceRecipe& recipe);
+
 nlohmann::json result_to_json(const Result& result, bool include_mesh = true);
 
 }  // namespace femrad::io
