@@ -9,6 +9,7 @@ add_executable(engine_tests
   engine/image_test.cpp
   engine/locate_test.cpp
   engine/mesher_test.cpp
+  engine/metrics_test.cpp
   engine/quadrature_test.cpp
   engine/scene_test.cpp
   engine/scenes_test.cpp

@@ -89,7 +89,11 @@ double luminance(const Rgb& c) {
 }
 
 double sample_spacing(const Scene& scene, const SampleOptions& options) {
-    return options.spacing > 0.0 ? options.spacing : 0.01 * scene_diagonal(scene);
+    if (options.spacing == 0.0)
+        return 0.01 * scene_diagonal(scene);
+    if (!(options.spacing > 0.0) || !std::isfinite(options.spacing))
+        throw InputError("job", "/error/sample_spacing", "must be a positive length");
+    return options.spacing;
 }
 
 std::vector<SurfaceSample> surface_samples(const Scene& scene,

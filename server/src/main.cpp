@@ -266,9 +266,10 @@ int cmd_solve(int argc, char** argv) {
     if (argc < 3 || argv[2][0] == '-')
         throw UsageError("solve: JOB.json is required");
     const std::string job_path = argv[2];
-    const Args args(argc, argv, 3,
-                    {"-o", "--render", "--png", "--floor", "--exposure", "--reference-cache"},
-                    {"--no-mesh"});
+    const Args args(
+        argc, argv, 3,
+        {"-o", "--render", "--png", "--floor", "--exposure", "--reference-cache"},
+        {"--no-mesh"});
     std::vector<std::string> warnings;
     const femrad::JobSpec job =
         femrad::io::job_from_json(read_json_file(job_path), &warnings);

@@ -1,6 +1,7 @@
 add_executable(io_tests
   job_json_test.cpp
   obj_import_test.cpp
+  reference_cache_test.cpp
   scene_json_test.cpp
 )
 target_link_libraries(io_tests PRIVATE femrad::io GTest::gtest_main femrad_warnings)

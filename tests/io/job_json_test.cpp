@@ -461,12 +461,13 @@ TEST(JobJson, ErrorBlock) {
 
     expect_rejected(with(minimal_job(), "/error/reference", "exact"), "/error/reference",
                     "\"exact\" is not one of \"auto\", \"none\" or a recipe object");
-    expect_rejected(with(minimal_job(), "/error/sample_spacing", 0), "/error/sample_spacing",
-                    "0 is not a positive number");
+    expect_rejected(with(minimal_job(), "/error/sample_spacing", 0),
+                    "/error/sample_spacing", "0 is not a positive number");
     expect_rejected(with(minimal_job(), "/error/reference", {{"solves", 0}}),
                     "/error/reference/solves", "0 is not in [1, 64]");
     expect_rejected(with(minimal_job(), "/error/reference", {{"resolution", 3}}),
-                    "/error/reference/resolution", "3 is not an even number in [2, 2048]");
+                    "/error/reference/resolution",
+                    "3 is not an even number in [2, 2048]");
     expect_rejected(with(minimal_job(), "/error/residual", {{"points", -1}}),
                     "/error/residual/points", "-1 is not in [0, 1000000]");
 }

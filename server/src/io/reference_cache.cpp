@@ -73,8 +73,8 @@ class FileLock {
 
 void write_atomic(const std::filesystem::path& path, const std::string& text) {
     const std::filesystem::path tmp =
-        path.parent_path() / (".tmp." + std::to_string(getpid()) + "." +
-                              path.filename().string());
+        path.parent_path() /
+        (".tmp." + std::to_string(getpid()) + "." + path.filename().string());
     const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
     if (fd < 0)
         throw std::runtime_error("reference cache: cannot write " + tmp.string());
@@ -128,8 +128,8 @@ std::shared_ptr<const Reference> ReferenceCache::load(const std::string& key,
     std::ostringstream text;
     text << f.rdbuf();
     auto reject = [&](const char* why) -> std::shared_ptr<const Reference> {
-        std::fprintf(stderr, "femrad: reference %s: %s; computing it again\n", key.c_str(),
-                     why);
+        std::fprintf(stderr, "femrad: reference %s: %s; computing it again\n",
+                     key.c_str(), why);
         std::lock_guard lock(m_mutex);
         ++m_stats.rejected;
         return nullptr;
@@ -231,7 +231,8 @@ std::shared_ptr<const Reference> ReferenceCache::get(const Scene& scene,
         ++m_stats.hits;
         return ref;
     }
-    auto ref = std::make_shared<Reference>(compute_reference(scene, recipe, progress, cancel));
+    auto ref =
+        std::make_shared<Reference>(compute_reference(scene, recipe, progress, cancel));
     store(k, scene, *ref);
     origin = "computed";
     std::lock_guard lock(m_mutex);

@@ -24,8 +24,10 @@ class ReferenceCache : public ReferenceSource {
     explicit ReferenceCache(std::filesystem::path dir);
 
     // origin: "hit" (read from this cache) or "computed" (and stored).
-    std::shared_ptr<const Reference> get(const Scene& scene, const ReferenceRecipe& recipe,
-                                         ProgressSink& progress, const CancelToken& cancel,
+    std::shared_ptr<const Reference> get(const Scene& scene,
+                                         const ReferenceRecipe& recipe,
+                                         ProgressSink& progress,
+                                         const CancelToken& cancel,
                                          std::string& origin) override;
 
     // The entry's name: 16 hex digits of FNV-1a over the scene and the recipe.

@@ -1,0 +1,1421 @@
+#!/usr/bin/python3
+"""The speed/accuracy sweep of femrad: error against time, as in [TM93, Figure 2].
+
+Runs `femrad solve` once per configuration (scene x mesh type x mesh density x basis
+degree x weighting x hemicube resolution), each in its own process, with an `error`
+block in the job, and reads the EQ 10 error, the residual estimate, the counts, the
+phase timings and the process's own peak RSS from each run. Writes into --out:
+
+  sweep.csv, sweep.json           every point, and the machine and command (JSON)
+  error_vs_time_<scene>.png/.svg  log10 relative luminance error against solve time
+  error_vs_nodes_<scene>.png/.svg the same error against the node count
+  summary.md                      time to reach log10 error -1.3, -1.6 and -2.0 per
+                                  configuration, the fastest to each level, and how well
+                                  the residual estimate ranks the true error
+
+Usage (Debian's python3 with python3-numpy and python3-matplotlib):
+
+  /usr/bin/python3 tests/bench/sweep.py                 # the full sweep, into docs/sweep/
+  /usr/bin/python3 tests/bench/sweep.py --quick         # a smoke run: 2 densities, p 1-2, N 50
+  /usr/bin/python3 tests/bench/sweep.py --dry-run       # the plan and its estimated time
+  /usr/bin/python3 tests/bench/sweep.py --check --femrad build/server/femrad   # CTest smoke
+
+Timing. A point's time is the result's `timings.total_s`: mesh, form factors, assembly
+and solve. It excludes the error metrics (`metrics.seconds`, recorded apart) and the
+reference solution, which is computed once per scene before the points, cached in
+--reference-cache and reported on its own. By default one point runs at a time
+(--jobs 1) and each femrad uses every hardware thread: points run side by side compete
+for the cores and memory bandwidth, so their times would not be comparable with each
+other or with a run on an idle machine. --jobs J > 1 is for getting numbers quickly;
+it then gives each femrad nproc / J threads unless --threads says otherwise.
+"""
+
+import argparse
+import concurrent.futures
+import csv
+import datetime
+import hashlib
+import json
+import math
+import os
+import platform
+import re
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+# --------------------------------------------------------------------------------------
+# The configurations
+
+SCENES = ("fig1", "cornell")
+MESH_TYPES = ("uniform", "discontinuity")
+DEGREES = (0, 1, 2, 3)
+RESOLUTIONS = (100, 50)
+
+# Galerkin degree of precision per basis degree: the paper's optimum for uniform meshes
+# [TM93, §5.3], and one other precision per degree.
+PRECISION_DEFAULT = {0: 1, 1: 1, 2: 4, 3: 4}
+PRECISION_OTHER = {0: 2, 1: 2, 2: 5, 3: 6}
+# Points of femrad's triangle rule per degree of precision (docs/quadrature.md): one
+# hemicube per point per element.
+RULE_POINTS = {1: 1, 2: 3, 3: 6, 4: 6, 5: 7, 6: 12, 7: 12, 8: 16, 9: 19, 10: 25}
+
+VARIANTS = ("collocation", "galerkin", "galerkin-other")
+VARIANT_TITLES = {
+    "collocation": "collocation",
+    "galerkin": "Galerkin, precision 1, 1, 4, 4 (p = 0..3)",
+    "galerkin-other": "Galerkin, precision 2, 2, 5, 6 (p = 0..3)",
+}
+
+# Uniform mesh densities: mesh.max_edge h per scene and basis degree, in the scene's
+# units (fig1 in metres, a 1 m room; cornell in millimetres, about 550 mm). Chosen so
+# each degree's node count runs from the coarsest mesh the scene allows to about
+# 2,000-3,000 nodes. Node counts of femrad's uniform mesher at these h:
+#   fig1    p0  72 122 224 378 524 878 1428 2006 3044
+#           p1  95 130 199 302 389 596  913 1236 1801 2582
+#           p2 247 367 607 967 1287 2055 2647
+#           p3 471 726 1239 2010 2709
+#   cornell p0  74 158 290 532 936 1418 2038 2664
+#           p1 109 172 267 420 668  945 1301 1646 2202
+#           p2 272 482 804 1352 2252 2814
+#           p3 509 950 1229 1631 2186 2816
+DENSITIES = {
+    "fig1": {
+        0: [1.0, 0.7, 0.45, 0.35, 0.25, 0.2, 0.15, 0.12, 0.1],
+        1: [1.0, 0.7, 0.45, 0.35, 0.25, 0.2, 0.15, 0.12, 0.1, 0.08],
+        2: [1.0, 0.7, 0.45, 0.35, 0.25, 0.2, 0.16],
+        3: [1.0, 0.7, 0.45, 0.35, 0.25],
+    },
+    "cornell": {
+        0: [600, 300, 200, 150, 110, 80, 70, 60],
+        1: [600, 300, 200, 150, 110, 80, 70, 60, 50],
+        2: [600, 300, 200, 150, 110, 90],
+        3: [600, 300, 250, 200, 175, 150],
+    },
+}
+QUICK_DENSITIES = {
+    "fig1": {1: [0.45, 0.2], 2: [0.7, 0.35]},
+    "cornell": {1: [300, 150], 2: [300, 150]},
+}
+QUICK_DEGREES = (1, 2)
+QUICK_RESOLUTIONS = (50,)
+
+# EQ 10 samples every surface on a grid of the same spacing in world units: about a
+# hundredth of the scene's size.
+SAMPLE_SPACING = {"fig1": 0.01, "cornell": 5.0}
+
+LEVELS = (-1.3, -1.6, -2.0)  # [TM93, §5.2]: hard to tell, indistinguishable, aliasing
+
+# Time model for the plan's estimate, per hemicube on this kind of 2-core machine with
+# both threads: A * N^2 + B * elements microseconds, plus a fixed cost per point
+# (process start, reading the reference, sampling, the residual estimate).
+MODEL_A_US = 0.035
+MODEL_B_US = 0.09
+MODEL_POINT_S = 0.8
+
+# --------------------------------------------------------------------------------------
+# Small helpers
+
+
+def log(msg):
+    print(msg, flush=True)
+
+
+def finite(x):
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def num(x):
+    """A JSON number, or None for null, absent, non-numbers and non-finite values."""
+    return float(x) if finite(x) else None
+
+
+def dig(obj, *keys):
+    """obj[k0][k1]... or None when any step is missing."""
+    for k in keys:
+        if isinstance(obj, dict):
+            obj = obj.get(k)
+        elif isinstance(obj, list) and isinstance(k, int) and -len(obj) <= k < len(obj):
+            obj = obj[k]
+        else:
+            return None
+    return obj
+
+
+def channel(obj, i):
+    return num(obj[i]) if isinstance(obj, list) and len(obj) == 3 else None
+
+
+def log10_or_none(x):
+    return math.log10(x) if finite(x) and x > 0 else None
+
+
+def fmt_s(t):
+    if t is None:
+        return "—"
+    if t >= 100:
+        return f"{t:.0f} s"
+    if t >= 10:
+        return f"{t:.1f} s"
+    if t >= 1:
+        return f"{t:.2f} s"
+    return f"{t:.3f} s"
+
+
+def fmt_g(x, digits=3):
+    return "—" if x is None else f"{x:.{digits}g}"
+
+
+def fmt_log(x):
+    return "—" if x is None else f"{x:+.2f}"
+
+
+def repo_path(p):
+    return p if os.path.isabs(p) else os.path.join(REPO, p)
+
+
+# --------------------------------------------------------------------------------------
+# The plan
+
+
+def variant_method(variant, degree):
+    if variant == "collocation":
+        return "collocation", 0
+    if variant == "galerkin":
+        return "galerkin", PRECISION_DEFAULT[degree]
+    return "galerkin", PRECISION_OTHER[degree]
+
+
+def config_label(p):
+    m = "collocation" if p["method"] == "collocation" else f"Galerkin/{p['precision']}"
+    return f"p{p['degree']} {m} {p['mesh_type']} N={p['hemicube_n']}"
+
+
+def make_plan(args):
+    points = []
+    for scene in args.scenes:
+        table = QUICK_DENSITIES[scene] if args.quick else DENSITIES[scene]
+        for mesh_type in args.mesh_types:
+            for degree in args.degrees:
+                if degree not in table:
+                    continue
+                for variant in VARIANTS:
+                    method, precision = variant_method(variant, degree)
+                    for n in args.resolutions:
+                        for h in table[degree]:
+                            points.append({
+                                "scene": scene, "mesh_type": mesh_type, "max_edge": h,
+                                "degree": degree, "method": method,
+                                "precision": precision, "variant": variant,
+                                "hemicube_n": n, "seed": args.seed,
+                                "threads": args.threads,
+                            })
+    for i, p in enumerate(points):
+        p["index"] = i + 1
+    return points
+
+
+def make_job(p, args):
+    job = {
+        "scene": p["scene"],
+        "mesh": {"type": p["mesh_type"], "max_edge": p["max_edge"]},
+        "basis": {"degree": p["degree"]},
+        "method": p["method"],
+        "hemicube": {"resolution": p["hemicube_n"]},
+        "seed": p["seed"],
+        "error": {
+            "reference": "auto",
+            "sample_spacing": SAMPLE_SPACING[p["scene"]],
+            "sampling": "centred",
+            "residual": {"points": args.residual_points,
+                         "resolution": args.residual_resolution},
+        },
+    }
+    if p["method"] == "galerkin":
+        job["precision"] = p["precision"]
+    if p["threads"]:
+        job["threads"] = p["threads"]
+    return job
+
+
+def femrad_command(femrad):
+    return [sys.executable, femrad] if femrad.endswith(".py") else [femrad]
+
+
+class MeshCounts:
+    """Element and node counts of the uniform mesher, from `femrad mesh --json`."""
+
+    def __init__(self, femrad):
+        self.femrad = femrad
+        self.cache = {}
+        self.available = True
+
+    def get(self, scene, h):
+        key = (scene, h)
+        if key not in self.cache:
+            self.cache[key] = None
+            if self.available:
+                cmd = femrad_command(self.femrad) + [
+                    "mesh", "--scene", scene, "--degree", "1", "--max-edge", repr(h),
+                    "--json"]
+                try:
+                    out = subprocess.run(cmd, capture_output=True, text=True, timeout=60,
+                                         stdin=subprocess.DEVNULL)
+                    d = json.loads(out.stdout) if out.returncode == 0 else None
+                    self.cache[key] = {"elements": int(d["stats"]["elements"]),
+                                       "nodes": [int(x) for x in d["nodes_per_degree"]]}
+                except (OSError, ValueError, KeyError, TypeError,
+                        subprocess.TimeoutExpired):
+                    self.available = False
+        return self.cache[key]
+
+
+def predict(p, counts):
+    """Estimated hemicubes and seconds of one point, or (None, None)."""
+    c = counts.get(p["scene"], p["max_edge"])
+    if c is None:
+        return None, None
+    elements = c["elements"]
+    nodes = c["nodes"][p["degree"]]
+    if p["method"] == "collocation":
+        hemicubes = nodes
+    else:
+        hemicubes = elements * RULE_POINTS.get(p["precision"], 12)
+    per = MODEL_A_US * p["hemicube_n"] ** 2 + MODEL_B_US * elements
+    return hemicubes, hemicubes * per * 1e-6 + MODEL_POINT_S
+
+
+# --------------------------------------------------------------------------------------
+# Running one job
+
+
+RUNNING = set()  # femrad processes started and not yet reaped
+RUNNING_LOCK = threading.Lock()
+
+
+def stop_running():
+    """Kill and reap the femrad processes this sweep started (after an interrupt)."""
+    with RUNNING_LOCK:
+        procs = list(RUNNING)
+        RUNNING.clear()
+    for proc in procs:
+        try:
+            proc.kill()
+            proc.wait(timeout=30)
+        except (OSError, subprocess.TimeoutExpired):
+            pass
+
+
+def run_femrad(cmd, timeout, cwd):
+    """Run cmd; return (exit code or None on timeout, wall seconds, peak RSS in KiB).
+
+    The child is reaped with wait4, so ru_maxrss is this child's own peak, not the
+    maximum over every child this script has had (RUSAGE_CHILDREN)."""
+    out_path = os.path.join(cwd, "stdout.txt")
+    err_path = os.path.join(cwd, "stderr.txt")
+    with open(out_path, "wb") as fo, open(err_path, "wb") as fe:
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(cmd, stdout=fo, stderr=fe, stdin=subprocess.DEVNULL,
+                                cwd=cwd)
+    with RUNNING_LOCK:
+        RUNNING.add(proc)
+    lock = threading.Lock()
+    state = {"exited": False, "timed_out": False}
+
+    def on_timeout():
+        with lock:
+            if not state["exited"]:
+                state["timed_out"] = True
+                os.kill(proc.pid, signal.SIGKILL)
+
+    timer = threading.Timer(timeout, on_timeout) if timeout else None
+    if timer:
+        timer.daemon = True
+        timer.start()
+    try:
+        # Wait for the exit without reaping, so the timer can never signal a reused pid.
+        while True:
+            try:
+                os.waitid(os.P_PID, proc.pid, os.WEXITED | os.WNOWAIT)
+                break
+            except InterruptedError:
+                continue
+        wall = time.perf_counter() - t0
+        with lock:
+            state["exited"] = True
+        _, status, usage = os.wait4(proc.pid, 0)
+        with RUNNING_LOCK:
+            RUNNING.discard(proc)
+    finally:
+        if timer:
+            timer.cancel()
+    code = os.waitstatus_to_exitcode(status)
+    proc.returncode = code  # reaped here; keep Popen from waiting again
+    rss_kib = usage.ru_maxrss  # KiB on Linux
+    return (None if state["timed_out"] else code), wall, rss_kib
+
+
+def tail(path, lines=3):
+    try:
+        with open(path, encoding="utf-8", errors="replace") as f:
+            text = [ln.strip() for ln in f.read().splitlines() if ln.strip()]
+    except OSError:
+        return ""
+    # femrad prints a line per phase ("femrad: mesh") and its messages ("femrad: job:
+    # /mesh/type: ...") on stderr; after a usage error comes the usage text. The last
+    # message is what matters.
+    msgs = [ln for ln in text if ln.startswith("femrad: ") and " " in ln[8:].strip()]
+    return msgs[-1] if msgs else " | ".join(text[-lines:])
+
+
+def is_mesh_type_refusal(message):
+    m = message.lower()
+    return "/mesh/type" in m or "mesh type" in m or "mesh.type" in m
+
+
+def is_error_block_refusal(message):
+    return "/error" in message and "unknown field" in message
+
+
+def run_point(p, args, workdir):
+    """Run one configuration and return its record (never raises for femrad's sake)."""
+    rec = dict(p)
+    rec.update({"status": "failed", "exit_code": None, "message": ""})
+    pdir = os.path.join(workdir, f"{p['index']:04d}")
+    os.makedirs(pdir, exist_ok=True)
+    job_path = os.path.join(pdir, "job.json")
+    res_path = os.path.join(pdir, "result.json")
+    with open(job_path, "w") as f:
+        json.dump(make_job(p, args), f, indent=1)
+    cmd = femrad_command(args.femrad) + [
+        "solve", job_path, "-o", res_path, "--no-mesh", "--reference-cache",
+        args.reference_cache]
+    try:
+        code, wall, rss = run_femrad(cmd, args.timeout, pdir)
+    except OSError as e:
+        rec["message"] = f"cannot run {args.femrad}: {e}"
+        return rec, None
+    rec["exit_code"] = code
+    rec["wall_s"] = wall
+    rec["peak_rss_kib"] = rss
+    msg = tail(os.path.join(pdir, "stderr.txt"))
+    if code is None:
+        rec["status"] = "timeout"
+        rec["message"] = f"killed after {args.timeout:g} s"
+        return rec, None
+    if code not in (0, 1):
+        rec["message"] = msg or f"exit code {code}"
+        if code == 2 and p["mesh_type"] != "uniform" and is_mesh_type_refusal(msg):
+            rec["status"] = "skipped"
+        elif code < 0:
+            rec["message"] = f"killed by signal {-code}" + (f": {msg}" if msg else "")
+        return rec, None
+    try:
+        with open(res_path, encoding="utf-8") as f:
+            result = json.load(f)
+    except (OSError, ValueError) as e:
+        rec["message"] = f"exit code {code} but no readable result ({e})" + (
+            f": {msg}" if msg else "")
+        return rec, None
+    fill_record(rec, result)
+    rec["status"] = "ok" if code == 0 else "not converged"
+    if rec.get("log10_rel_lum") is None:
+        rec["message"] = "result has no metrics.log10_rel_luminance"
+    return rec, result
+
+
+def fill_record(rec, r):
+    for k in ("elements", "nodes", "hemicubes", "k_nonzeros", "k_bytes"):
+        v = dig(r, "counts", k)
+        rec[k] = int(v) if finite(v) else None
+    for k in ("mesh_s", "form_factors_s", "assembly_s", "solve_s", "total_s"):
+        rec[k] = num(dig(r, "timings", k))
+    s = r.get("solver") or {}
+    rec["converged"] = s.get("converged")
+    rec["iterations"] = s.get("iterations")
+    rec["solver"] = s.get("name")
+    rec["solver_residual"] = num(s.get("residual"))
+    rec["energy_imbalance_max"] = None
+    imb = [num(x) for x in (dig(r, "energy", "imbalance") or [])]
+    if imb and all(x is not None for x in imb):
+        rec["energy_imbalance_max"] = max(imb)
+
+    m = r.get("metrics") or {}
+    rec["metrics_s"] = num(m.get("seconds"))
+    for name, key in (("rel", "rms_rel"), ("abs", "rms_abs")):
+        rec[f"rms_{name}_lum"] = num(m.get(f"{key}_luminance"))
+        for i, c in enumerate("rgb"):
+            rec[f"rms_{name}_{c}"] = channel(m.get(key), i)
+    for name, key in (("rel", "log10_rel"), ("abs", "log10_abs")):
+        v = num(m.get(f"{key}_luminance"))
+        rec[f"log10_{name}_lum"] = v if v is not None else log10_or_none(
+            rec[f"rms_{name}_lum"])
+        for i, c in enumerate("rgb"):
+            v = channel(m.get(key), i)
+            rec[f"log10_{name}_{c}"] = v if v is not None else log10_or_none(
+                rec[f"rms_{name}_{c}"])
+    rec["rms_ref_lum"] = num(m.get("rms_ref_luminance"))
+    rec["max_abs"] = num(dig(m, "max_abs", "value"))
+    rec["max_abs_channel"] = dig(m, "max_abs", "channel")
+    rec["max_abs_surface"] = dig(m, "max_abs", "surface_name")
+    rec["samples"] = dig(m, "sampling", "samples")
+    rec["samples_skipped"] = dig(m, "sampling", "skipped")
+    res = m.get("residual") or {}
+    rec["residual_points"] = res.get("points")
+    rec["residual_resolution"] = res.get("resolution")
+    rec["residual_rms_rel_lum"] = num(res.get("rms_rel_luminance"))
+    rec["residual_rms_abs_lum"] = num(res.get("rms_abs_luminance"))
+    v = num(res.get("log10_rel_luminance"))
+    rec["residual_log10_rel_lum"] = v if v is not None else log10_or_none(
+        rec["residual_rms_rel_lum"])
+    ref = m.get("reference") or {}
+    rec["ref_cache"] = ref.get("cache")
+    rec["ref_key"] = ref.get("key")
+    u = ref.get("uncertainty") or {}
+    rec["ref_unc_rms_rel_lum"] = num(u.get("rms_rel_luminance"))
+    rec["ref_unc_rms_abs_lum"] = num(u.get("rms_abs_luminance"))
+    v = num(u.get("log10_rel_luminance"))
+    rec["ref_unc_log10_rel_lum"] = v if v is not None else log10_or_none(
+        rec["ref_unc_rms_rel_lum"])
+    rec["ref_unc_rms_abs_b"] = channel(u.get("rms_abs"), 2)
+
+
+CSV_COLUMNS = [
+    "index", "scene", "mesh_type", "max_edge", "degree", "method", "precision", "variant",
+    "hemicube_n", "seed", "threads", "status", "exit_code", "message",
+    "elements", "nodes", "hemicubes", "k_nonzeros", "k_bytes",
+    "mesh_s", "form_factors_s", "assembly_s", "solve_s", "total_s", "metrics_s", "wall_s",
+    "peak_rss_kib", "converged", "iterations", "solver", "solver_residual",
+    "energy_imbalance_max",
+    "log10_rel_lum", "log10_rel_r", "log10_rel_g", "log10_rel_b",
+    "log10_abs_lum", "log10_abs_r", "log10_abs_g", "log10_abs_b",
+    "rms_rel_lum", "rms_rel_r", "rms_rel_g", "rms_rel_b",
+    "rms_abs_lum", "rms_abs_r", "rms_abs_g", "rms_abs_b", "rms_ref_lum",
+    "max_abs", "max_abs_channel", "max_abs_surface", "samples", "samples_skipped",
+    "residual_points", "residual_resolution", "residual_rms_rel_lum",
+    "residual_rms_abs_lum", "residual_log10_rel_lum",
+    "ref_cache", "ref_key", "ref_unc_rms_rel_lum", "ref_unc_rms_abs_lum",
+    "ref_unc_log10_rel_lum", "ref_unc_rms_abs_b",
+]
+
+
+def reference_info(rec, result, scene):
+    ref = dig(result, "metrics", "reference") or {}
+    return {
+        "scene": scene,
+        "cache": ref.get("cache"),
+        "key": ref.get("key"),
+        "recipe": ref.get("recipe"),
+        "mesh": ref.get("mesh"),
+        "nodes": ref.get("nodes"),
+        "solves": ref.get("solves"),
+        "seconds": num(ref.get("seconds")),
+        "uncertainty": ref.get("uncertainty"),
+        "log10_rel_luminance": rec.get("ref_unc_log10_rel_lum"),
+        "warm_up": {k: rec.get(k) for k in (
+            "max_edge", "degree", "method", "hemicube_n", "status", "exit_code",
+            "message", "wall_s", "peak_rss_kib", "total_s", "metrics_s")},
+    }
+
+
+# --------------------------------------------------------------------------------------
+# The sweep
+
+
+def machine_info(args):
+    info = {"hostname": platform.node(), "platform": platform.platform(),
+            "python": platform.python_version()}
+    try:
+        info["nproc"] = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        info["nproc"] = os.cpu_count()
+    info["cpu_count"] = os.cpu_count()
+    info["cpu_model"] = None
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.lower().startswith("model name"):
+                    info["cpu_model"] = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    info["memory_bytes"] = None
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemTotal:"):
+                    info["memory_bytes"] = int(line.split()[1]) * 1024
+                    break
+    except (OSError, ValueError):
+        pass
+    try:
+        info["load_average_at_start"] = list(os.getloadavg())
+    except OSError:
+        pass
+    return info
+
+
+def femrad_info(args):
+    info = {"path": os.path.abspath(args.femrad), "version": None, "git_commit": None,
+            "git_dirty": None, "project_version": None, "binary_mtime": None,
+            "binary_sha256": None}
+    try:
+        st = os.stat(args.femrad)
+        info["binary_mtime"] = datetime.datetime.fromtimestamp(
+            st.st_mtime, datetime.timezone.utc).isoformat(timespec="seconds")
+        digest = hashlib.sha256()
+        with open(args.femrad, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                digest.update(block)
+        info["binary_sha256"] = digest.hexdigest()
+    except OSError:
+        pass
+    try:
+        out = subprocess.run(femrad_command(args.femrad) + ["--version"],
+                             capture_output=True, text=True, timeout=10,
+                             stdin=subprocess.DEVNULL)
+        if out.returncode == 0 and out.stdout.strip():
+            info["version"] = out.stdout.strip().splitlines()[0]
+    except (OSError, subprocess.TimeoutExpired):
+        pass
+    try:
+        out = subprocess.run(["git", "-C", REPO, "rev-parse", "--short", "HEAD"],
+                             capture_output=True, text=True, timeout=10)
+        if out.returncode == 0:
+            info["git_commit"] = out.stdout.strip()
+            st = subprocess.run(["git", "-C", REPO, "status", "--porcelain",
+                                 "--untracked-files=no"],
+                                capture_output=True, text=True, timeout=10)
+            if st.returncode == 0:
+                info["git_dirty"] = bool(st.stdout.strip())
+    except (OSError, subprocess.TimeoutExpired):
+        pass
+    try:
+        with open(os.path.join(REPO, "CMakeLists.txt")) as f:
+            m = re.search(r"project\(\s*femrad\s+VERSION\s+([0-9.]+)", f.read())
+            if m:
+                info["project_version"] = m.group(1)
+    except OSError:
+        pass
+    return info
+
+
+def describe_config(p):
+    prec = f"/{p['precision']}" if p["method"] == "galerkin" else ""
+    return (f"{p['scene']} {p['mesh_type']} h={p['max_edge']:g} p{p['degree']} "
+            f"{p['method']}{prec} N={p['hemicube_n']}")
+
+
+def progress_line(i, n, rec, eta):
+    head = f"[{i:>{len(str(n))}}/{n}] {describe_config(rec)}"
+    if rec["status"] in ("ok", "not converged"):
+        nodes = rec.get("nodes")
+        t = rec.get("total_s")
+        wall = rec.get("wall_s")
+        e = rec.get("log10_rel_lum")
+        r = rec.get("residual_log10_rel_lum")
+        tail_ = (f": {nodes} nodes, {fmt_s(t)} (wall {fmt_s(wall)}), "
+                 f"log10 rel err {fmt_log(e)}, residual {fmt_log(r)}")
+        if rec["status"] != "ok":
+            tail_ += " [not converged]"
+    else:
+        tail_ = f": {rec['status'].upper()}: {rec.get('message', '')}"
+    if eta is not None:
+        tail_ += f"  (eta {eta / 60:.1f} min)"
+    return head + tail_
+
+
+def warm_reference(scene, plan, args, workdir):
+    """Compute (or load) the scene's reference once, before the points are timed."""
+    cands = [p for p in plan if p["scene"] == scene]
+    first = min(cands, key=lambda p: (p["mesh_type"] != "uniform", p["hemicube_n"],
+                                      p["degree"] != 1, p["method"] != "collocation",
+                                      -p["max_edge"]))
+    p = dict(first)
+    p["index"] = 9000 + SCENES.index(scene) if scene in SCENES else 9999
+    p["mesh_type"] = "uniform"
+    log(f"reference for {scene}: {describe_config(p)} with --reference-cache "
+        f"{args.reference_cache} ...")
+    rec, result = run_point(p, args, workdir)
+    info = reference_info(rec, result, scene)
+    if rec["status"] in ("ok", "not converged"):
+        log(f"reference for {scene}: {info['cache']}, {info['nodes']} nodes, "
+            f"{info['solves']} solves, {fmt_s(info['seconds'])}; run wall "
+            f"{fmt_s(rec.get('wall_s'))}, peak RSS {rec.get('peak_rss_kib', 0) / 1024:.0f} "
+            f"MiB; uncertainty log10 {fmt_log(info['log10_rel_luminance'])}")
+    else:
+        log(f"reference for {scene}: {rec['status'].upper()}: {rec['message']}")
+    return info, rec
+
+
+def run_sweep(args):
+    t_start = time.perf_counter()
+    started = datetime.datetime.now(datetime.timezone.utc)
+    plan = make_plan(args)
+    counts = MeshCounts(args.femrad)
+    predicted = {}
+    for p in plan:
+        predicted[p["index"]] = predict(p, counts)
+    est_total = (sum(s for _, s in predicted.values())
+                 if all(s is not None for _, s in predicted.values()) else None)
+    log(f"sweep: {len(plan)} points ({', '.join(args.scenes)}; mesh types "
+        f"{', '.join(args.mesh_types)}; degrees {', '.join(map(str, args.degrees))}; "
+        f"N {', '.join(map(str, args.resolutions))}), --jobs {args.jobs}"
+        + (f"; estimated {est_total / 60:.1f} min without the references"
+           if est_total is not None else ""))
+    if args.dry_run:
+        print_plan(plan, predicted, counts)
+        return 0
+
+    os.makedirs(args.out, exist_ok=True)
+    os.makedirs(args.reference_cache, exist_ok=True)
+    scratch = tempfile.mkdtemp(prefix="femrad-sweep-")
+    if args.keep_results:
+        workdir = os.path.join(args.out, "results")
+        os.makedirs(workdir, exist_ok=True)
+    else:
+        workdir = scratch
+    try:
+        return sweep_in(args, plan, predicted, est_total, scratch, workdir, t_start,
+                        started)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+def sweep_in(args, plan, predicted, est_total, scratch, workdir, t_start, started):
+    fem = femrad_info(args)
+    # Run a private copy, so that a rebuild of the program during the sweep can neither
+    # break points nor mix two builds in one sweep.
+    if not args.femrad.endswith(".py"):
+        copy = os.path.join(scratch, "femrad")
+        shutil.copy2(args.femrad, copy)
+        args.femrad = copy
+
+    meta = {
+        "command": shlex.join([sys.executable] + sys.argv),
+        "cwd": os.getcwd(),
+        "date": started.isoformat(timespec="seconds"),
+        "machine": machine_info(args),
+        "femrad": fem,
+        "options": {
+            "scenes": args.scenes, "mesh_types": args.mesh_types, "degrees": args.degrees,
+            "hemicube_resolutions": args.resolutions, "quick": args.quick,
+            "jobs": args.jobs, "threads": args.threads, "timeout_s": args.timeout,
+            "seed": args.seed, "reference_cache": os.path.abspath(args.reference_cache),
+            "residual_points": args.residual_points,
+            "residual_resolution": args.residual_resolution,
+        },
+        "configurations": {
+            "densities": {s: {str(d): (QUICK_DENSITIES if args.quick else DENSITIES)[s]
+                              .get(d) for d in args.degrees} for s in args.scenes},
+            "galerkin_precision_default": PRECISION_DEFAULT,
+            "galerkin_precision_other": PRECISION_OTHER,
+            "sample_spacing": {s: SAMPLE_SPACING[s] for s in args.scenes},
+            "sampling": "centred",
+            "reference": "auto",
+        },
+        "planned_points": len(plan),
+        "estimated_seconds": est_total,
+    }
+    references = {}
+    records = []
+    status = 0
+    interrupted = False
+    try:
+        for scene in args.scenes:
+            info, rec = warm_reference(scene, plan, args, workdir)
+            references[scene] = info
+            if rec["status"] == "failed" and rec["exit_code"] == 2:
+                # The simplest job of the scene is bad input: so is every other one.
+                why = ("does not support the job's error block"
+                       if is_error_block_refusal(rec["message"]) else "refuses the job")
+                log(f"sweep: {fem['path']} {why}: {rec['message']}")
+                return 2
+        records = run_points(plan, args, workdir, predicted)
+    except KeyboardInterrupt:
+        interrupted = True
+        stop_running()
+        log("sweep: interrupted; writing what has been measured")
+        records = sorted(PARTIAL, key=lambda r: r["index"])
+        status = 130
+    wall = time.perf_counter() - t_start
+    meta["sweep_wall_s"] = wall
+    meta["interrupted"] = interrupted
+    meta["finished"] = datetime.datetime.now(datetime.timezone.utc).isoformat(
+        timespec="seconds")
+    write_outputs(args.out, meta, references, records)
+    n_bad = sum(r["status"] in ("failed", "timeout") for r in records)
+    log(f"sweep: {len(records)} points in {wall / 60:.1f} min, {n_bad} failed; "
+        f"outputs in {args.out}")
+    return status
+
+
+PARTIAL = []  # records so far, for an interrupted sweep
+
+
+def run_points(plan, args, workdir, predicted):
+    n = len(plan)
+    lock = threading.Lock()
+    refused_mesh_types = set()
+    done = {"i": 0, "actual": 0.0, "pred": 0.0, "pred_left": 0.0}
+    PARTIAL.clear()
+    have_pred = all(s is not None for _, s in predicted.values())
+    done["pred_left"] = sum(s for _, s in predicted.values()) if have_pred else 0.0
+
+    def one(p):
+        with lock:
+            refused = (p["scene"], p["mesh_type"]) in refused_mesh_types
+        if refused:
+            rec = dict(p)
+            rec.update({"status": "skipped", "exit_code": 2,
+                        "message": f"mesh type {p['mesh_type']!r} refused by this "
+                                   f"femrad for {p['scene']}"})
+            result = None
+        else:
+            rec, result = run_point(p, args, workdir)
+        if result is not None and not args.keep_results:
+            shutil.rmtree(os.path.join(workdir, f"{p['index']:04d}"), ignore_errors=True)
+        surfaces = dig(result, "metrics", "surfaces")
+        if isinstance(surfaces, list):
+            rec["surfaces"] = surfaces
+        pos = dig(result, "metrics", "max_abs", "position")
+        if pos is not None:
+            rec["max_abs_position"] = pos
+        with lock:
+            if rec["status"] == "skipped":
+                refused_mesh_types.add((p["scene"], p["mesh_type"]))
+            done["i"] += 1
+            eta = None
+            _, s = predicted[p["index"]]
+            if have_pred and s is not None:
+                done["pred_left"] -= s
+                if rec["status"] not in ("skipped",):
+                    done["pred"] += s
+                    done["actual"] += rec.get("wall_s") or 0.0
+                ratio = done["actual"] / done["pred"] if done["pred"] > 0 else 1.0
+                eta = max(done["pred_left"], 0.0) * ratio / args.jobs
+            PARTIAL.append(rec)
+            log(progress_line(done["i"], n, rec, eta))
+        return rec
+
+    if args.jobs <= 1:
+        records = [one(p) for p in plan]
+    else:
+        with concurrent.futures.ThreadPoolExecutor(max_workers=args.jobs) as pool:
+            records = list(pool.map(one, plan))
+    return sorted(records, key=lambda r: r["index"])
+
+
+def print_plan(plan, predicted, counts):
+    by = {}
+    for p in plan:
+        key = (p["scene"], p["degree"], p["variant"], p["hemicube_n"])
+        h, s = predicted[p["index"]]
+        e = by.setdefault(key, [0, 0, 0.0, []])
+        e[0] += 1
+        e[1] += h or 0
+        e[2] += s or 0.0
+        e[3].append(p["max_edge"])
+    log(f"{'scene':8} {'p':>2} {'variant':15} {'N':>4} {'points':>6} {'hemicubes':>10} "
+        f"{'est.':>8}  max_edge")
+    for (scene, d, v, n), (k, h, s, hs) in by.items():
+        log(f"{scene:8} {d:>2} {v:15} {n:>4} {k:>6} {h:>10} {fmt_s(s):>8}  "
+            + " ".join(f"{x:g}" for x in hs))
+    if not counts.available:
+        log("(no estimate: `femrad mesh --json` is not available)")
+
+
+# --------------------------------------------------------------------------------------
+# Outputs
+
+
+def write_outputs(out, meta, references, records):
+    os.makedirs(out, exist_ok=True)
+    with open(os.path.join(out, "sweep.csv"), "w", newline="", encoding="utf-8") as f:
+        w = csv.DictWriter(f, fieldnames=CSV_COLUMNS, extrasaction="ignore")
+        w.writeheader()
+        for r in records:
+            w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in CSV_COLUMNS})
+    doc = {"metadata": meta, "references": references, "points": records}
+    with open(os.path.join(out, "sweep.json"), "w", encoding="utf-8") as f:
+        json.dump(doc, f, indent=1, allow_nan=False, default=str)
+        f.write("\n")
+    plots = make_plots(out, references, records)
+    with open(os.path.join(out, "summary.md"), "w", encoding="utf-8") as f:
+        f.write(summary_markdown(meta, references, records, plots))
+
+
+def good(records):
+    return [r for r in records if r["status"] in ("ok", "not converged")
+            and r.get("log10_rel_lum") is not None and r.get("total_s") is not None]
+
+
+def config_key(r):
+    return (r["degree"], r["variant"], r["mesh_type"], r["hemicube_n"])
+
+
+def group_configs(records):
+    groups = {}
+    for r in records:
+        groups.setdefault(config_key(r), []).append(r)
+    for g in groups.values():
+        g.sort(key=lambda r: -r["max_edge"])  # coarse to fine
+    return dict(sorted(groups.items(), key=lambda kv: (
+        VARIANTS.index(kv[0][1]), kv[0][0], kv[0][2], -kv[0][3])))
+
+
+DEGREE_COLOURS = {0: "#7f7f7f", 1: "#1f77b4", 2: "#d62728", 3: "#2ca02c"}
+MESH_STYLES = {"uniform": "-", "discontinuity": "--"}
+
+
+def make_plots(out, references, records):
+    """Write the plots; return the file stems written."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    written = []
+    pts = good(records)
+    for scene in dict.fromkeys(r["scene"] for r in records):
+        sp = [r for r in pts if r["scene"] == scene]
+        if not sp:
+            continue
+        unc = (references.get(scene) or {}).get("log10_rel_luminance")
+        if unc is None:
+            vals = [r["ref_unc_log10_rel_lum"] for r in sp
+                    if r.get("ref_unc_log10_rel_lum") is not None]
+            unc = vals[0] if vals else None
+        for xkey, xlabel, stem in (
+                ("total_s", "solve time timings.total_s [s] (excludes reference and "
+                 "metrics)", f"error_vs_time_{scene}"),
+                ("nodes", "nodes", f"error_vs_nodes_{scene}")):
+            ns = sorted({r["hemicube_n"] for r in sp}, reverse=True)
+            vs = [v for v in VARIANTS if any(r["variant"] == v for r in sp)]
+            fig, axes = plt.subplots(len(ns), len(vs), sharex=True, sharey=True,
+                                     figsize=(4.6 * len(vs) + 0.4, 3.6 * len(ns) + 1.0),
+                                     squeeze=False)
+            ys = [r["log10_rel_lum"] for r in sp] + ([unc] if unc is not None else [])
+            xs = [r[xkey] for r in sp if r.get(xkey)]
+            ylo, yhi = min(ys + list(LEVELS)) - 0.15, max(ys) + 0.15
+            for i, n in enumerate(ns):
+                for j, v in enumerate(vs):
+                    ax = axes[i][j]
+                    ax.set_xscale("log")
+                    if unc is not None:
+                        ax.axhspan(ylo, unc, color="0.85", zorder=0)
+                        ax.axhline(unc, color="0.55", lw=0.8, zorder=1)
+                    for lv in LEVELS:
+                        ax.axhline(lv, color="0.4", lw=0.6, ls=":", zorder=1)
+                        ax.annotate(f"{lv:g}", xy=(1.0, lv), xycoords=("axes fraction",
+                                                                       "data"),
+                                    xytext=(2, 0), textcoords="offset points",
+                                    fontsize=7, color="0.4", va="center")
+                    for (d, var, mt, nn), g in group_configs(sp).items():
+                        if var != v or nn != n:
+                            continue
+                        g = [r for r in g if r.get(xkey)]
+                        if not g:
+                            continue
+                        x = [r[xkey] for r in g]
+                        y = [r["log10_rel_lum"] for r in g]
+                        ax.plot(x, y, MESH_STYLES.get(mt, "-."), marker="o", ms=3,
+                                lw=1.4, color=DEGREE_COLOURS.get(d, "k"), zorder=3)
+                        ax.annotate(str(d), xy=(x[-1], y[-1]), xytext=(4, -2),
+                                    textcoords="offset points", fontsize=9,
+                                    fontweight="bold", color=DEGREE_COLOURS.get(d, "k"))
+                    ax.set_ylim(ylo, yhi)
+                    if xs:
+                        ax.set_xlim(min(xs) / 1.5, max(xs) * 1.8)
+                    ax.grid(True, which="major", color="0.92", lw=0.6)
+                    ax.set_title(f"{VARIANT_TITLES[v]}, N = {n}", fontsize=9)
+                    if j == 0:
+                        ax.set_ylabel("log10 relative RMS error (EQ 10, luminance)",
+                                      fontsize=8)
+                    if i == len(ns) - 1:
+                        ax.set_xlabel(xlabel, fontsize=8)
+            handles = [Line2D([], [], color=DEGREE_COLOURS[d], marker="o", ms=3,
+                              label=f"degree {d}") for d in sorted(
+                {r["degree"] for r in sp})]
+            handles += [Line2D([], [], color="k", ls=MESH_STYLES.get(mt, "-."),
+                               label=f"{mt} mesh") for mt in dict.fromkeys(
+                r["mesh_type"] for r in sp)]
+            if unc is not None:
+                handles.append(Patch(color="0.85", label=f"below the reference's own "
+                                     f"uncertainty (log10 {unc:+.2f})"))
+            handles.append(Line2D([], [], color="0.4", ls=":", lw=0.6,
+                                  label="levels -1.3, -1.6, -2.0 [TM93 §5.2]"))
+            fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4),
+                       fontsize=8, frameon=False)
+            what = "time" if xkey == "total_s" else "nodes"
+            fig.suptitle(f"{scene}: error against {what} (error relative to the RMS of "
+                         f"the reference radiosity)", fontsize=10)
+            fig.tight_layout(rect=(0, 0.07 if len(ns) > 1 else 0.12, 1, 0.96))
+            for ext in ("png", "svg"):
+                fig.savefig(os.path.join(out, f"{stem}.{ext}"), dpi=130)
+            plt.close(fig)
+            written.append(stem)
+    return written
+
+
+# --------------------------------------------------------------------------------------
+# Analysis
+
+
+def envelope(points):
+    """The lower envelope in time: points faster than, and better than, all before."""
+    env = []
+    for r in sorted(points, key=lambda r: (r["total_s"], r["log10_rel_lum"])):
+        if not env or r["log10_rel_lum"] < env[-1]["log10_rel_lum"]:
+            env.append(r)
+    return env
+
+
+def time_to_level(points, level):
+    """(seconds, reached-on-the-coarsest) to reach log10 error `level`, or None."""
+    env = envelope([r for r in points if r["total_s"] > 0])
+    for k, r in enumerate(env):
+        if r["log10_rel_lum"] <= level:
+            if k == 0:
+                return r["total_s"], True
+            a = env[k - 1]
+            e0, e1 = a["log10_rel_lum"], r["log10_rel_lum"]
+            l0, l1 = math.log(a["total_s"]), math.log(r["total_s"])
+            f = (level - e0) / (e1 - e0)
+            return math.exp(l0 + f * (l1 - l0)), False
+    return None
+
+
+def ranks(values):
+    """Ranks 1..n, ties given their average rank."""
+    order = sorted(range(len(values)), key=lambda i: values[i])
+    r = [0.0] * len(values)
+    i = 0
+    while i < len(order):
+        j = i
+        while j + 1 < len(order) and values[order[j + 1]] == values[order[i]]:
+            j += 1
+        avg = (i + j) / 2.0 + 1.0
+        for k in range(i, j + 1):
+            r[order[k]] = avg
+        i = j + 1
+    return r
+
+
+def spearman(x, y):
+    """Spearman's rank correlation: Pearson's correlation of the (tie-averaged) ranks."""
+    import numpy as np
+    if len(x) != len(y) or len(x) < 3:
+        return None
+    rx, ry = np.array(ranks(list(x))), np.array(ranks(list(y)))
+    rx -= rx.mean()
+    ry -= ry.mean()
+    den = math.sqrt(float((rx * rx).sum()) * float((ry * ry).sum()))
+    return float((rx * ry).sum()) / den if den > 0 else None
+
+
+def config_name(key):
+    d, v, mt, n = key
+    if v == "collocation":
+        m = "collocation"
+    else:
+        m = f"Galerkin, precision {(PRECISION_DEFAULT if v == 'galerkin' else PRECISION_OTHER)[d]}"
+    return d, m, mt, n
+
+
+def summary_markdown(meta, references, records, plots):
+    mach = meta["machine"]
+    fem = meta["femrad"]
+    L = []
+    L.append("# femrad speed/accuracy sweep\n")
+    L.append("Error against time for uniform meshes of degree 0–3, collocation and "
+             "Galerkin, after [TM93, §5 and Figure 2]. Written by `tests/bench/sweep.py`; "
+             "every number below is in `sweep.csv` and `sweep.json` beside this file.\n")
+    mem = mach.get("memory_bytes")
+    L.append(f"- **Command:** `{meta['command']}` (in `{meta['cwd']}`)")
+    L.append(f"- **Date:** {meta['date']} (UTC); sweep wall time "
+             f"{meta.get('sweep_wall_s', 0) / 60:.1f} min, references included"
+             + (" — **interrupted**, partial results" if meta.get("interrupted") else ""))
+    L.append(f"- **Machine:** {mach.get('cpu_model') or 'unknown CPU'}, nproc "
+             f"{mach.get('nproc')}, "
+             + (f"{mem / 2**30:.1f} GiB memory" if mem else "memory unknown")
+             + f", {mach.get('platform')}")
+    commit = fem.get("git_commit") or "unknown"
+    if fem.get("git_dirty"):
+        commit += " (with uncommitted changes)"
+    L.append(f"- **femrad:** `{fem.get('path')}`, commit {commit}"
+             + (f", version {fem['version']}" if fem.get("version") else "")
+             + (f", project version {fem['project_version']}"
+                if fem.get("project_version") else "")
+             + (f", binary built {fem['binary_mtime']}" if fem.get("binary_mtime") else ""))
+    opt = meta["options"]
+    L.append(f"- **Runs:** {opt['jobs']} at a time"
+             + (" (timings comparable)" if opt["jobs"] == 1 else
+                " (**timings interfere**: points ran side by side)")
+             + f", femrad threads {opt['threads'] or 'all hardware threads'}, seed "
+             f"{opt['seed']}" + (", `--quick` smoke configuration" if opt["quick"] else ""))
+    counts = {}
+    for r in records:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    L.append("- **Points:** " + ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))
+             + f" of {len(records)}"
+             + (f" ({meta['planned_points']} planned)"
+                if meta.get("planned_points", len(records)) != len(records) else "")
+             + "\n")
+
+    L.append("## What is measured\n")
+    L.append("- **Error:** EQ 10, the RMS over sample points spaced evenly on every "
+             "surface (the same spacing in world units: "
+             + ", ".join(f"{s} {v:g}" for s, v in meta["configurations"]["sample_spacing"]
+                         .items())
+             + ") of B_ref − B_test, divided by the RMS of B_ref, of the luminance "
+               "(`metrics.log10_rel_luminance`). The paper plotted the blue channel; "
+               "`sweep.csv` has it (`log10_rel_b`), and the absolute errors too.")
+    L.append("- **Time:** `timings.total_s` of the result: mesh, form factors, assembly "
+             "and solve, wall clock. The reference solution and the error metrics "
+             "(`metrics_s`) are not included; `wall_s` is the whole process, "
+             "`peak_rss_kib` its own peak resident memory (reference and metrics "
+             "included).")
+    L.append("- **Configurations:** degree p 0–3; collocation; Galerkin at the paper's "
+             "optimal precision for uniform meshes, 1, 1, 4, 4 for p = 0..3 [TM93, §5.3]; "
+             "Galerkin at one other precision per degree, **2, 2, 5, 6** for p = 0..3 "
+             "(3, 3, 7, 12 quadrature points per element instead of 1, 1, 6, 6); "
+             "hemicube N = " + ", ".join(str(n) for n in opt["hemicube_resolutions"])
+             + "; mesh types " + ", ".join(opt["mesh_types"]) + ".")
+    L.append("- **Reference:** `\"reference\": \"auto\"` — femrad's default recipe, "
+             "computed once per scene before the points and cached in "
+             f"`{opt['reference_cache']}`. Its *uncertainty* (the spread of its averaged "
+             "solves) is the floor below which a measured error means nothing; the plots "
+             "shade it.")
+    L.append("- **Residual estimate:** the RMS of the integral-equation residual at "
+             f"{opt['residual_points']} random points with a hemicube of "
+             f"{opt['residual_resolution']}, relative to the RMS radiosity, computed "
+             "without the reference.\n")
+
+    L.append("## References\n")
+    L.append("| scene | cache | mesh | nodes | solves | seconds | uncertainty log10 rel | "
+             "warm-up wall | warm-up peak RSS |")
+    L.append("|---|---|---|---:|---:|---:|---:|---:|---:|")
+    for scene, ref in references.items():
+        w = ref.get("warm_up") or {}
+        rss = w.get("peak_rss_kib")
+        cache = ref.get("cache") or w.get("status")
+        if ref.get("cache") == "hit":
+            cache = "hit (computed by an earlier run)"
+        L.append(f"| {scene} | {cache} | {ref.get('mesh') or '—'} | "
+                 f"{ref.get('nodes') or '—'} | {ref.get('solves') or '—'} | "
+                 f"{fmt_s(ref.get('seconds'))} | {fmt_log(ref.get('log10_rel_luminance'))} "
+                 f"| {fmt_s(w.get('wall_s'))} | "
+                 + (f"{rss / 1024:.0f} MiB" if rss else "—") + " |")
+    L.append("")
+    recipe = {s: r.get("recipe") for s, r in references.items() if r.get("recipe")}
+    if recipe:
+        L.append("Recipes: " + "; ".join(f"{s}: `{json.dumps(v, sort_keys=True)}`"
+                                         for s, v in recipe.items()) + "\n")
+
+    pts = good(records)
+    for scene in dict.fromkeys(r["scene"] for r in records):
+        sp = [r for r in pts if r["scene"] == scene]
+        L.append(f"## {scene}\n")
+        if not sp:
+            L.append("No successful points.\n")
+            continue
+        for stem in plots:
+            if stem.endswith("_" + scene):
+                L.append(f"![{stem}]({stem}.svg)")
+        L.append("")
+        unc = (references.get(scene) or {}).get("log10_rel_luminance")
+        L.append("### Time to reach an error level\n")
+        L.append("Time (`timings.total_s`) at which each configuration reaches log10 "
+                 "relative error −1.3 (very hard to tell from the reference), −1.6 "
+                 "(indistinguishable) and −2.0 (about the hemicube's aliasing) [TM93, "
+                 "§5.2]: interpolated linearly in log time between the two mesh densities "
+                 "that bracket the level on the configuration's lower envelope (the best "
+                 "error reached so far against time). ≤ means the coarsest mesh already "
+                 "reached it.")
+        if unc is not None:
+            below = [lv for lv in LEVELS if lv < unc]
+            L.append(f"The reference's own uncertainty is log10 {unc:+.2f}"
+                     + (f": levels {', '.join(f'{lv:g}' for lv in below)} lie below it and "
+                        "are not resolved by this reference." if below else "."))
+        L.append("")
+        L.append("| p | method | mesh | N | t(−1.3) | t(−1.6) | t(−2.0) | best log10 err "
+                 "| at | nodes |")
+        L.append("|---:|---|---|---:|---:|---:|---:|---:|---:|---:|")
+        best = {lv: [] for lv in LEVELS}
+        for key, g in group_configs(sp).items():
+            d, m, mt, n = config_name(key)
+            cells = []
+            for lv in LEVELS:
+                t = time_to_level(g, lv)
+                if t is None:
+                    cells.append("not reached")
+                else:
+                    cells.append(("≤ " if t[1] else "") + fmt_s(t[0]))
+                    best[lv].append((t[0], key))
+            b = min(g, key=lambda r: r["log10_rel_lum"])
+            L.append(f"| {d} | {m} | {mt} | {n} | " + " | ".join(cells)
+                     + f" | {fmt_log(b['log10_rel_lum'])} | {fmt_s(b['total_s'])} | "
+                       f"{b.get('nodes')} |")
+        L.append("")
+        L.append("### Fastest to each level\n")
+        ns = sorted({r["hemicube_n"] for r in sp}, reverse=True)
+        L.append("| level | fastest configuration | time | "
+                 + " | ".join(f"fastest at N = {n}" for n in ns) + " |")
+        L.append("|---:|---|---:|" + "---|" * len(ns))
+        for lv in LEVELS:
+            if not best[lv]:
+                L.append(f"| {lv:.1f} | not reached | — |" + " — |" * len(ns))
+                continue
+            t, key = min(best[lv])
+            per_n = []
+            for n in ns:
+                cand = [(tt, k) for tt, k in best[lv] if k[3] == n]
+                if cand:
+                    tt, k = min(cand)
+                    per_n.append(f"{short_config(k)}, {fmt_s(tt)}")
+                else:
+                    per_n.append("not reached")
+            L.append(f"| {lv:.1f} | {short_config(key)} | {fmt_s(t)} | "
+                     + " | ".join(per_n) + " |")
+        L.append("")
+        L.append("### Does the residual estimate rank the error?\n")
+        L.append("Spearman's rank correlation between the residual estimate "
+                 "(`residual_rms_rel_lum`) and the EQ 10 error (`rms_rel_lum`), over the "
+                 "points that have both:\n")
+        L.append("| points | n | Spearman ρ |")
+        L.append("|---|---:|---:|")
+        subsets = [("all", sp),
+                   ("collocation", [r for r in sp if r["method"] == "collocation"]),
+                   ("Galerkin", [r for r in sp if r["method"] == "galerkin"])]
+        subsets += [(f"N = {n}", [r for r in sp if r["hemicube_n"] == n]) for n in ns]
+        for name, sub in subsets:
+            pairs = [(r["residual_rms_rel_lum"], r["rms_rel_lum"]) for r in sub
+                     if r.get("residual_rms_rel_lum") is not None
+                     and r.get("rms_rel_lum") is not None]
+            rho = spearman([a for a, _ in pairs], [b for _, b in pairs])
+            L.append(f"| {name} | {len(pairs)} | "
+                     + ("—" if rho is None else f"{rho:+.3f}") + " |")
+        L.append("")
+
+    L.append("## Mesh densities\n")
+    L.append("`mesh.max_edge` per scene and degree (fig1 in metres, cornell in "
+             "millimetres), and the node counts measured:\n")
+    L.append("| scene | p | max_edge → nodes |")
+    L.append("|---|---:|---|")
+    seen = {}
+    for r in records:
+        if r.get("nodes") is not None and r["mesh_type"] == "uniform":
+            seen.setdefault((r["scene"], r["degree"]), {})[r["max_edge"]] = r["nodes"]
+    for (scene, d), hs in sorted(seen.items()):
+        L.append(f"| {scene} | {d} | " + ", ".join(
+            f"{h:g} → {n}" for h, n in sorted(hs.items(), reverse=True)) + " |")
+    L.append("")
+
+    bad = [r for r in records if r["status"] not in ("ok",)]
+    if bad:
+        L.append("## Points that did not run cleanly\n")
+        skipped = [r for r in bad if r["status"] == "skipped"]
+        if skipped:
+            mts = sorted({r["mesh_type"] for r in skipped})
+            L.append(f"- {len(skipped)} points skipped: mesh type "
+                     f"{', '.join(mts)} refused by this femrad "
+                     f"(`{skipped[0].get('message', '')}`)")
+        for r in bad:
+            if r["status"] == "skipped":
+                continue
+            L.append(f"- {describe_config(r)}: **{r['status']}** — "
+                     f"{r.get('message') or 'no message'}")
+        L.append("")
+    return "\n".join(L) + "\n"
+
+
+def short_config(key):
+    d, m, mt, n = config_name(key)
+    m = m.replace("Galerkin, precision ", "Galerkin/")
+    return f"p{d} {m}" + ("" if mt == "uniform" else f" {mt}") + f" N={n}"
+
+
+# --------------------------------------------------------------------------------------
+# The smoke test
+
+
+def check(args):
+    """--quick on fig1 into a temporary directory, and check what it produced."""
+    keep = args.out_given
+    out = args.out if keep else tempfile.mkdtemp(prefix="femrad-sweep-check-")
+    args.out = out
+    args.quick = True
+    args.scenes = ["fig1"]
+    args.degrees = [d for d in args.degrees if d in QUICK_DEGREES] or list(QUICK_DEGREES)
+    args.resolutions = list(QUICK_RESOLUTIONS)
+    rc = run_sweep(args)
+    failures = []
+    passed = 0
+
+    def expect(cond, what):
+        nonlocal passed
+        if cond:
+            passed += 1
+            log(f"check: ok: {what}")
+        else:
+            failures.append(what)
+            log(f"check: FAILED: {what}")
+
+    expect(rc == 0, f"the sweep exits 0 (got {rc})")
+    plan = make_plan(args)
+    rows = []
+    try:
+        with open(os.path.join(out, "sweep.csv"), newline="", encoding="utf-8") as f:
+            rows = list(csv.DictReader(f))
+    except OSError:
+        pass
+    expect(len(rows) == len(plan), f"sweep.csv has one row per point ({len(rows)} of "
+                                   f"{len(plan)})")
+    doc = {}
+    try:
+        with open(os.path.join(out, "sweep.json"), encoding="utf-8") as f:
+            doc = json.load(f)
+    except (OSError, ValueError):
+        pass
+    md = doc.get("metadata", {})
+    expect(len(doc.get("points", [])) == len(plan), "sweep.json has every point")
+    expect(all(md.get(k) is not None for k in ("command", "date", "sweep_wall_s"))
+           and md.get("machine", {}).get("nproc"), "sweep.json has the metadata")
+    ok = [r for r in rows if r["status"] == "ok"]
+    expect(len(ok) == len(rows), f"every point ran ({len(ok)} of {len(rows)} ok)")
+    for stem in ("error_vs_time_fig1", "error_vs_nodes_fig1"):
+        try:
+            with open(os.path.join(out, stem + ".png"), "rb") as f:
+                png = f.read(8) == b"\x89PNG\r\n\x1a\n"
+            with open(os.path.join(out, stem + ".svg"), encoding="utf-8") as f:
+                svg = "<svg" in f.read()
+        except OSError:
+            png = svg = False
+        expect(png and svg, f"{stem}.png and .svg are written")
+    try:
+        with open(os.path.join(out, "summary.md"), encoding="utf-8") as f:
+            text = f.read()
+    except OSError:
+        text = ""
+    expect("Time to reach an error level" in text and "Spearman" in text
+           and "**Machine:**" in text, "summary.md is written")
+    lin = sorted((r for r in rows if r["degree"] == "1" and r["method"] == "collocation"
+                  and r["log10_rel_lum"] != ""), key=lambda r: -float(r["max_edge"]))
+    errs = [float(r["log10_rel_lum"]) for r in lin]
+    expect(len(errs) >= 2 and all(b < a for a, b in zip(errs, errs[1:])),
+           "degree 1 collocation: the error falls with refinement ("
+           + ", ".join(f"h {float(r['max_edge']):g}: {e:+.2f}" for r, e in zip(lin, errs))
+           + ")")
+    log(f"check: {passed} passed, {len(failures)} failed")
+    if failures:
+        log(f"check: outputs kept in {out}")
+    elif not keep:
+        shutil.rmtree(out, ignore_errors=True)
+    return 1 if failures else 0
+
+
+# --------------------------------------------------------------------------------------
+
+
+def parse_list(text, conv, allowed=None, what="value"):
+    items = [conv(x.strip()) for x in text.split(",") if x.strip()]
+    if not items:
+        raise argparse.ArgumentTypeError(f"empty {what} list")
+    if allowed is not None:
+        for x in items:
+            if x not in allowed:
+                raise argparse.ArgumentTypeError(
+                    f"{what} {x!r} is not one of {', '.join(map(str, allowed))}")
+    return list(dict.fromkeys(items))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(
+        description="femrad speed/accuracy sweep: error against time [TM93, Figure 2].",
+        epilog="Timings are only comparable with --jobs 1 (the default) on an otherwise "
+               "idle machine: points running side by side compete for the cores.")
+    ap.add_argument("--femrad", default="build/server/femrad",
+                    help="the femrad program (default build/server/femrad, relative to "
+                         "the repository)")
+    ap.add_argument("--out", default=None,
+                    help="output directory (default docs/sweep in the repository)")
+    ap.add_argument("--reference-cache", default="build/sweep/references",
+                    help="directory of cached reference solutions, shared by every run "
+                         "(default build/sweep/references in the repository)")
+    ap.add_argument("--scenes", default=",".join(SCENES),
+                    type=lambda s: parse_list(s, str, SCENES, "scene"))
+    ap.add_argument("--mesh-types", default="uniform",
+                    type=lambda s: parse_list(s, str, MESH_TYPES, "mesh type"),
+                    help="uniform (default) or uniform,discontinuity; a mesh type femrad "
+                         "refuses is skipped")
+    ap.add_argument("--degrees", default="0,1,2,3",
+                    type=lambda s: parse_list(s, int, DEGREES, "degree"))
+    ap.add_argument("--resolutions", default="100,50",
+                    type=lambda s: parse_list(s, int, None, "hemicube resolution"),
+                    help="hemicube resolutions N (default 100,50)")
+    ap.add_argument("--quick", action="store_true",
+                    help="smoke run: 2 densities, degrees 1-2, N = 50 only")
+    ap.add_argument("--jobs", type=int, default=1,
+                    help="points run at once (default 1: timings of points run side by "
+                         "side interfere with each other)")
+    ap.add_argument("--threads", type=int, default=None,
+                    help="femrad threads per point (default: every hardware thread with "
+                         "--jobs 1, nproc / jobs otherwise)")
+    ap.add_argument("--timeout", type=float, default=900.0,
+                    help="seconds before a point is killed and recorded as a timeout "
+                         "(default 900; 0 for none)")
+    ap.add_argument("--seed", type=int, default=1, help="hemicube rotation seed (1)")
+    ap.add_argument("--residual-points", type=int, default=300,
+                    help="points of the residual estimate (default 300; 0 switches it off)")
+    ap.add_argument("--residual-resolution", type=int, default=200,
+                    help="hemicube resolution of the residual estimate (default 200)")
+    ap.add_argument("--keep-results", action="store_true",
+                    help="keep every job and result document under OUT/results")
+    ap.add_argument("--dry-run", action="store_true",
+                    help="print the plan and its estimated time, run nothing")
+    ap.add_argument("--check", action="store_true",
+                    help="smoke test: --quick on fig1 into a temporary directory, then "
+                         "check the outputs and that the error falls with refinement")
+    args = ap.parse_args(argv)
+
+    args.out_given = args.out is not None
+    args.femrad = repo_path(args.femrad) if not os.path.isabs(args.femrad) and \
+        not os.path.exists(args.femrad) else os.path.abspath(args.femrad)
+    args.out = os.path.abspath(args.out) if args.out else os.path.join(REPO, "docs",
+                                                                       "sweep")
+    args.reference_cache = (os.path.abspath(args.reference_cache)
+                            if args.reference_cache != "build/sweep/references"
+                            else repo_path(args.reference_cache))
+    if args.jobs < 1:
+        ap.error("--jobs must be at least 1")
+    if args.threads is None:
+        nproc = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
+            os.cpu_count() or 1)
+        args.threads = 0 if args.jobs == 1 else max(1, nproc // args.jobs)
+    if args.timeout <= 0:
+        args.timeout = None
+    if args.quick:
+        args.degrees = [d for d in args.degrees if d in QUICK_DEGREES] or list(
+            QUICK_DEGREES)
+        args.resolutions = list(QUICK_RESOLUTIONS)
+    if not args.dry_run and not os.path.exists(args.femrad):
+        ap.error(f"{args.femrad} does not exist (build it, or give --femrad)")
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, on_term)  # stop as on Ctrl-C: kill femrad, keep results
+    if args.check:
+        return check(args)
+    return run_sweep(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
