@@ -47,3 +47,5 @@ target_link_libraries(femrad_service
 # The `femrad` executable: subcommands scenes, mesh, solve and serve.
 add_executable(femrad src/main.cpp)
 target_link_libraries(femrad PRIVATE femrad_service femrad::io femrad::engine femrad_warnings)
+# The browser viewer's directory (clients/web), served at / unless --web says otherwise.
+target_compile_definitions(femrad PRIVATE FEMRAD_WEB_DIR="${PROJECT_SOURCE_DIR}/clients/web")

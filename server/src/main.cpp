@@ -62,7 +62,7 @@ const char* kUsage =
     "  serve [--host 127.0.0.1] [--port 8080] [--data ./var] [--workers 1]\n"
     "        [--max-queue 16] [--http-threads 16] [--max-body BYTES]\n"
     "        [--max-elements N] [--max-hemicubes N] [--max-cell-visits N]\n"
-    "        [--max-k-bytes BYTES]\n"
+    "        [--max-k-bytes BYTES] [--web DIR]\n"
     "      run the HTTP job service (docs/service.md) until SIGTERM or SIGINT;\n"
     "      --port 0 picks a free port\n"
     "\n"
@@ -332,6 +332,10 @@ int cmd_serve(const Args& args) {
     o.host = args.get("--host").value_or(o.host);
     o.port = args.number<int>("--port").value_or(o.port);
     o.data = args.get("--data").value_or(o.data);
+#ifdef FEMRAD_WEB_DIR
+    o.web = FEMRAD_WEB_DIR;
+#endif
+    o.web = args.get("--web").value_or(o.web);
     o.http_threads = args.number<int>("--http-threads").value_or(o.http_threads);
     const auto max_body = args.number<long long>("--max-body");
     femrad::service::ManagerOptions& m = o.manager;

@@ -18,6 +18,7 @@
 #include <atomic>
 #include <cstdio>
 #include <ctime>
+#include <filesystem>
 #include <regex>
 #include <thread>
 #include <utility>
@@ -266,7 +267,7 @@ const std::vector<KnownPath>& known_paths() {
         {std::regex("/v1/jobs"), "GET, HEAD, POST"},
         {std::regex("/v1/jobs:validate"), "POST"},
         {std::regex("/v1/jobs/[^/:]+:cancel"), "POST"},
-        {std::regex("/v1/jobs/[^/:]+/(result|render\\.exr|render\\.png|floor\\.exr)"),
+        {std::regex("/v1/jobs/[^/:]+/(job|result|render\\.exr|render\\.png|floor\\.exr)"),
          "GET, HEAD"},
         {std::regex("/v1/jobs/[^/:]+"), "GET, HEAD, DELETE"},
     };
@@ -395,7 +396,7 @@ void add_routes(httplib::Server& svr, JobManager& jobs) {
              guarded([&jobs](const httplib::Request& req, httplib::Response& res) {
                  send_json(res, 200, jobs.cancel(job_id(req)));
              }));
-    svr.Get("/v1/jobs/([^/:]+)/(result|render\\.exr|render\\.png|floor\\.exr)",
+    svr.Get("/v1/jobs/([^/:]+)/(job|result|render\\.exr|render\\.png|floor\\.exr)",
             guarded([&jobs](const httplib::Request& req, httplib::Response& res) {
                 const std::string id = job_id(req);
                 std::string name = req.matches[2];
@@ -523,6 +524,20 @@ int serve(const ServeOptions& options) {
     httplib::Server svr;
     configure(svr, options);
     add_routes(svr, jobs);
+    if (!options.web.empty()) {
+        // Files are looked up before the routes, so only the viewer's own directories
+        // are mounted; their names never collide with an API path.
+        const std::filesystem::path web(options.web);
+        if (std::filesystem::is_directory(web / "public"))
+            svr.set_mount_point("/", (web / "public").string());
+        else
+            std::fprintf(stderr, "femrad: no viewer at %s/public\n", options.web.c_str());
+        if (std::filesystem::is_directory(web / "node_modules" / "three"))
+            svr.set_mount_point("/vendor/three",
+                                (web / "node_modules" / "three").string());
+        svr.set_file_extension_and_mimetype_mapping("js", "text/javascript");
+        svr.set_file_extension_and_mimetype_mapping("mjs", "text/javascript");
+    }
 
     int port = options.port;
     if (port == 0) {

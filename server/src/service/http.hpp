@@ -15,6 +15,9 @@ struct ServeOptions {
     std::string data = "var";
     int http_threads = 16;
     std::size_t max_body = std::size_t{16} << 20;
+    // The browser viewer: DIR/public is served at /, and three.js from
+    // DIR/node_modules/three at /vendor/three (clients/web/README.md). Empty: no viewer.
+    std::string web;
     ManagerOptions manager;
 };
 

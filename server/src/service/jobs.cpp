@@ -602,6 +602,17 @@ void JobManager::remove(const std::string& id) {
 
 JobFile JobManager::file(const std::string& id, const std::string& name) const {
     std::string content_type = "application/json";
+    if (name == "job") {
+        // The normalised job, at any state: what the engine is asked to solve.
+        {
+            std::lock_guard lock(m_mutex);
+            (void)find_locked(id);
+        }
+        const auto text = m_store.read(id, kJobFile);
+        if (!text || !json::accept(*text))
+            throw not_found("job " + id + " has no readable job document");
+        return {json::parse(*text).value("job", json::object()).dump(), content_type};
+    }
     {
         std::lock_guard lock(m_mutex);
         const auto job = find_locked(id);

@@ -81,7 +81,8 @@ class JobManager {
     nlohmann::json cancel(const std::string& id);
     // Forgets a finished job. Throws Problem 404, or 409 when queued or running.
     void remove(const std::string& id);
-    // "result.json", "result.nomesh.json", "render.exr", "render.png", "floor.exr".
+    // "job" (the normalised job, at any state), "result.json", "result.nomesh.json",
+    // "render.exr", "render.png", "floor.exr".
     // Throws Problem 404 (no such job or file) or 409 (not finished).
     JobFile file(const std::string& id, const std::string& name) const;
 
