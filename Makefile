@@ -11,7 +11,8 @@ WERROR ?= $(if $(CI),ON,OFF)
 DEB_PACKAGES := cmake g++ make pkg-config clang-format \
 	libglm-dev nlohmann-json3-dev libtinyobjloader-dev libeigen3-dev libtbb-dev \
 	libcpp-httplib-dev libopenexr-dev libcgal-dev libgmp-dev libpng-dev \
-	libgtest-dev libbenchmark-dev python3-jsonschema
+	libgtest-dev libbenchmark-dev python3-jsonschema \
+	python3-venv python3-setuptools python3-pip
 
 CMAKE_FLAGS := -DCMAKE_BUILD_TYPE=$(BUILD_TYPE) -DFEMRAD_WERROR=$(WERROR)
 

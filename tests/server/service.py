@@ -49,7 +49,7 @@ SCHEMA_DIR = None
 PROBLEM_PREFIX = "urn:femrad:problem:"
 LISTENING = re.compile(r"^femrad: listening on http://([^:/]+):(\d+) \(store (.*)\)$")
 TERMINAL = ("succeeded", "failed", "cancelled")
-PHASES = ["queued", "mesh", "form_factors", "assembly", "solve", "done"]
+PHASES = ["queued", "mesh", "form_factors", "assembly", "solve", "reference", "metrics", "done"]
 
 EXR_MAGIC = b"\x76\x2f\x31\x01"
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
