@@ -12,12 +12,12 @@ DEB_PACKAGES := cmake g++ make pkg-config clang-format \
 	libglm-dev nlohmann-json3-dev libtinyobjloader-dev libeigen3-dev libtbb-dev \
 	libcpp-httplib-dev libopenexr-dev libcgal-dev libgmp-dev libpng-dev \
 	libgtest-dev libbenchmark-dev python3-jsonschema \
-	python3-venv python3-setuptools python3-pip
+	python3-venv python3-setuptools python3-pip chromium
 
 CMAKE_FLAGS := -DCMAKE_BUILD_TYPE=$(BUILD_TYPE) -DFEMRAD_WERROR=$(WERROR)
 
-.PHONY: all deps configure build test test-all slow bench bench-service run format \
-	format-check clean
+.PHONY: all deps web-deps configure build test test-all slow bench bench-service run \
+	format format-check clean
 
 all: build
 
@@ -34,6 +34,17 @@ deps:
 	export DEBIAN_FRONTEND=noninteractive; \
 	apt-get update -q && apt-get install -y -q --no-install-recommends $$missing
 
+# The viewer's npm packages (three.js; playwright-core for the browser test), exactly
+# as clients/web/package-lock.json pins them. Never a downloaded browser: the test
+# drives Debian's chromium.
+web-deps:
+	@if ! command -v npm >/dev/null 2>&1; then \
+	    echo "web-deps: npm not found: the viewer and its browser test are skipped" >&2; \
+	elif [ clients/web/node_modules/.package-lock.json -nt clients/web/package-lock.json ]; then \
+	    echo "web-deps: clients/web/node_modules is up to date"; \
+	else cd clients/web && PLAYWRIGHT_SKIP_BROWSER_DOWNLOAD=1 npm ci --no-audit --no-fund; \
+	fi
+
 configure: deps
 	cmake -S . -B $(BUILD_DIR) $(CMAKE_FLAGS)
 
@@ -41,7 +52,7 @@ build: configure
 	cmake --build $(BUILD_DIR) -j$(JOBS)
 
 # Every test but the slow sweeps.
-test: build
+test: build web-deps
 	cd $(BUILD_DIR) && ctest --output-on-failure --timeout 600 -j$(JOBS) -LE slow
 
 # The slow sweeps alone.
@@ -59,10 +70,10 @@ bench-service: build
 HOST ?= 127.0.0.1
 PORT ?= 8080
 DATA ?= var
-run: build
+run: build web-deps
 	@echo "femrad: post jobs to http://$(HOST):$(PORT)/v1/jobs, e.g."
 	@echo "  curl -si -H 'Content-Type: application/json' -d '{\"scene\": \"cornell\"}' http://$(HOST):$(PORT)/v1/jobs"
-	@echo "femrad: API description at http://$(HOST):$(PORT)/openapi.json; docs/service.md"
+	@echo "femrad: the viewer is at http://$(HOST):$(PORT)/ ; the API at http://$(HOST):$(PORT)/openapi.json (docs/service.md)"
 	exec $(BUILD_DIR)/server/femrad serve --host $(HOST) --port $(PORT) --data $(DATA)
 
 FORMAT_FILES = $$(git ls-files 'engine/*.cpp' 'engine/*.hpp' 'server/*.cpp' \

@@ -28,6 +28,9 @@ add_subdirectory(io)
 # The job service: the real binary on a free loopback port (Python, label `service`).
 add_subdirectory(server)
 
+# The browser viewer in Debian's chromium (Node + playwright-core, label `browser`).
+add_subdirectory(e2e)
+
 # The command-line program, run as a user would.
 add_test(NAME cli.scenes COMMAND femrad scenes)
 add_test(NAME cli.mesh_default COMMAND femrad mesh --scene cornell --degree 2 --max-edge 100)

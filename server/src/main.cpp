@@ -396,7 +396,7 @@ int main(int argc, char** argv) {
                 Args(argc, argv, 2,
                      {"--host", "--port", "--data", "--workers", "--max-queue",
                       "--http-threads", "--max-body", "--max-elements", "--max-hemicubes",
-                      "--max-cell-visits", "--max-k-bytes"},
+                      "--max-cell-visits", "--max-k-bytes", "--web"},
                      {}));
         throw UsageError("unknown command '" + cmd + "'");
     } catch (const UsageError& e) {

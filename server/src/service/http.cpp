@@ -535,6 +535,11 @@ int serve(const ServeOptions& options) {
         if (std::filesystem::is_directory(web / "node_modules" / "three"))
             svr.set_mount_point("/vendor/three",
                                 (web / "node_modules" / "three").string());
+        // The sweep's plots (docs/sweep), shown by the viewer: DIR/../../docs/sweep.
+        const std::filesystem::path sweep = web / ".." / ".." / "docs" / "sweep";
+        if (std::filesystem::is_directory(sweep))
+            svr.set_mount_point("/sweep", sweep.lexically_normal().string());
+        svr.set_file_extension_and_mimetype_mapping("svg", "image/svg+xml");
         svr.set_file_extension_and_mimetype_mapping("js", "text/javascript");
         svr.set_file_extension_and_mimetype_mapping("mjs", "text/javascript");
     }

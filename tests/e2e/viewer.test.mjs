@@ -1,0 +1,496 @@
+#!/usr/bin/env node
+// The browser viewer (clients/web), end to end: a real `femrad serve`, headless Chromium
+// with software WebGL (SwiftShader), a cornell job submitted through the form, and the
+// picture checked pixel by pixel; then invalid values, whose server messages must appear
+// next to their fields.
+//
+//   node tests/e2e/viewer.test.mjs [FEMRAD_BINARY] [ARTIFACTS_DIR]
+//
+// The binary defaults to $FEMRAD_BINARY, then build/server/femrad; screenshots go to
+// ARTIFACTS_DIR, $FEMRAD_ARTIFACTS or the working directory. With
+// FEMRAD_VIEWER_SCREENSHOT=path the page with the solved job is also saved there (the
+// README's picture, docs/images/viewer.png).
+//
+// Exit 0 when every check passes, 1 when one fails, 77 (skipped) without
+// /usr/bin/chromium or clients/web/node_modules (npm ci in clients/web).
+import { spawn } from 'node:child_process';
+import fs from 'node:fs';
+import os from 'node:os';
+import path from 'node:path';
+import { fileURLToPath, pathToFileURL } from 'node:url';
+import zlib from 'node:zlib';
+
+const SKIP = 77;
+const here = path.dirname(fileURLToPath(import.meta.url));
+const root = path.resolve(here, '..', '..');
+const webDir = path.join(root, 'clients', 'web');
+const chromiumPath = process.env.CHROMIUM || '/usr/bin/chromium';
+const binary = path.resolve(process.argv[2] || process.env.FEMRAD_BINARY || path.join(root, 'build', 'server', 'femrad'));
+const artifacts = path.resolve(process.argv[3] || process.env.FEMRAD_ARTIFACTS || process.cwd());
+const docScreenshot = process.env.FEMRAD_VIEWER_SCREENSHOT ? path.resolve(process.env.FEMRAD_VIEWER_SCREENSHOT) : null;
+const started = Date.now();
+
+function skip(why) {
+  console.log(`SKIP: ${why}`);
+  process.exit(SKIP);
+}
+
+if (!fs.existsSync(chromiumPath)) skip(`${chromiumPath} is missing (Debian package chromium)`);
+const playwrightEntry = path.join(webDir, 'node_modules', 'playwright-core', 'index.mjs');
+if (!fs.existsSync(playwrightEntry)) skip(`${path.relative(root, playwrightEntry)} is missing (run npm ci in clients/web)`);
+if (!fs.existsSync(path.join(webDir, 'node_modules', 'three', 'build', 'three.module.js'))) {
+  skip('clients/web/node_modules/three is missing (run npm ci in clients/web)');
+}
+if (!fs.existsSync(binary)) {
+  console.log(`FAIL: no femrad binary at ${binary}`);
+  process.exit(1);
+}
+const { chromium } = await import(pathToFileURL(playwrightEntry).href);
+const basis = await import(pathToFileURL(path.join(webDir, 'public', 'basis.js')).href);
+
+// ---------------------------------------------------------------------------------------
+// Reporting
+
+let passed = 0;
+let failed = 0;
+function check(name, ok, detail = '') {
+  if (ok) passed++;
+  else failed++;
+  console.log(`${ok ? 'ok' : 'not ok'} - ${name}${detail ? ` (${detail})` : ''}`);
+  return ok;
+}
+
+// ---------------------------------------------------------------------------------------
+// PNG decoding (8-bit RGB or RGBA, not interlaced: what Chromium's screenshots are)
+
+function decodePng(buffer) {
+  const signature = Buffer.from([0x89, 0x50, 0x4e, 0x47, 0x0d, 0x0a, 0x1a, 0x0a]);
+  if (!buffer.subarray(0, 8).equals(signature)) throw new Error('not a PNG');
+  let offset = 8;
+  let width = 0, height = 0, colourType = 0, bitDepth = 0, interlace = 0;
+  const idat = [];
+  while (offset < buffer.length) {
+    const length = buffer.readUInt32BE(offset);
+    const type = buffer.toString('latin1', offset + 4, offset + 8);
+    const data = buffer.subarray(offset + 8, offset + 8 + length);
+    if (type === 'IHDR') {
+      width = data.readUInt32BE(0);
+      height = data.readUInt32BE(4);
+      bitDepth = data[8];
+      colourType = data[9];
+      interlace = data[12];
+    } else if (type === 'IDAT') idat.push(data);
+    else if (type === 'IEND') break;
+    offset += 12 + length;
+  }
+  if (bitDepth !== 8 || (colourType !== 2 && colourType !== 6) || interlace !== 0) {
+    throw new Error(`unsupported PNG: depth ${bitDepth}, colour type ${colourType}, interlace ${interlace}`);
+  }
+  const channels = colourType === 6 ? 4 : 3;
+  const raw = zlib.inflateSync(Buffer.concat(idat));
+  const stride = width * channels;
+  const out = Buffer.alloc(height * stride);
+  for (let y = 0; y < height; y++) {
+    const filter = raw[y * (stride + 1)];
+    const src = raw.subarray(y * (stride + 1) + 1, (y + 1) * (stride + 1));
+    const row = out.subarray(y * stride, (y + 1) * stride);
+    const prev = y > 0 ? out.subarray((y - 1) * stride, y * stride) : null;
+    for (let i = 0; i < stride; i++) {
+      const a = i >= channels ? row[i - channels] : 0;
+      const b = prev ? prev[i] : 0;
+      const c = prev && i >= channels ? prev[i - channels] : 0;
+      let value;
+      switch (filter) {
+        case 0: value = src[i]; break;
+        case 1: value = src[i] + a; break;
+        case 2: value = src[i] + b; break;
+        case 3: value = src[i] + ((a + b) >> 1); break;
+        case 4: {
+          const p = a + b - c;
+          const pa = Math.abs(p - a), pb = Math.abs(p - b), pc = Math.abs(p - c);
+          value = src[i] + (pa <= pb && pa <= pc ? a : pb <= pc ? b : c);
+          break;
+        }
+        default: throw new Error(`bad PNG filter ${filter}`);
+      }
+      row[i] = value & 0xff;
+    }
+  }
+  return { width, height, channels, data: out };
+}
+
+const num3 = (x) => Number(x.toPrecision(3)).toString();
+
+function pixel(img, x, y) {
+  const o = (y * img.width + x) * img.channels;
+  return [img.data[o], img.data[o + 1], img.data[o + 2]];
+}
+
+// Counts red-dominated and green-dominated pixels in a column band [x0, x1) of the
+// middle rows.
+function wallColours(img, x0, x1) {
+  let red = 0, green = 0, total = 0;
+  for (let y = Math.floor(img.height * 0.25); y < Math.floor(img.height * 0.75); y++) {
+    for (let x = Math.floor(x0); x < Math.floor(x1); x++) {
+      const [r, g, b] = pixel(img, x, y);
+      total++;
+      if (r > 80 && r > 1.6 * g && r > 1.6 * b) red++;
+      if (g > 60 && g > 1.25 * r && g > 1.5 * b) green++;
+    }
+  }
+  return { red: red / total, green: green / total };
+}
+
+function meanLevel(img) {
+  let sum = 0;
+  for (let i = 0; i < img.data.length; i++) if (img.channels === 3 || i % 4 !== 3) sum += img.data[i];
+  return sum / (img.width * img.height * 3);
+}
+
+function differingPixels(a, b) {
+  let n = 0;
+  for (let y = 0; y < Math.min(a.height, b.height); y++) {
+    for (let x = 0; x < Math.min(a.width, b.width); x++) {
+      const p = pixel(a, x, y), q = pixel(b, x, y);
+      if (Math.abs(p[0] - q[0]) + Math.abs(p[1] - q[1]) + Math.abs(p[2] - q[2]) > 24) n++;
+    }
+  }
+  return n / (a.width * a.height);
+}
+
+// ---------------------------------------------------------------------------------------
+// Geometry from the data: which side of the picture a surface is on
+
+const sub = (a, b) => [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+const dot = (a, b) => a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+const cross = (a, b) => [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+
+// −1 when the surface's centroid is left of the view axis, +1 right, seen from `camera`.
+function sideOf(camera, surface) {
+  const n = surface.vertices.length;
+  const c = surface.vertices.reduce((s, v) => [s[0] + v[0] / n, s[1] + v[1] / n, s[2] + v[2] / n], [0, 0, 0]);
+  const forward = sub(camera.look_at, camera.position);
+  const right = cross(forward, camera.up || [0, 1, 0]);
+  return Math.sign(dot(sub(c, camera.position), right));
+}
+
+function reddish(s) {
+  const [r, g, b] = s.reflectance || [0, 0, 0];
+  return r > 0.3 && r > 3 * g && r > 3 * b;
+}
+function greenish(s) {
+  const [r, g, b] = s.reflectance || [0, 0, 0];
+  return g > 0.3 && g > 2 * r && g > 3 * b;
+}
+
+// ---------------------------------------------------------------------------------------
+// The server
+
+function launchServer(store, web) {
+  return new Promise((resolve, reject) => {
+    const args = ['serve', '--port', '0', '--data', store, '--workers', '1'];
+    if (web) args.push('--web', webDir);
+    const child = spawn(binary, args, {
+      stdio: ['ignore', 'pipe', 'pipe'],
+    });
+    let out = '';
+    let err = '';
+    const timer = setTimeout(() => reject(new Error(`femrad serve did not start in 20 s: ${err}`)), 20000);
+    child.stdout.on('data', (chunk) => {
+      out += chunk;
+      const m = /listening on (http:\/\/[^\s]+)/.exec(out);
+      if (m) {
+        clearTimeout(timer);
+        resolve({ child, url: m[1], stderr: () => err });
+      }
+    });
+    child.stderr.on('data', (chunk) => {
+      err += chunk;
+    });
+    child.on('exit', (code) => {
+      clearTimeout(timer);
+      const e = new Error(`femrad serve exited with ${code}: ${err}`);
+      e.unknownWeb = code === 2 && err.includes("unknown option '--web'");
+      reject(e);
+    });
+  });
+}
+
+// Serves this tree's clients/web with --web; a binary whose option parser does not
+// take --web yet serves the directory it was built with (FEMRAD_WEB_DIR), which the
+// page check below then confirms.
+async function startServer(store) {
+  try {
+    return await launchServer(store, true);
+  } catch (e) {
+    if (!e.unknownWeb) throw e;
+    console.log("# note: this femrad does not accept --web; using its built-in viewer directory");
+    return launchServer(store, false);
+  }
+}
+
+async function stopServer(server) {
+  if (!server || server.child.exitCode !== null) return;
+  await new Promise((resolve) => {
+    const timer = setTimeout(() => {
+      server.child.kill('SIGKILL');
+      resolve();
+    }, 8000);
+    server.child.once('exit', () => {
+      clearTimeout(timer);
+      resolve();
+    });
+    server.child.kill('SIGTERM');
+  });
+}
+
+// ---------------------------------------------------------------------------------------
+
+const CHROMIUM_ARGS = [
+  '--no-sandbox',
+  // WebGL without a GPU: ANGLE on SwiftShader, which Chromium only allows when told.
+  '--use-angle=swiftshader',
+  '--enable-unsafe-swiftshader',
+  '--ignore-gpu-blocklist',
+];
+
+function basisChecks() {
+  for (let p = 0; p <= 3; p++) {
+    const n = basis.nodesPerElement(p);
+    let delta = 0;
+    for (let k = 0; k < n; k++) {
+      const [a, b, c] = basis.nodeBarycentric(p, k);
+      const N = basis.shapeFunctions(p, a, b, c);
+      for (let i = 0; i < n; i++) delta = Math.max(delta, Math.abs(N[i] - (i === k ? 1 : 0)));
+    }
+    const N = basis.shapeFunctions(p, 0.15, 0.35, 0.5);
+    const unity = Math.abs(N.reduce((s, x) => s + x, 0) - 1);
+    check(`basis p=${p}: N_i(x_j) = δ_ij and Σ N_i = 1`, delta < 1e-12 && unity < 1e-12, `max |N_i(x_j) − δ_ij| = ${delta}`);
+  }
+  // Quadratic along an edge: exact for f(L) = L2², which linear shading between nodes
+  // would not reproduce.
+  const values = basis.LATTICE[2].map(([, j]) => (j / 2) ** 2);
+  const N = basis.shapeFunctions(2, 0.75, 0.25, 0);
+  const f = N.reduce((s, w, i) => s + w * values[i], 0);
+  check('basis p=2 reproduces a quadratic between its nodes', Math.abs(f - 0.0625) < 1e-12, `got ${f}`);
+}
+
+let running = null; // the server, for the watchdog
+
+async function main() {
+  fs.mkdirSync(artifacts, { recursive: true });
+  basisChecks();
+
+  const store = fs.mkdtempSync(path.join(os.tmpdir(), 'femrad-viewer-'));
+  let server = null;
+  let browser = null;
+  try {
+    server = await startServer(store);
+    running = server;
+    console.log(`# server ${server.url}, store ${store}`);
+    browser = await chromium.launch({ executablePath: chromiumPath, headless: true, args: CHROMIUM_ARGS });
+    const page = await browser.newPage({ viewport: { width: 1360, height: 1000 }, deviceScaleFactor: 1 });
+    const pageErrors = [];
+    page.on('pageerror', (e) => pageErrors.push(e.message));
+    page.on('console', (m) => {
+      // Refused requests (the 422s below, the sweep plot's 404) are expected; they are
+      // logged as "Failed to load resource".
+      if (m.type() === 'error' && !m.text().startsWith('Failed to load resource')) pageErrors.push(m.text());
+    });
+    page.setDefaultTimeout(30000);
+
+    const index = await fetch(server.url + '/');
+    const indexText = await index.text();
+    if (
+      !check(
+        'GET / serves the viewer',
+        index.ok && (index.headers.get('content-type') || '').startsWith('text/html') && indexText.includes('femrad viewer'),
+        `${index.status} ${index.headers.get('content-type')}`,
+      )
+    ) return;
+    const three = await fetch(server.url + '/vendor/three/build/three.module.js', { method: 'HEAD' });
+    check('three.js is served at /vendor/three as JavaScript', three.ok && /javascript/.test(three.headers.get('content-type') || ''), `${three.status} ${three.headers.get('content-type')}`);
+
+    await page.goto(server.url + '/');
+    const renderer = await page.evaluate(() => {
+      const gl = document.createElement('canvas').getContext('webgl2');
+      if (!gl) return null;
+      const info = gl.getExtension('WEBGL_debug_renderer_info');
+      return gl.getParameter(info ? info.UNMASKED_RENDERER_WEBGL : gl.RENDERER);
+    });
+    if (!check('WebGL 2 works headless', Boolean(renderer), renderer || 'no context')) return;
+    await page.waitForSelector('#f-scene option[value="fig1"]', { state: 'attached' });
+    check('the scene list comes from GET /v1/scenes', true);
+
+    // --- A small cornell job through the form -------------------------------------
+    await page.selectOption('#f-scene', 'cornell');
+    await page.selectOption('#f-degree', '2');
+    await page.selectOption('#f-method', 'collocation');
+    await page.fill('#f-resolution', '32');
+    await page.fill('#f-target-elements', '300');
+    const posted = page.waitForResponse((r) => r.url().endsWith('/v1/jobs') && r.request().method() === 'POST');
+    await page.click('#submit');
+    const response = await posted;
+    check('POST /v1/jobs from the form is accepted', response.status() === 202, `status ${response.status()}`);
+    const { id } = await response.json();
+    await page.waitForSelector(`#viewer[data-state="ready"][data-job-id="${id}"]`, { timeout: 45000 });
+    check('the job succeeds and opens in the viewer', true, id);
+    const rowStatus = await page.getAttribute(`#jobs-body tr[data-job-id="${id}"]`, 'data-status');
+    check('the job list shows it succeeded', rowStatus === 'succeeded', `row status ${rowStatus}`);
+
+    // The viewer's node order against the service's data: local node k of every element
+    // sits at the barycentric point basis.js gives it.
+    const result = await (await fetch(`${server.url}/v1/jobs/${id}/result`)).json();
+    const p = result.elements.degree;
+    let worst = 0;
+    result.elements.nodes.forEach((local, e) => {
+      const [v0, v1, v2] = result.elements.vertices[e];
+      local.forEach((node, k) => {
+        const [L1, L2, L3] = basis.nodeBarycentric(p, k);
+        const x = result.nodes.position[node];
+        for (let c = 0; c < 3; c++) worst = Math.max(worst, Math.abs(L1 * v0[c] + L2 * v1[c] + L3 * v2[c] - x[c]));
+      });
+    });
+    check(
+      `the result's element nodes follow basis.js's local order (p = ${p})`,
+      worst < 1e-6 * result.elements.max_edge,
+      `largest offset ${worst.toExponential(2)} for h = ${num3(result.elements.max_edge)}`,
+    );
+
+    // The data: where the red and the green walls are as seen from the scene's camera.
+    const job = await (await fetch(`${server.url}/v1/jobs/${id}/job`)).json();
+    const camera = job.scene.camera;
+    const reds = job.scene.surfaces.filter(reddish);
+    const greens = job.scene.surfaces.filter(greenish);
+    const redSides = new Set(reds.map((s) => sideOf(camera, s)));
+    const greenSides = new Set(greens.map((s) => sideOf(camera, s)));
+    check(
+      'from the cornell camera the red wall is on the left and the green on the right (data)',
+      reds.length > 0 && greens.length > 0 && redSides.size === 1 && redSides.has(-1) && greenSides.size === 1 && greenSides.has(1),
+      `red: ${reds.map((s) => s.name).join(', ')}; green: ${greens.map((s) => s.name).join(', ')}`,
+    );
+
+    const canvas = page.locator('#view-canvas');
+    const shot = await canvas.screenshot({ path: path.join(artifacts, 'viewer-canvas.png') });
+    const img = decodePng(shot);
+    const left = wallColours(img, 0, img.width / 2);
+    const right = wallColours(img, img.width / 2, img.width);
+    const pct = (x) => `${(100 * x).toFixed(1)} %`;
+    check(
+      'the picture has the red wall on the left',
+      left.red > 0.03 && left.red > 5 * right.red,
+      `red pixels: left ${pct(left.red)}, right ${pct(right.red)}`,
+    );
+    check(
+      'the picture has the green wall on the right',
+      right.green > 0.03 && right.green > 5 * left.green,
+      `green pixels: right ${pct(right.green)}, left ${pct(left.green)}`,
+    );
+
+    // The floor height field and the result panel.
+    const floorVisible = await page.isVisible('#floor-panel');
+    let floorLevel = 0;
+    if (floorVisible) {
+      const floorShot = decodePng(await page.locator('#floor-canvas').screenshot({ path: path.join(artifacts, 'viewer-floor.png') }));
+      floorLevel = meanLevel(floorShot);
+    }
+    check('the floor height field is drawn', floorVisible && floorLevel > 30, `mean level ${floorLevel.toFixed(1)}`);
+    const total = await page.textContent('#metrics [data-metric="total_s"] td');
+    check('the result panel shows the timings', Boolean(total) && total !== '—', `total ${total}`);
+
+    // The sweep's plot: shown exactly when the service has it.
+    const sweep = await fetch(`${server.url}/sweep/error_vs_time_fig1.png`, { method: 'HEAD' });
+    const sweepShown = await page.isVisible('#sweep-panel');
+    check(
+      'the sweep panel is shown only when /sweep/error_vs_time_fig1.png loads',
+      sweepShown === (sweep.status === 200),
+      `HTTP ${sweep.status}, panel ${sweepShown ? 'shown' : 'hidden'}`,
+    );
+
+    // Exposure and mesh edges change the picture.
+    const frame = async () => Number(await canvas.getAttribute('data-frames'));
+    const waitFrame = async (after) => page.waitForFunction((n) => Number(document.getElementById('view-canvas').dataset.frames) > n, after);
+    let n = await frame();
+    await page.evaluate(() => {
+      const s = document.getElementById('exposure');
+      s.value = String(Number(s.value) - 3);
+      s.dispatchEvent(new Event('input', { bubbles: true }));
+    });
+    await waitFrame(n);
+    const darker = decodePng(await canvas.screenshot());
+    check('three stops less exposure darkens the picture', meanLevel(darker) < 0.7 * meanLevel(img), `mean ${meanLevel(img).toFixed(1)} → ${meanLevel(darker).toFixed(1)}`);
+    n = await frame();
+    await page.click('#exposure-auto');
+    await waitFrame(n);
+    n = await frame();
+    await page.check('#wireframe');
+    await waitFrame(n);
+    const wire = decodePng(await canvas.screenshot({ path: path.join(artifacts, 'viewer-wireframe.png') }));
+    const changed = differingPixels(img, wire);
+    check('the mesh edges toggle draws the element edges', changed > 0.01, `${pct(changed)} of the pixels changed`);
+    n = await frame();
+    await page.uncheck('#wireframe');
+    await waitFrame(n);
+    await page.screenshot({ path: path.join(artifacts, 'viewer-page.png'), fullPage: true });
+    if (docScreenshot) {
+      fs.mkdirSync(path.dirname(docScreenshot), { recursive: true });
+      await page.screenshot({ path: docScreenshot, fullPage: true });
+      console.log(`# saved ${docScreenshot}`);
+    }
+
+    // --- Invalid values: the server's message next to the field ---------------------
+    const refused = async (expectPointer) => {
+      const r = page.waitForResponse((x) => x.url().endsWith('/v1/jobs') && x.request().method() === 'POST');
+      await page.click('#submit');
+      const res = await r;
+      const body = await res.json();
+      return { status: res.status(), body, matches: body.pointer === expectPointer };
+    };
+
+    await page.fill('#f-resolution', '3');
+    const bad = await refused('/hemicube/resolution');
+    check('hemicube N = 3 reaches the server and is refused', bad.status === 422 && bad.matches, `${bad.status} ${bad.body.pointer}`);
+    const slot = page.locator('[data-error-for="hemicube.resolution"]');
+    await slot.waitFor({ state: 'visible' });
+    const message = (await slot.textContent()) || '';
+    check(
+      "the server's message is shown next to the hemicube field",
+      message.includes('not an even number') && bad.body.detail.includes(message.trim()),
+      JSON.stringify(message),
+    );
+    check('the field is marked invalid', (await page.getAttribute('#f-resolution', 'aria-invalid')) === 'true');
+    check('nothing is shown at the form top for it', !(await page.isVisible('[data-error-for="form"]')));
+    await page.locator('#job-form').screenshot({ path: path.join(artifacts, 'viewer-invalid.png') });
+
+    await page.fill('#f-resolution', '32');
+    await page.selectOption('#f-mesh-type', 'discontinuity');
+    const disc = await refused('/mesh/type');
+    check('discontinuity meshing is refused by the server', disc.status === 422 && disc.matches, `${disc.status} ${disc.body.pointer}`);
+    const meshSlot = page.locator('[data-error-for="mesh.type"]');
+    await meshSlot.waitFor({ state: 'visible' });
+    check('its message is shown next to the mesh type', ((await meshSlot.textContent()) || '').includes('not supported'));
+    check('the hemicube error is gone once the value is valid', !(await page.isVisible('[data-error-for="hemicube.resolution"]')));
+
+    check('no script errors on the page', pageErrors.length === 0, pageErrors.join(' | '));
+  } finally {
+    if (browser) await browser.close().catch(() => {});
+    await stopServer(server);
+    fs.rmSync(store, { recursive: true, force: true });
+  }
+}
+
+const watchdog = setTimeout(() => {
+  console.log('not ok - the test did not finish within 150 s');
+  if (running && running.child.exitCode === null) running.child.kill('SIGKILL');
+  process.exit(1);
+}, 150000);
+
+try {
+  await main();
+} catch (e) {
+  check('the test ran to its end', false, e.stack || String(e));
+}
+clearTimeout(watchdog);
+console.log(`# ${((Date.now() - started) / 1000).toFixed(1)} s, artefacts in ${artifacts}`);
+console.log(`${passed} passed, ${failed} failed`);
+process.exit(failed === 0 && passed > 0 ? 0 : 1);
