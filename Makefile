@@ -12,12 +12,13 @@ DEB_PACKAGES := cmake g++ make pkg-config clang-format \
 	libglm-dev nlohmann-json3-dev libtinyobjloader-dev libeigen3-dev libtbb-dev \
 	libcpp-httplib-dev libopenexr-dev libcgal-dev libgmp-dev libpng-dev \
 	libgtest-dev libbenchmark-dev python3-jsonschema \
-	python3-venv python3-setuptools python3-pip chromium
+	python3-venv python3-setuptools python3-pip python3-numpy python3-matplotlib \
+	chromium
 
 CMAKE_FLAGS := -DCMAKE_BUILD_TYPE=$(BUILD_TYPE) -DFEMRAD_WERROR=$(WERROR)
 
-.PHONY: all deps web-deps configure build test test-all slow bench bench-service run \
-	format format-check clean
+.PHONY: all deps web-deps configure build test test-all slow sweep bench bench-service \
+	run format format-check clean
 
 all: build
 
@@ -58,6 +59,13 @@ test: build web-deps
 # The slow sweeps alone.
 slow: build
 	cd $(BUILD_DIR) && ctest --output-on-failure -L slow
+
+# The speed/accuracy sweep (docs/sweep/): every degree, method, mesh density and
+# hemicube size on fig1 and cornell, against cached references. Run it on an idle
+# machine: its timings are the result.
+sweep: build
+	/usr/bin/python3 tests/bench/sweep.py --femrad $(BUILD_DIR)/server/femrad \
+	    --reference-cache $(BUILD_DIR)/sweep/references --out docs/sweep
 
 bench: build
 	$(BUILD_DIR)/tests/bench/femrad_bench

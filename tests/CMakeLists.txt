@@ -28,6 +28,23 @@ add_subdirectory(io)
 # The job service: the real binary on a free loopback port (Python, label `service`).
 add_subdirectory(server)
 
+# The speed/accuracy sweep: a smoke run in every `make test`, the full sweep (label
+# `slow`, an hour at most) by `make slow` or `make sweep`.
+find_program(FEMRAD_SWEEP_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(FEMRAD_SWEEP_PYTHON3)
+  add_test(NAME bench.sweep_check
+    COMMAND ${FEMRAD_SWEEP_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/bench/sweep.py --check
+            --femrad $<TARGET_FILE:femrad>)
+  set_tests_properties(bench.sweep_check PROPERTIES LABELS unit TIMEOUT 300
+                                                    RUN_SERIAL TRUE)
+  add_test(NAME bench.sweep
+    COMMAND ${FEMRAD_SWEEP_PYTHON3} ${PROJECT_SOURCE_DIR}/tests/bench/sweep.py
+            --femrad $<TARGET_FILE:femrad>
+            --reference-cache ${CMAKE_BINARY_DIR}/sweep/references
+            --out ${CMAKE_BINARY_DIR}/sweep/out)
+  set_tests_properties(bench.sweep PROPERTIES LABELS slow TIMEOUT 3600 RUN_SERIAL TRUE)
+endif()
+
 # The browser viewer in Debian's chromium (Node + playwright-core, label `browser`).
 add_subdirectory(e2e)
 

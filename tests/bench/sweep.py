@@ -16,7 +16,7 @@ phase timings and the process's own peak RSS from each run. Writes into --out:
 Usage (Debian's python3 with python3-numpy and python3-matplotlib):
 
   /usr/bin/python3 tests/bench/sweep.py                 # the full sweep, into docs/sweep/
-  /usr/bin/python3 tests/bench/sweep.py --quick         # a smoke run: 2 densities, p 1-2, N 50
+  /usr/bin/python3 tests/bench/sweep.py --quick         # 2 densities, p 1-2, N 50
   /usr/bin/python3 tests/bench/sweep.py --dry-run       # the plan and its estimated time
   /usr/bin/python3 tests/bench/sweep.py --check --femrad build/server/femrad   # CTest smoke
 
@@ -107,18 +107,24 @@ QUICK_DENSITIES = {
 QUICK_DEGREES = (1, 2)
 QUICK_RESOLUTIONS = (50,)
 
+# The reference --check asks for unless told otherwise: small enough to compute in
+# seconds on a fresh cache; the smoke test checks the machinery, not the accuracy.
+CHECK_REFERENCE = {"degree": 2, "target_elements": 800, "resolution": 100, "solves": 2}
+
 # EQ 10 samples every surface on a grid of the same spacing in world units: about a
 # hundredth of the scene's size.
 SAMPLE_SPACING = {"fig1": 0.01, "cornell": 5.0}
 
 LEVELS = (-1.3, -1.6, -2.0)  # [TM93, §5.2]: hard to tell, indistinguishable, aliasing
+LEVEL_EXTRA = -2.3  # beyond the paper's levels: femrad's errors go lower
+TABLE_LEVELS = LEVELS + (LEVEL_EXTRA,)
 
 # Time model for the plan's estimate, per hemicube on this kind of 2-core machine with
 # both threads: A * N^2 + B * elements microseconds, plus a fixed cost per point
 # (process start, reading the reference, sampling, the residual estimate).
 MODEL_A_US = 0.035
 MODEL_B_US = 0.09
-MODEL_POINT_S = 0.8
+MODEL_POINT_S = 1.0
 
 # --------------------------------------------------------------------------------------
 # Small helpers
@@ -173,6 +179,10 @@ def fmt_g(x, digits=3):
     return "—" if x is None else f"{x:.{digits}g}"
 
 
+def lvl(x):
+    return f"{x:.1f}".replace("-", "−")
+
+
 def fmt_log(x):
     return "—" if x is None else f"{x:+.2f}"
 
@@ -191,11 +201,6 @@ def variant_method(variant, degree):
     if variant == "galerkin":
         return "galerkin", PRECISION_DEFAULT[degree]
     return "galerkin", PRECISION_OTHER[degree]
-
-
-def config_label(p):
-    m = "collocation" if p["method"] == "collocation" else f"Galerkin/{p['precision']}"
-    return f"p{p['degree']} {m} {p['mesh_type']} N={p['hemicube_n']}"
 
 
 def make_plan(args):
@@ -231,7 +236,7 @@ def make_job(p, args):
         "hemicube": {"resolution": p["hemicube_n"]},
         "seed": p["seed"],
         "error": {
-            "reference": "auto",
+            "reference": args.reference,
             "sample_spacing": SAMPLE_SPACING[p["scene"]],
             "sampling": "centred",
             "residual": {"points": args.residual_points,
@@ -314,7 +319,7 @@ def stop_running():
 
 
 def run_femrad(cmd, timeout, cwd):
-    """Run cmd; return (exit code or None on timeout, wall seconds, peak RSS in KiB).
+    """Run cmd; return (exit code or None on timeout, wall seconds, its rusage).
 
     The child is reaped with wait4, so ru_maxrss is this child's own peak, not the
     maximum over every child this script has had (RUSAGE_CHILDREN)."""
@@ -358,8 +363,7 @@ def run_femrad(cmd, timeout, cwd):
             timer.cancel()
     code = os.waitstatus_to_exitcode(status)
     proc.returncode = code  # reaped here; keep Popen from waiting again
-    rss_kib = usage.ru_maxrss  # KiB on Linux
-    return (None if state["timed_out"] else code), wall, rss_kib
+    return (None if state["timed_out"] else code), wall, usage
 
 
 def tail(path, lines=3):
@@ -398,13 +402,16 @@ def run_point(p, args, workdir):
         "solve", job_path, "-o", res_path, "--no-mesh", "--reference-cache",
         args.reference_cache]
     try:
-        code, wall, rss = run_femrad(cmd, args.timeout, pdir)
+        rec["load_1m"] = os.getloadavg()[0]
+        code, wall, usage = run_femrad(cmd, args.timeout, pdir)
     except OSError as e:
         rec["message"] = f"cannot run {args.femrad}: {e}"
         return rec, None
     rec["exit_code"] = code
     rec["wall_s"] = wall
-    rec["peak_rss_kib"] = rss
+    rec["peak_rss_kib"] = usage.ru_maxrss  # KiB on Linux
+    rec["cpu_user_s"] = usage.ru_utime
+    rec["cpu_sys_s"] = usage.ru_stime
     msg = tail(os.path.join(pdir, "stderr.txt"))
     if code is None:
         rec["status"] = "timeout"
@@ -464,7 +471,12 @@ def fill_record(rec, r):
     rec["rms_ref_lum"] = num(m.get("rms_ref_luminance"))
     rec["max_abs"] = num(dig(m, "max_abs", "value"))
     rec["max_abs_channel"] = dig(m, "max_abs", "channel")
-    rec["max_abs_surface"] = dig(m, "max_abs", "surface_name")
+    name = dig(m, "max_abs", "surface_name")
+    if name is None:  # name it from the per-surface table
+        i = dig(m, "max_abs", "surface")
+        name = next((x.get("name") for x in (m.get("surfaces") or [])
+                     if isinstance(x, dict) and x.get("surface") == i), i)
+    rec["max_abs_surface"] = name
     rec["samples"] = dig(m, "sampling", "samples")
     rec["samples_skipped"] = dig(m, "sampling", "skipped")
     res = m.get("residual") or {}
@@ -492,7 +504,8 @@ CSV_COLUMNS = [
     "hemicube_n", "seed", "threads", "status", "exit_code", "message",
     "elements", "nodes", "hemicubes", "k_nonzeros", "k_bytes",
     "mesh_s", "form_factors_s", "assembly_s", "solve_s", "total_s", "metrics_s", "wall_s",
-    "peak_rss_kib", "converged", "iterations", "solver", "solver_residual",
+    "cpu_user_s", "cpu_sys_s", "load_1m", "peak_rss_kib",
+    "converged", "iterations", "solver", "solver_residual",
     "energy_imbalance_max",
     "log10_rel_lum", "log10_rel_r", "log10_rel_g", "log10_rel_b",
     "log10_abs_lum", "log10_abs_r", "log10_abs_g", "log10_abs_b",
@@ -521,7 +534,8 @@ def reference_info(rec, result, scene):
         "log10_rel_luminance": rec.get("ref_unc_log10_rel_lum"),
         "warm_up": {k: rec.get(k) for k in (
             "max_edge", "degree", "method", "hemicube_n", "status", "exit_code",
-            "message", "wall_s", "peak_rss_kib", "total_s", "metrics_s")},
+            "message", "wall_s", "cpu_user_s", "cpu_sys_s", "peak_rss_kib", "total_s",
+            "metrics_s")},
     }
 
 
@@ -665,11 +679,15 @@ def run_sweep(args):
         predicted[p["index"]] = predict(p, counts)
     est_total = (sum(s for _, s in predicted.values())
                  if all(s is not None for _, s in predicted.values()) else None)
+    est_uniform = sum(predicted[p["index"]][1] or 0.0 for p in plan
+                      if p["mesh_type"] == "uniform")
     log(f"sweep: {len(plan)} points ({', '.join(args.scenes)}; mesh types "
         f"{', '.join(args.mesh_types)}; degrees {', '.join(map(str, args.degrees))}; "
         f"N {', '.join(map(str, args.resolutions))}), --jobs {args.jobs}"
-        + (f"; estimated {est_total / 60:.1f} min without the references"
-           if est_total is not None else ""))
+        + (f"; estimated {est_uniform / 60:.1f} min for the uniform meshes"
+           + (f", {(est_total - est_uniform) / 60:.1f} min for the others (at the "
+              "uniform mesh's cost)" if est_total > est_uniform else "")
+           + ", without the references" if est_total is not None else ""))
     if args.dry_run:
         print_plan(plan, predicted, counts)
         return 0
@@ -719,7 +737,7 @@ def sweep_in(args, plan, predicted, est_total, scratch, workdir, t_start, starte
             "galerkin_precision_other": PRECISION_OTHER,
             "sample_spacing": {s: SAMPLE_SPACING[s] for s in args.scenes},
             "sampling": "centred",
-            "reference": "auto",
+            "reference": args.reference,
         },
         "planned_points": len(plan),
         "estimated_seconds": est_total,
@@ -750,6 +768,7 @@ def sweep_in(args, plan, predicted, est_total, scratch, workdir, t_start, starte
     meta["interrupted"] = interrupted
     meta["finished"] = datetime.datetime.now(datetime.timezone.utc).isoformat(
         timespec="seconds")
+    meta["machine"]["load_average_at_end"] = list(os.getloadavg())
     write_outputs(args.out, meta, references, records)
     n_bad = sum(r["status"] in ("failed", "timeout") for r in records)
     log(f"sweep: {len(records)} points in {wall / 60:.1f} min, {n_bad} failed; "
@@ -764,10 +783,15 @@ def run_points(plan, args, workdir, predicted):
     n = len(plan)
     lock = threading.Lock()
     refused_mesh_types = set()
-    done = {"i": 0, "actual": 0.0, "pred": 0.0, "pred_left": 0.0}
+    done = {"i": 0, "actual": 0.0, "pred": 0.0}
     PARTIAL.clear()
     have_pred = all(s is not None for _, s in predicted.values())
-    done["pred_left"] = sum(s for _, s in predicted.values()) if have_pred else 0.0
+    # Predicted seconds still to run, per (scene, mesh type): a group femrad refuses
+    # drops out of the estimate at once.
+    left = {}
+    for p in plan:
+        g = (p["scene"], p["mesh_type"])
+        left[g] = left.get(g, 0.0) + (predicted[p["index"]][1] or 0.0)
 
     def one(p):
         with lock:
@@ -789,18 +813,21 @@ def run_points(plan, args, workdir, predicted):
         if pos is not None:
             rec["max_abs_position"] = pos
         with lock:
-            if rec["status"] == "skipped":
-                refused_mesh_types.add((p["scene"], p["mesh_type"]))
+            g = (p["scene"], p["mesh_type"])
             done["i"] += 1
             eta = None
             _, s = predicted[p["index"]]
-            if have_pred and s is not None:
-                done["pred_left"] -= s
-                if rec["status"] not in ("skipped",):
-                    done["pred"] += s
-                    done["actual"] += rec.get("wall_s") or 0.0
+            if g not in refused_mesh_types:
+                left[g] -= s or 0.0
+            if rec["status"] == "skipped":
+                refused_mesh_types.add(g)
+                left[g] = 0.0
+            elif s is not None:
+                done["pred"] += s
+                done["actual"] += rec.get("wall_s") or 0.0
+            if have_pred:
                 ratio = done["actual"] / done["pred"] if done["pred"] > 0 else 1.0
-                eta = max(done["pred_left"], 0.0) * ratio / args.jobs
+                eta = max(sum(left.values()), 0.0) * ratio / args.jobs
             PARTIAL.append(rec)
             log(progress_line(done["i"], n, rec, eta))
         return rec
@@ -903,14 +930,19 @@ def make_plots(out, references, records):
             fig, axes = plt.subplots(len(ns), len(vs), sharex=True, sharey=True,
                                      figsize=(4.6 * len(vs) + 0.4, 3.6 * len(ns) + 1.0),
                                      squeeze=False)
-            ys = [r["log10_rel_lum"] for r in sp] + ([unc] if unc is not None else [])
+            ys = [r["log10_rel_lum"] for r in sp]
             xs = [r[xkey] for r in sp if r.get(xkey)]
-            ylo, yhi = min(ys + list(LEVELS)) - 0.15, max(ys) + 0.15
+            ylo, yhi = min(ys + list(LEVELS)) - 0.15, max(ys + list(LEVELS)) + 0.15
+            # The band shows where the reference cannot resolve the error; far below
+            # every point it would only squash the plot, and the legend says where it is.
+            band = unc is not None and unc > ylo - 0.5
+            if band:
+                ylo = min(ylo, unc - 0.1)
             for i, n in enumerate(ns):
                 for j, v in enumerate(vs):
                     ax = axes[i][j]
                     ax.set_xscale("log")
-                    if unc is not None:
+                    if band:
                         ax.axhspan(ylo, unc, color="0.85", zorder=0)
                         ax.axhline(unc, color="0.55", lw=0.8, zorder=1)
                     for lv in LEVELS:
@@ -948,9 +980,12 @@ def make_plots(out, references, records):
             handles += [Line2D([], [], color="k", ls=MESH_STYLES.get(mt, "-."),
                                label=f"{mt} mesh") for mt in dict.fromkeys(
                 r["mesh_type"] for r in sp)]
-            if unc is not None:
+            if band:
                 handles.append(Patch(color="0.85", label=f"below the reference's own "
                                      f"uncertainty (log10 {unc:+.2f})"))
+            elif unc is not None:
+                handles.append(Patch(color="none", label=f"reference uncertainty log10 "
+                                     f"{unc:+.2f}: below this plot"))
             handles.append(Line2D([], [], color="0.4", ls=":", lw=0.6,
                                   label="levels -1.3, -1.6, -2.0 [TM93 §5.2]"))
             fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4),
@@ -1027,7 +1062,8 @@ def config_name(key):
     if v == "collocation":
         m = "collocation"
     else:
-        m = f"Galerkin, precision {(PRECISION_DEFAULT if v == 'galerkin' else PRECISION_OTHER)[d]}"
+        table = PRECISION_DEFAULT if v == "galerkin" else PRECISION_OTHER
+        m = f"Galerkin, precision {table[d]}"
     return d, m, mt, n
 
 
@@ -1062,6 +1098,12 @@ def summary_markdown(meta, references, records, plots):
                 " (**timings interfere**: points ran side by side)")
              + f", femrad threads {opt['threads'] or 'all hardware threads'}, seed "
              f"{opt['seed']}" + (", `--quick` smoke configuration" if opt["quick"] else ""))
+    load = mach.get("load_average_at_start")
+    if load and load[0] > 0.5:
+        L.append(f"- **Warning:** the machine was not idle when the sweep started (load "
+                 f"average {load[0]:.2f} over the last minute): other work may have "
+                 "slowed some points (`load_1m` has the load average before each "
+                 "point, this sweep's own included).")
     counts = {}
     for r in records:
         counts[r["status"]] = counts.get(r["status"], 0) + 1
@@ -1090,11 +1132,18 @@ def summary_markdown(meta, references, records, plots):
              "(3, 3, 7, 12 quadrature points per element instead of 1, 1, 6, 6); "
              "hemicube N = " + ", ".join(str(n) for n in opt["hemicube_resolutions"])
              + "; mesh types " + ", ".join(opt["mesh_types"]) + ".")
-    L.append("- **Reference:** `\"reference\": \"auto\"` — femrad's default recipe, "
-             "computed once per scene before the points and cached in "
-             f"`{opt['reference_cache']}`. Its *uncertainty* (the spread of its averaged "
-             "solves) is the floor below which a measured error means nothing; the plots "
-             "shade it.")
+    ref_opt = meta["configurations"]["reference"]
+    L.append(("- **Reference:** `\"reference\": \"auto\"` — femrad's default recipe, "
+              if ref_opt == "auto" else
+              f"- **Reference:** `{json.dumps(ref_opt, sort_keys=True)}` (not the default "
+              "recipe), ")
+             + "computed once per scene before the points and cached in "
+             f"`{opt['reference_cache']}`. Its *uncertainty* (from the spread of its "
+             "averaged solves: the hemicube noise left in it) is a floor below which a "
+             "measured error means nothing; the plots shade it when it is in range. It "
+             "does not include the reference's own discretisation error: the reference "
+             "is a uniform mesh a few times finer than the finest points, so the errors "
+             "of the finest points are partly the reference's.")
     L.append("- **Residual estimate:** the RMS of the integral-equation residual at "
              f"{opt['residual_points']} random points with a hemicube of "
              f"{opt['residual_resolution']}, relative to the RMS radiosity, computed "
@@ -1140,21 +1189,22 @@ def summary_markdown(meta, references, records, plots):
                  "§5.2]: interpolated linearly in log time between the two mesh densities "
                  "that bracket the level on the configuration's lower envelope (the best "
                  "error reached so far against time). ≤ means the coarsest mesh already "
-                 "reached it.")
+                 f"reached it. The column {lvl(LEVEL_EXTRA)}* is not one of the paper's "
+                 "levels; it is there because femrad's errors go below them.")
         if unc is not None:
-            below = [lv for lv in LEVELS if lv < unc]
+            below = [lv for lv in TABLE_LEVELS if lv < unc]
             L.append(f"The reference's own uncertainty is log10 {unc:+.2f}"
-                     + (f": levels {', '.join(f'{lv:g}' for lv in below)} lie below it and "
+                     + (f": levels {', '.join(lvl(lv) for lv in below)} lie below it and "
                         "are not resolved by this reference." if below else "."))
         L.append("")
-        L.append("| p | method | mesh | N | t(−1.3) | t(−1.6) | t(−2.0) | best log10 err "
-                 "| at | nodes |")
-        L.append("|---:|---|---|---:|---:|---:|---:|---:|---:|---:|")
-        best = {lv: [] for lv in LEVELS}
+        L.append("| p | method | mesh | N | t(−1.3) | t(−1.6) | t(−2.0) | "
+                 f"t({lvl(LEVEL_EXTRA)})* | best log10 err | at | nodes |")
+        L.append("|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+        best = {lv: [] for lv in TABLE_LEVELS}
         for key, g in group_configs(sp).items():
             d, m, mt, n = config_name(key)
             cells = []
-            for lv in LEVELS:
+            for lv in TABLE_LEVELS:
                 t = time_to_level(g, lv)
                 if t is None:
                     cells.append("not reached")
@@ -1171,9 +1221,10 @@ def summary_markdown(meta, references, records, plots):
         L.append("| level | fastest configuration | time | "
                  + " | ".join(f"fastest at N = {n}" for n in ns) + " |")
         L.append("|---:|---|---:|" + "---|" * len(ns))
-        for lv in LEVELS:
+        for lv in TABLE_LEVELS:
+            star = "*" if lv not in LEVELS else ""
             if not best[lv]:
-                L.append(f"| {lv:.1f} | not reached | — |" + " — |" * len(ns))
+                L.append(f"| {lvl(lv)}{star} | not reached | — |" + " — |" * len(ns))
                 continue
             t, key = min(best[lv])
             per_n = []
@@ -1184,7 +1235,7 @@ def summary_markdown(meta, references, records, plots):
                     per_n.append(f"{short_config(k)}, {fmt_s(tt)}")
                 else:
                     per_n.append("not reached")
-            L.append(f"| {lv:.1f} | {short_config(key)} | {fmt_s(t)} | "
+            L.append(f"| {lvl(lv)}{star} | {short_config(key)} | {fmt_s(t)} | "
                      + " | ".join(per_n) + " |")
         L.append("")
         L.append("### Does the residual estimate rank the error?\n")
@@ -1253,6 +1304,8 @@ def check(args):
     keep = args.out_given
     out = args.out if keep else tempfile.mkdtemp(prefix="femrad-sweep-check-")
     args.out = out
+    if not args.cache_given:
+        args.reference_cache = os.path.join(out, "references")
     args.quick = True
     args.scenes = ["fig1"]
     args.degrees = [d for d in args.degrees if d in QUICK_DEGREES] or list(QUICK_DEGREES)
@@ -1348,18 +1401,19 @@ def main(argv=None):
                          "the repository)")
     ap.add_argument("--out", default=None,
                     help="output directory (default docs/sweep in the repository)")
-    ap.add_argument("--reference-cache", default="build/sweep/references",
+    ap.add_argument("--reference-cache", default=None,
                     help="directory of cached reference solutions, shared by every run "
-                         "(default build/sweep/references in the repository)")
+                         "(default build/sweep/references in the repository; --check "
+                         "uses a fresh one in its temporary directory)")
     ap.add_argument("--scenes", default=",".join(SCENES),
                     type=lambda s: parse_list(s, str, SCENES, "scene"))
     ap.add_argument("--mesh-types", default="uniform",
                     type=lambda s: parse_list(s, str, MESH_TYPES, "mesh type"),
                     help="uniform (default) or uniform,discontinuity; a mesh type femrad "
                          "refuses is skipped")
-    ap.add_argument("--degrees", default="0,1,2,3",
+    ap.add_argument("--degrees", default=",".join(map(str, DEGREES)),
                     type=lambda s: parse_list(s, int, DEGREES, "degree"))
-    ap.add_argument("--resolutions", default="100,50",
+    ap.add_argument("--resolutions", default=",".join(map(str, RESOLUTIONS)),
                     type=lambda s: parse_list(s, int, None, "hemicube resolution"),
                     help="hemicube resolutions N (default 100,50)")
     ap.add_argument("--quick", action="store_true",
@@ -1374,6 +1428,10 @@ def main(argv=None):
                     help="seconds before a point is killed and recorded as a timeout "
                          "(default 900; 0 for none)")
     ap.add_argument("--seed", type=int, default=1, help="hemicube rotation seed (1)")
+    ap.add_argument("--reference", default=None,
+                    help="the job's error.reference: \"auto\" (default: femrad's "
+                         "recipe) or a recipe as a JSON object; --check uses a small "
+                         "recipe unless this is given")
     ap.add_argument("--residual-points", type=int, default=300,
                     help="points of the residual estimate (default 300; 0 switches it off)")
     ap.add_argument("--residual-resolution", type=int, default=200,
@@ -1388,13 +1446,22 @@ def main(argv=None):
     args = ap.parse_args(argv)
 
     args.out_given = args.out is not None
+    if args.reference is None:
+        args.reference = dict(CHECK_REFERENCE) if args.check else "auto"
+    elif args.reference.lstrip().startswith("{"):
+        try:
+            args.reference = json.loads(args.reference)
+        except ValueError as e:
+            ap.error(f"--reference: not a JSON object: {e}")
+    elif args.reference != "auto":
+        ap.error('--reference: "auto" or a JSON object')
     args.femrad = repo_path(args.femrad) if not os.path.isabs(args.femrad) and \
         not os.path.exists(args.femrad) else os.path.abspath(args.femrad)
     args.out = os.path.abspath(args.out) if args.out else os.path.join(REPO, "docs",
                                                                        "sweep")
-    args.reference_cache = (os.path.abspath(args.reference_cache)
-                            if args.reference_cache != "build/sweep/references"
-                            else repo_path(args.reference_cache))
+    args.cache_given = args.reference_cache is not None
+    args.reference_cache = (os.path.abspath(args.reference_cache) if args.cache_given
+                            else repo_path(os.path.join("build", "sweep", "references")))
     if args.jobs < 1:
         ap.error("--jobs must be at least 1")
     if args.threads is None:
