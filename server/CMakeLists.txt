@@ -48,4 +48,5 @@ target_link_libraries(femrad_service
 add_executable(femrad src/main.cpp)
 target_link_libraries(femrad PRIVATE femrad_service femrad::io femrad::engine femrad_warnings)
 # The browser viewer's directory (clients/web), served at / unless --web says otherwise.
-target_compile_definitions(femrad PRIVATE FEMRAD_WEB_DIR="${PROJECT_SOURCE_DIR}/clients/web")
+target_compile_definitions(femrad PRIVATE FEMRAD_WEB_DIR="${PROJECT_SOURCE_DIR}/clients/web"
+                                          FEMRAD_VERSION="${PROJECT_VERSION}")

@@ -224,6 +224,8 @@ ErrorMetrics compare(const Scene& scene, const std::vector<SurfaceSample>& sampl
         m.surfaces.push_back(e);
     }
     m.samples = all.n;
+    if (m.max_surface >= 0)
+        m.max_surface_name = scene.surfaces[m.max_surface].name;
     if (all.n > 0) {
         const double inv = 1.0 / static_cast<double>(all.n);
         for (int c = 0; c < 3; ++c) {

@@ -43,7 +43,7 @@ constexpr int kExitUsage = 2;
 constexpr int kExitInternal = 3;
 
 const char* kUsage =
-    "usage: femrad <command> [options]\n"
+    "usage: femrad <command> [options]   (femrad --version, femrad --help)\n"
     "\n"
     "commands:\n"
     "  scenes [--json] [--export NAME]\n"
@@ -378,6 +378,10 @@ int main(int argc, char** argv) {
     }
     const std::string cmd = argv[1];
     try {
+        if (cmd == "--version" || cmd == "version") {
+            std::printf("femrad %s\n", FEMRAD_VERSION);
+            return 0;
+        }
         if (cmd == "--help" || cmd == "-h" || cmd == "help") {
             std::fputs(kUsage, stdout);
             return 0;

@@ -63,6 +63,7 @@ TEST(Metrics, HandComputedTwoSurfaces) {
     // The largest difference: 1 on the second surface, above any x < 1 on the first.
     EXPECT_NEAR(m.max_abs, 1.0, 1e-12);
     EXPECT_EQ(m.max_surface, 1);
+    EXPECT_EQ(m.max_surface_name, "b");
 }
 
 TEST(Metrics, ZeroAgainstItself) {

@@ -75,6 +75,7 @@ struct ErrorMetrics {
     double max_abs = 0.0;
     int max_channel = 0;
     int max_surface = -1;
+    std::string max_surface_name;
     Vec3 max_position{0.0};
     std::vector<SurfaceError> surfaces;
 };

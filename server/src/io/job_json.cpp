@@ -547,6 +547,7 @@ json metrics_to_json(const Metrics& m) {
         j["max_abs"] = {{"value", num(e.max_abs)},
                         {"channel", kChannel[e.max_channel]},
                         {"surface", e.max_surface},
+                        {"surface_name", e.max_surface_name},
                         {"position", vec3(e.max_position)}};
         json surfaces = json::array();
         for (const SurfaceError& s : e.surfaces)
