@@ -122,7 +122,7 @@ TEST(Metrics, InvariantToSurfaceOrder) {
 }
 
 // `plates` with the analytic kernel against its closed form B = ρ E F(x → emitter) on
-// the receiver and E on the emitter: the EQ 10 error falls at the rate p + 1
+// the receiver and E on the emitter: for p = 0..3 the EQ 10 error falls at the rate p + 1
 // established for the solve (tests/engine/solve_test.cpp).
 TEST(Metrics, PlatesConvergeAgainstTheClosedForm) {
     const Scene s = builtin_scene("plates");
@@ -135,7 +135,7 @@ TEST(Metrics, PlatesConvergeAgainstTheClosedForm) {
     SampleOptions o;
     o.spacing = 0.01;
     const auto samples = surface_samples(s, o);
-    for (int p = 1; p <= 2; ++p) {
+    for (int p = 0; p <= 3; ++p) {
         std::vector<double> log_h, log_e;
         for (int n : {2, 4, 8}) {
             JobSpec job;
@@ -152,7 +152,7 @@ TEST(Metrics, PlatesConvergeAgainstTheClosedForm) {
             log_e.push_back(std::log(m.rms_abs_luminance));
         }
         const double order = (log_e[1] - log_e[2]) / (log_h[1] - log_h[2]);
-        EXPECT_GE(order, p + 1 - 0.3) << "p = " << p;
+        EXPECT_GE(order, p + 1 - 0.3) << "p = " << p << ", orders measured on n = 4, 8";
         EXPECT_LT(log_e[2], log_e[0]);
     }
 }
