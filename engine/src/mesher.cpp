@@ -71,16 +71,6 @@ double longest_edge(const std::vector<Vec3>& v,
     return longest;
 }
 
-double scene_diagonal(const Scene& scene) {
-    Vec3 lo(std::numeric_limits<double>::infinity()), hi(-lo);
-    for (const Surface& s : scene.surfaces)
-        for (const Vec3& p : s.vertices) {
-            lo = glm::min(lo, p);
-            hi = glm::max(hi, p);
-        }
-    return glm::length(hi - lo);
-}
-
 std::string format_count(std::int64_t n) {
     std::ostringstream os;
     os << n;

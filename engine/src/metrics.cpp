@@ -55,16 +55,6 @@ class SplitMix64 {
     std::uint64_t m_state;
 };
 
-double scene_diagonal(const Scene& scene) {
-    Vec3 lo(std::numeric_limits<double>::infinity()), hi(-lo);
-    for (const Surface& s : scene.surfaces)
-        for (const Vec3& p : s.vertices) {
-            lo = glm::min(lo, p);
-            hi = glm::max(hi, p);
-        }
-    return scene.surfaces.empty() ? 0.0 : glm::length(hi - lo);
-}
-
 // Even–odd point-in-polygon test in the plane.
 bool inside(const std::vector<std::array<double, 2>>& poly, double x, double y) {
     bool in = false;

@@ -281,12 +281,8 @@ std::vector<SceneWarning> validate(const Scene& scene, const ValidationTolerance
         }
     }
 
-    // The scene's scale: its bounding-box diagonal.
-    Vec3 lo = scene.surfaces[0].vertices[0], hi = lo;
-    for (const Surface& s : scene.surfaces)
-        for (const Vec3& p : s.vertices)
-            lo = glm::min(lo, p), hi = glm::max(hi, p);
-    const double diagonal = glm::distance(lo, hi);
+    // The scene's scale.
+    const double diagonal = scene_diagonal(scene);
 
     // Pass 2, shapes.
     for (std::size_t i = 0; i < scene.surfaces.size(); ++i)
@@ -301,6 +297,16 @@ std::vector<SceneWarning> validate(const Scene& scene, const ValidationTolerance
         warnings.push_back(
             {"/surfaces", "no surface emits light: every radiosity is zero"});
     return warnings;
+}
+
+double scene_diagonal(const Scene& scene) {
+    if (scene.surfaces.empty() || scene.surfaces[0].vertices.empty())
+        return 0.0;
+    Vec3 lo = scene.surfaces[0].vertices[0], hi = lo;
+    for (const Surface& s : scene.surfaces)
+        for (const Vec3& p : s.vertices)
+            lo = glm::min(lo, p), hi = glm::max(hi, p);
+    return glm::distance(lo, hi);
 }
 
 }  // namespace femrad

@@ -58,6 +58,10 @@ struct PolygonFrame {
 // Newell normal, area, centroid and planarity of a polygon (any vertex count ≥ 3).
 PolygonFrame polygon_frame(const std::vector<Vec3>& vertices);
 
+// The length of the diagonal of the scene's bounding box (0 for an empty scene): the
+// scale that relative tolerances and default lengths refer to.
+double scene_diagonal(const Scene& scene);
+
 // Relative tolerances used by validation; documented in docs/scenes.md.
 struct ValidationTolerances {
     double planarity = 1e-5;   // max plane distance / polygon diameter

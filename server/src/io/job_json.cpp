@@ -150,6 +150,16 @@ int read_int_in(const json& j, const Pointer& p, int lo, int hi) {
     return static_cast<int>(read_integer_in(j, p, lo, hi));
 }
 
+// A hemicube resolution N: even, in [kMinHemicubeResolution, kMaxHemicubeResolution].
+int read_resolution(const json& j, const Pointer& p) {
+    const std::int64_t n = read_integer(j, p);
+    if (n < kMinHemicubeResolution || n > kMaxHemicubeResolution || n % 2 != 0)
+        fail(p, j.dump() + " is not an even number in [" +
+                    std::to_string(kMinHemicubeResolution) + ", " +
+                    std::to_string(kMaxHemicubeResolution) + "]");
+    return static_cast<int>(n);
+}
+
 // "/scene" + a pointer into the scene document.
 std::string scene_pointer(const std::string& pointer) {
     return "/scene" + pointer;
@@ -218,15 +228,8 @@ void read_mesh(const json& j, const Pointer& p, JobSpec& job) {
 void read_hemicube(const json& j, const Pointer& p, FormFactorOptions& ff) {
     require_object(j, p);
     check_fields(j, p, {"resolution", "rotation", "cells"});
-    if (j.contains("resolution")) {
-        const Pointer rp = p / "resolution";
-        const std::int64_t n = read_integer(j.at("resolution"), rp);
-        if (n < kMinHemicubeResolution || n > kMaxHemicubeResolution || n % 2 != 0)
-            fail(rp, j.at("resolution").dump() + " is not an even number in [" +
-                         std::to_string(kMinHemicubeResolution) + ", " +
-                         std::to_string(kMaxHemicubeResolution) + "]");
-        ff.resolution = static_cast<int>(n);
-    }
+    if (j.contains("resolution"))
+        ff.resolution = read_resolution(j.at("resolution"), p / "resolution");
     if (j.contains("rotation"))
         ff.rotation = read_enum(j.at("rotation"), p / "rotation", kRotations);
     if (j.contains("cells"))
@@ -275,15 +278,8 @@ void read_recipe(const json& j, const Pointer& p, ReferenceRecipe& r) {
         r.target_elements =
             read_integer_in(j.at("target_elements"), p / "target_elements", 1,
                             UniformMeshOptions{}.max_elements);
-    if (j.contains("resolution")) {
-        const Pointer rp = p / "resolution";
-        const std::int64_t n = read_integer(j.at("resolution"), rp);
-        if (n < kMinHemicubeResolution || n > kMaxHemicubeResolution || n % 2 != 0)
-            fail(rp, j.at("resolution").dump() + " is not an even number in [" +
-                         std::to_string(kMinHemicubeResolution) + ", " +
-                         std::to_string(kMaxHemicubeResolution) + "]");
-        r.resolution = static_cast<int>(n);
-    }
+    if (j.contains("resolution"))
+        r.resolution = read_resolution(j.at("resolution"), p / "resolution");
     if (j.contains("solves"))
         r.solves = read_int_in(j.at("solves"), p / "solves", 1, kMaxReferenceSolves);
     if (j.contains("seed"))
@@ -333,15 +329,9 @@ void read_error(const json& j, const Pointer& p, ErrorSpec& e) {
         if (r.contains("points"))
             e.residual_points =
                 read_int_in(r.at("points"), rp / "points", 0, kMaxResidualPoints);
-        if (r.contains("resolution")) {
-            const Pointer np = rp / "resolution";
-            const std::int64_t n = read_integer(r.at("resolution"), np);
-            if (n < kMinHemicubeResolution || n > kMaxHemicubeResolution || n % 2 != 0)
-                fail(np, r.at("resolution").dump() + " is not an even number in [" +
-                             std::to_string(kMinHemicubeResolution) + ", " +
-                             std::to_string(kMaxHemicubeResolution) + "]");
-            e.residual_resolution = static_cast<int>(n);
-        }
+        if (r.contains("resolution"))
+            e.residual_resolution =
+                read_resolution(r.at("resolution"), rp / "resolution");
     }
 }
 

@@ -52,6 +52,13 @@ void send_problem(httplib::Response& res, const Problem& p, const std::string& i
     res.set_content(dump(p.to_json(instance)), "application/problem+json");
 }
 
+// A bug: the request failed, the server keeps running (the cause goes to stderr, never
+// to the client).
+Problem internal_problem() {
+    return Problem(500, "internal", "Internal error",
+                   "the server failed on this request; it keeps running");
+}
+
 // The generic problem for a status httplib produced on its own (413, 400, 414 ...).
 Problem generic_problem(int status) {
     switch (status) {
@@ -292,10 +299,7 @@ httplib::Server::Handler guarded(F f) {
         } catch (const std::exception& e) {
             std::fprintf(stderr, "femrad: internal error on %s %s: %s\n",
                          req.method.c_str(), req.path.c_str(), e.what());
-            send_problem(res,
-                         Problem(500, "internal", "Internal error",
-                                 "the server failed on this request; it keeps running"),
-                         req.path);
+            send_problem(res, internal_problem(), req.path);
         }
     };
 }
@@ -493,10 +497,7 @@ void configure(httplib::Server& svr, const ServeOptions& options) {
             }
             std::fprintf(stderr, "femrad: internal error on %s %s: %s\n",
                          req.method.c_str(), req.path.c_str(), what.c_str());
-            send_problem(res,
-                         Problem(500, "internal", "Internal error",
-                                 "the server failed on this request; it keeps running"),
-                         req.path);
+            send_problem(res, internal_problem(), req.path);
         });
 }
 
