@@ -132,11 +132,30 @@ void measure(const JobSpec& job, Result& result, ReferenceSource& references,
         progress.phase(Phase::kReference);
         m.recipe = spec.reference == ErrorSpec::Reference::kAuto ? ReferenceRecipe{}
                                                                  : spec.recipe;
-        // The reference's own solves report nothing: the job stays in its
-        // "reference" phase until they are done.
-        ProgressSink quiet;
-        const std::shared_ptr<const Reference> ref =
-            references.get(job.scene, m.recipe, quiet, cancel, m.reference_origin);
+        // The reference's solves report their hemicubes as one count over all of them
+        // (they share one mesh), and no phases: the job stays in "reference".
+        class ReferenceProgress : public ProgressSink {
+          public:
+            ReferenceProgress(ProgressSink& outer, int solves)
+                : m_outer(outer), m_solves(solves) {}
+            void phase(Phase p) override {
+                if (p == Phase::kMesh)
+                    ++m_solve;
+            }
+            void hemicubes(std::size_t done, std::size_t total) override {
+                const auto k = static_cast<std::size_t>(std::max(m_solve, 0));
+                m_outer.hemicubes(k * total + done,
+                                  static_cast<std::size_t>(m_solves) * total);
+            }
+
+          private:
+            ProgressSink& m_outer;
+            int m_solves;
+            int m_solve = -1;  // solves run one after another
+        };
+        ReferenceProgress reference_progress(progress, m.recipe.solves);
+        const std::shared_ptr<const Reference> ref = references.get(
+            job.scene, m.recipe, reference_progress, cancel, m.reference_origin);
         m.reference_mesh_type = ref->mesh_type;
         m.reference_nodes = static_cast<std::int64_t>(ref->mean.size());
         m.reference_seconds = ref->seconds;

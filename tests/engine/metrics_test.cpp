@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <mutex>
 #include <random>
 
 namespace femrad {
@@ -247,6 +248,52 @@ TEST(Metrics, JobMeasuresAgainstAReference) {
     EXPECT_GT(*m.uncertainty->uncertainty_rel_luminance, 0.0);
     EXPECT_LT(*m.uncertainty->uncertainty_rel_luminance, 0.05);
     EXPECT_EQ(m.residual->points, 50);
+}
+
+// While a job computes its reference, progress counts the hemicubes of all the
+// reference's solves as one total, and only grows.
+TEST(Metrics, ReferenceProgressCountsEverySolve) {
+    struct Recorder : ProgressSink {
+        std::vector<Phase> phases;
+        std::vector<std::pair<std::size_t, std::size_t>> counts;
+        bool in_reference = false;
+        std::mutex mutex;
+        void phase(Phase p) override {
+            std::lock_guard lock(mutex);
+            phases.push_back(p);
+            in_reference = p == Phase::kReference;
+        }
+        void hemicubes(std::size_t done, std::size_t total) override {
+            std::lock_guard lock(mutex);
+            if (in_reference)
+                counts.emplace_back(done, total);
+        }
+    } rec;
+    JobSpec job;
+    job.scene = builtin_scene("plates");
+    job.degree = 1;
+    job.target_elements = 16;
+    job.form_factors.resolution = 16;
+    job.form_factors.threads = 1;  // one thread reports in order
+    job.error.reference = ErrorSpec::Reference::kRecipe;
+    job.error.recipe.degree = 1;
+    job.error.recipe.target_elements = 32;
+    job.error.recipe.resolution = 16;
+    job.error.recipe.solves = 3;
+    CancelToken cancel;
+    const Result r = solve(job, rec, cancel);
+    ASSERT_TRUE(r.metrics);
+    const std::size_t rows = static_cast<std::size_t>(r.metrics->reference_nodes);
+    ASSERT_FALSE(rec.counts.empty());
+    for (size_t i = 0; i < rec.counts.size(); ++i) {
+        EXPECT_EQ(rec.counts[i].second, 3 * rows);
+        if (i > 0) {
+            EXPECT_GE(rec.counts[i].first, rec.counts[i - 1].first);
+        }
+    }
+    EXPECT_EQ(rec.counts.back().first, 3 * rows);
+    // The reference's own phases are not the job's.
+    EXPECT_EQ(std::count(rec.phases.begin(), rec.phases.end(), Phase::kMesh), 1);
 }
 
 TEST(Metrics, ReferenceIsTheMeanOfItsSolves) {

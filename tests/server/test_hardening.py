@@ -240,6 +240,24 @@ class Hardening(ServiceTest):
         self.assertEqual(response[0], 411, response)
         self.assertEqual(os.listdir(os.path.join(self.server.data_dir, "jobs")), [])
 
+    def test_post_without_content_length(self):
+        # As `curl -X POST URL` sends it: no Content-Length, no body. A cancel needs no
+        # body and works; a job post needs one and gets 411.
+        job_id = self.server.submit(service.LONG_JOB).body["id"]
+        req = (f"POST /v1/jobs/{job_id}:cancel HTTP/1.1\r\nHost: x\r\n"
+               f"Connection: close\r\n\r\n").encode()
+        response = self.raw_exchange(req, [])
+        self.assertIsNotNone(response, "no response to a POST without Content-Length")
+        status, headers, body = response
+        self.assertEqual(status, 200, body)
+        self.assertTrue(body["cancel_requested"], body)
+        self.assertIn(self.server.wait(job_id, timeout=10)["status"], ("cancelled",))
+        req = b"POST /v1/jobs HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n"
+        response = self.raw_exchange(req, [])
+        self.assertIsNotNone(response)
+        self.assertEqual(response[0], 411, response)
+        self.server.healthy()
+
     def test_wrong_content_type(self):
         raw = json.dumps(TINY_JOB).encode()
         for ct in ["text/plain", "application/x-www-form-urlencoded", "application/jsonx",

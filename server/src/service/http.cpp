@@ -445,7 +445,7 @@ void add_routes(httplib::Server& svr, JobManager& jobs) {
     svr.Options(".*", fallback);
 }
 
-void configure(httplib::Server& svr, const ServeOptions& options) {
+void configure(httplib::Server& svr, const ServeOptions& options, JobManager& jobs) {
     const int threads = std::max(2, options.http_threads);
     svr.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
     svr.set_payload_max_length(options.max_body);
@@ -454,7 +454,35 @@ void configure(httplib::Server& svr, const ServeOptions& options) {
     svr.set_keep_alive_timeout(5);
     svr.set_read_timeout(10);
     svr.set_write_timeout(30);
-    svr.set_pre_routing_handler([](const httplib::Request& req, httplib::Response& res) {
+    svr.set_pre_routing_handler([&jobs](const httplib::Request& req,
+                                        httplib::Response& res) {
+        // httplib answers 400 to a POST without Content-Length (as `curl -X POST` sends
+        // it), though such a request simply has no body. The one POST that needs no
+        // body, the cancel, is answered here; the others need a body and get 411.
+        if (req.method == "POST" && !req.has_header("Content-Length") &&
+            !req.has_header("Transfer-Encoding")) {
+            static const std::regex kCancel("/v1/jobs/([^/:]+):cancel");
+            std::smatch m;
+            if (std::regex_match(req.path, m, kCancel)) {
+                const std::string id = m[1];
+                try {
+                    if (!is_job_id(id))
+                        throw not_found("\"" + id +
+                                        "\" is not a job id (32 lowercase hex digits)");
+                    send_json(res, 200, jobs.cancel(id));
+                } catch (const Problem& p) {
+                    send_problem(res, p, req.path);
+                }
+                return httplib::Server::HandlerResponse::Handled;
+            }
+            if (find_known(req.path)) {
+                send_problem(res,
+                             Problem(411, "length-required", "Length required",
+                                     "this request needs a body with a Content-Length"),
+                             req.path);
+                return httplib::Server::HandlerResponse::Handled;
+            }
+        }
         if (req.has_header("Transfer-Encoding")) {
             // The body was not read: the connection cannot be reused.
             res.set_header("Connection", "close");
@@ -523,7 +551,7 @@ int serve(const ServeOptions& options) {
     JobManager jobs(*store, options.manager);
 
     httplib::Server svr;
-    configure(svr, options);
+    configure(svr, options, jobs);
     add_routes(svr, jobs);
     if (!options.web.empty()) {
         // Files are looked up before the routes, so only the viewer's own directories

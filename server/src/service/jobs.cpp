@@ -161,6 +161,7 @@ struct Job {
     std::atomic<std::size_t> hemicubes_done{0}, hemicubes_total{0};
     mutable double fraction = 0.0;  // the largest fraction reported: never goes back
     Clock::time_point run_start{};
+    Clock::time_point phase_start{};
 
     // What a finished job can serve.
     bool has_result = false;
@@ -187,6 +188,12 @@ class JobProgress : public ProgressSink {
     void phase(Phase p) override {
         std::lock_guard lock(m_mutex);
         m_job.phase = femrad::to_string(p);
+        m_job.phase_start = Clock::now();
+        if (p == Phase::kReference) {
+            // The reference's solves count their own hemicubes from zero.
+            m_job.hemicubes_done = 0;
+            m_job.hemicubes_total = 0;
+        }
     }
     void hemicubes(std::size_t done, std::size_t total) override {
         m_job.hemicubes_total.store(total, std::memory_order_relaxed);
@@ -216,8 +223,11 @@ double phase_fraction(const Job& job) {
         return 0.9;
     if (job.phase == "solve")
         return 0.95;
-    if (job.phase == "reference")
-        return 0.96;
+    if (job.phase == "reference") {
+        const double total = static_cast<double>(job.hemicubes_total.load());
+        const double done = static_cast<double>(job.hemicubes_done.load());
+        return 0.96 + 0.02 * (total > 0 ? std::min(1.0, done / total) : 0.0);
+    }
     if (job.phase == "metrics")
         return 0.98;
     return 1.0;
@@ -482,7 +492,14 @@ json JobManager::status_locked(const Job& job) const {
         job.fraction = std::max(
             job.fraction, job.state == JobState::kSucceeded ? 1.0 : phase_fraction(job));
     json eta;
-    if (running && job.fraction > 0.02) {
+    const double ref_done = static_cast<double>(job.hemicubes_done.load());
+    const double ref_total = static_cast<double>(job.hemicubes_total.load());
+    if (running && job.phase == "reference" && ref_done > 0 && ref_total >= ref_done) {
+        // A reference being computed: its own hemicube rate, not the job's fraction.
+        const double elapsed =
+            std::chrono::duration<double>(Clock::now() - job.phase_start).count();
+        eta = elapsed * (ref_total - ref_done) / ref_done;
+    } else if (running && job.fraction > 0.02) {
         const double elapsed =
             std::chrono::duration<double>(Clock::now() - job.run_start).count();
         eta = elapsed * (1.0 - job.fraction) / job.fraction;
