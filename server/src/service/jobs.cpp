@@ -212,22 +212,22 @@ class JobProgress : public ProgressSink {
 // The fraction of a job's work that is done, from its phase: the hemicubes are nearly
 // all of it (docs/service.md).
 double phase_fraction(const Job& job) {
-    if (job.phase == "queued" || job.phase == "mesh")
-        return 0.0;
-    if (job.phase == "form_factors") {
+    // The share of the phase's hemicubes done.
+    const auto hemicubes = [&job] {
         const double total = static_cast<double>(job.hemicubes_total.load());
         const double done = static_cast<double>(job.hemicubes_done.load());
-        return 0.02 + 0.88 * (total > 0 ? std::min(1.0, done / total) : 0.0);
-    }
+        return total > 0 ? std::min(1.0, done / total) : 0.0;
+    };
+    if (job.phase == "queued" || job.phase == "mesh")
+        return 0.0;
+    if (job.phase == "form_factors")
+        return 0.02 + 0.88 * hemicubes();
     if (job.phase == "assembly")
         return 0.9;
     if (job.phase == "solve")
         return 0.95;
-    if (job.phase == "reference") {
-        const double total = static_cast<double>(job.hemicubes_total.load());
-        const double done = static_cast<double>(job.hemicubes_done.load());
-        return 0.96 + 0.02 * (total > 0 ? std::min(1.0, done / total) : 0.0);
-    }
+    if (job.phase == "reference")
+        return 0.96 + 0.02 * hemicubes();
     if (job.phase == "metrics")
         return 0.98;
     return 1.0;
@@ -764,8 +764,7 @@ void JobManager::run(const std::shared_ptr<Job>& job) {
         auto write_image = [&](const char* name, auto&& writer) {
             const std::filesystem::path tmp = dir / (std::string(".tmp.") + name);
             writer(tmp.string());
-            m_store.write(job->id, name, *read_file(tmp));
-            std::filesystem::remove(tmp);
+            m_store.commit(job->id, name, tmp);
         };
         if (spec.scene.camera) {
             const Image image =

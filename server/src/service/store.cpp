@@ -72,6 +72,17 @@ bool is_job_id(const std::string& s) {
     return true;
 }
 
+// Renames a complete, synced file over `path` and syncs the directory; on failure the
+// temporary is removed and `path` stays as it was.
+void rename_into_place(const fs::path& tmp, const fs::path& path) {
+    if (::rename(tmp.c_str(), path.c_str()) != 0) {
+        const std::string why = errno_text();
+        ::unlink(tmp.c_str());
+        throw std::runtime_error("store: rename to " + path.string() + ": " + why);
+    }
+    fsync_dir(path.parent_path());
+}
+
 }  // namespace
 
 void write_file_atomic(const fs::path& path, std::string_view bytes) {
@@ -91,12 +102,7 @@ void write_file_atomic(const fs::path& path, std::string_view bytes) {
         throw;
     }
     ::close(fd);
-    if (::rename(tmp.c_str(), path.c_str()) != 0) {
-        const std::string why = errno_text();
-        ::unlink(tmp.c_str());
-        throw std::runtime_error("store: rename to " + path.string() + ": " + why);
-    }
-    fsync_dir(path.parent_path());
+    rename_into_place(tmp, path);
 }
 
 std::optional<std::string> read_file(const fs::path& path) {
@@ -192,6 +198,12 @@ void Store::create_job(const std::string& id,
 void Store::write(const std::string& id, const std::string& name,
                   std::string_view bytes) {
     write_file_atomic(job_dir(id) / name, bytes);
+}
+
+void Store::commit(const std::string& id, const std::string& name,
+                   const fs::path& written) {
+    fsync_path(written, O_RDONLY);
+    rename_into_place(written, job_dir(id) / name);
 }
 
 std::optional<std::string> Store::read(const std::string& id,

@@ -46,6 +46,11 @@ class Store {
     void create_job(const std::string& id,
                     const std::vector<std::pair<std::string, std::string>>& files);
     void write(const std::string& id, const std::string& name, std::string_view bytes);
+    // Makes a file written elsewhere in the job's directory (under a name starting with
+    // ".tmp") the job's `name`, with the same guarantees as write(): fsync, rename,
+    // fsync of the directory.
+    void commit(const std::string& id, const std::string& name,
+                const std::filesystem::path& written);
     std::optional<std::string> read(const std::string& id, const std::string& name) const;
     bool exists(const std::string& id, const std::string& name) const;
     void remove(const std::string& id, const std::string& name);
