@@ -25,6 +25,7 @@ find_package(TBB REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenEXR REQUIRED)
 find_package(PNG REQUIRED)
+find_package(CGAL REQUIRED)
 
 enable_testing()
 

@@ -3,6 +3,8 @@ add_library(femrad_engine STATIC
   src/analytic.cpp
   src/assembly.cpp
   src/basis.cpp
+  src/discontinuity.cpp
+  src/discontinuity_mesh.cpp
   src/formfactor.cpp
   src/hemicube.cpp
   src/image.cpp
@@ -20,4 +22,4 @@ add_library(femrad_engine STATIC
 )
 add_library(femrad::engine ALIAS femrad_engine)
 target_include_directories(femrad_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(femrad_engine PUBLIC glm::glm PRIVATE TBB::tbb Eigen3::Eigen OpenEXR::OpenEXR PNG::PNG femrad_warnings)
+target_link_libraries(femrad_engine PUBLIC glm::glm PRIVATE TBB::tbb Eigen3::Eigen CGAL::CGAL OpenEXR::OpenEXR PNG::PNG femrad_warnings)

@@ -233,6 +233,7 @@ ErrorMetrics compare(const Scene& scene, const std::vector<SurfaceSample>& sampl
 JobSpec reference_job(const Scene& scene, const ReferenceRecipe& recipe, int solve) {
     JobSpec job;
     job.scene = scene;
+    job.mesh_type = recipe.mesh_type;
     job.degree = recipe.degree;
     job.method = recipe.method;
     job.precision = recipe.precision;
@@ -267,6 +268,8 @@ Reference compute_reference(const Scene& scene, const ReferenceRecipe& recipe,
             b.push_back(n.radiosity);
         ref.solves.push_back(std::move(b));
         if (k == 0) {
+            ref.mesh_type =
+                recipe.mesh_type == MeshType::kDiscontinuity ? "discontinuity" : "uniform";
             ref.mesh = std::move(r.mesh);
             ref.mean = std::move(r.nodes);
         }

@@ -1,8 +1,10 @@
 // femrad — the engine's entry point: mesh, form factors, assembly, solve
 // [TM93, §4; the pipeline of DESIGN.md].
-#include <femrad/assembly.hpp>
-#include <femrad/error.hpp>
 #include <femrad/job.hpp>
+
+#include <femrad/assembly.hpp>
+#include <femrad/discontinuity.hpp>
+#include <femrad/error.hpp>
 #include <femrad/mesher.hpp>
 #include <femrad/metrics.hpp>
 #include <femrad/quadrature.hpp>
@@ -43,6 +45,23 @@ void check_job(const JobSpec& job) {
 
 }  // namespace
 
+Mesh mesh_for(const JobSpec& job, std::int64_t max_elements) {
+    if (job.mesh_type == MeshType::kDiscontinuity) {
+        DiscontinuityOptions o;
+        o.degree = job.degree;
+        o.max_edge = job.max_edge;
+        o.target_elements = job.target_elements;
+        o.max_elements = max_elements;
+        return discontinuity_mesh(job.scene, o);
+    }
+    UniformMeshOptions o;
+    o.degree = job.degree;
+    o.max_edge = job.max_edge;
+    o.target_elements = job.target_elements;
+    o.max_elements = max_elements;
+    return uniform_mesh(job.scene, o);
+}
+
 int galerkin_precision(const JobSpec& job) {
     if (job.precision > 0)
         return job.precision;
@@ -81,10 +100,15 @@ JobEstimate estimate(const JobSpec& job, std::int64_t mesh_limit) {
     mo.target_elements = job.target_elements;
     const bool galerkin = job.method == Method::kGalerkin;
     const int precision = galerkin ? galerkin_precision(job) : 0;
+    // A discontinuity mesh has about as many elements as a uniform one of the same h
+    // times the refinement's slack (discontinuity_mesh.cpp); it is meshed for exact
+    // counts when that is within the limit.
     const UniformMeshSize size = uniform_mesh_size(job.scene, mo);
-    est.elements = size.elements;
-    if (size.elements <= mesh_limit) {
-        const Mesh mesh = uniform_mesh(job.scene, mo);
+    est.elements = job.mesh_type == MeshType::kDiscontinuity && job.target_elements == 0
+                       ? static_cast<std::int64_t>(2.0 * static_cast<double>(size.elements))
+                       : size.elements;
+    if (est.elements <= mesh_limit) {
+        const Mesh mesh = mesh_for(job);
         est.elements = static_cast<std::int64_t>(mesh.elements.size());
         est.nodes = static_cast<std::int64_t>(mesh.nodes.size());
         est.hemicubes =
@@ -206,11 +230,7 @@ Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& canc
     // Mesh.
     progress.phase(Phase::kMesh);
     Clock::time_point t = Clock::now();
-    UniformMeshOptions mo;
-    mo.degree = job.degree;
-    mo.max_edge = job.max_edge;
-    mo.target_elements = job.target_elements;
-    result.mesh = uniform_mesh(job.scene, mo);
+    result.mesh = mesh_for(job);
     const Mesh& mesh = result.mesh;
     result.timings.mesh_s = seconds_since(t);
     if (cancel.cancelled())

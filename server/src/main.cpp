@@ -16,6 +16,7 @@
 #include <femrad/io/mesh_json.hpp>
 #include <femrad/io/reference_cache.hpp>
 #include <femrad/io/scene_json.hpp>
+#include <femrad/discontinuity.hpp>
 #include <femrad/job.hpp>
 #include <femrad/mesher.hpp>
 
@@ -48,11 +49,12 @@ const char* kUsage =
     "commands:\n"
     "  scenes [--json] [--export NAME]\n"
     "      list the built-in scenes, or print one as a scene JSON document\n"
-    "  mesh --scene NAME|FILE [--degree P] [--max-edge H | --target-elements N]\n"
-    "       [--out FILE] [--json]\n"
-    "      mesh a scene uniformly with degree-P Lagrange triangles (P in 0..3, default "
-    "1)\n"
-    "      and print its statistics; --out writes the mesh as JSON\n"
+    "  mesh --scene NAME|FILE [--type uniform|discontinuity] [--degree P]\n"
+    "       [--max-edge H | --target-elements N] [--out FILE] [--json]\n"
+    "       [--svg FILE [--surface NAME|INDEX]]\n"
+    "      mesh a scene with degree-P Lagrange triangles (P in 0..3, default 1), uniformly\n"
+    "      or along its discontinuities, and print its statistics; --out writes the\n"
+    "      mesh as JSON, --svg draws one receiver (default \"floor\") with its segments\n"
     "  solve JOB.json [-o RESULT.json] [--render out.exr] [--png out.png]\n"
     "       [--floor floor.exr] [--exposure STOPS] [--no-mesh] [--reference-cache DIR]\n"
     "      run a radiosity job (docs/jobs.md) and write its result as JSON (stdout\n"
@@ -151,17 +153,24 @@ int cmd_mesh(const Args& args) {
     std::vector<femrad::SceneWarning> warnings;
     const femrad::Scene scene = femrad::io::resolve_scene(*scene_name, &warnings);
 
-    femrad::UniformMeshOptions options;
-    options.degree = args.number<int>("--degree").value_or(1);
-    options.max_edge = args.number<double>("--max-edge").value_or(0.0);
-    options.target_elements = args.number<std::int64_t>("--target-elements").value_or(0);
-    if (args.has("--max-edge") && !(options.max_edge > 0.0))
+    femrad::JobSpec job;
+    job.scene = scene;
+    job.degree = args.number<int>("--degree").value_or(1);
+    job.max_edge = args.number<double>("--max-edge").value_or(0.0);
+    job.target_elements = args.number<std::int64_t>("--target-elements").value_or(0);
+    if (args.has("--max-edge") && !(job.max_edge > 0.0))
         throw femrad::InputError("job", "/mesh/max_edge", "must be a positive length");
-    if (args.has("--target-elements") && options.target_elements <= 0)
+    if (args.has("--target-elements") && job.target_elements <= 0)
         throw femrad::InputError("job", "/mesh/target_elements", "must be positive");
+    const std::string type = args.get("--type").value_or("uniform");
+    if (type == "discontinuity")
+        job.mesh_type = femrad::MeshType::kDiscontinuity;
+    else if (type != "uniform")
+        throw femrad::InputError("job", "/mesh/type",
+                                 "\"" + type + "\" is not \"uniform\" or \"discontinuity\"");
 
     const auto t0 = std::chrono::steady_clock::now();
-    const femrad::Mesh mesh = femrad::uniform_mesh(scene, options);
+    const femrad::Mesh mesh = femrad::mesh_for(job);
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const femrad::MeshStats st = femrad::mesh_stats(mesh);
@@ -174,6 +183,26 @@ int cmd_mesh(const Args& args) {
         if (!f)
             throw femrad::InputError("job", "", "failed writing " + *out);
     }
+    if (const auto svg = args.get("--svg")) {
+        // The receiver to draw: --surface NAME|INDEX, by default the first named
+        // "floor", else surface 0.
+        int surface = -1;
+        const std::string want = args.get("--surface").value_or("floor");
+        for (size_t s = 0; s < scene.surfaces.size(); ++s)
+            if (scene.surfaces[s].name == want)
+                surface = static_cast<int>(s);
+        if (surface < 0 && !want.empty() &&
+            want.find_first_not_of("0123456789") == std::string::npos)
+            surface = std::stoi(want);
+        if (surface < 0 && !args.has("--surface"))
+            surface = 0;
+        if (surface < 0 || surface >= static_cast<int>(scene.surfaces.size()))
+            throw femrad::InputError("job", "/surface", "no surface \"" + want + "\"");
+        std::ofstream f(*svg);
+        f << femrad::receiver_svg(scene, mesh, surface);
+        if (!f)
+            throw femrad::InputError("job", "", "failed writing " + *svg);
+    }
 
     // The same elements carry 1, 3, 6 or 10 nodes per element at degrees 0..3.
     std::vector<int> nodes_per_degree;
@@ -182,19 +211,21 @@ int cmd_mesh(const Args& args) {
             nodes_per_degree.push_back(st.nodes);
             continue;
         }
-        femrad::UniformMeshOptions o = options;
+        femrad::JobSpec o = job;
         o.degree = p;
         o.max_edge = mesh.max_edge;
         o.target_elements = 0;
-        nodes_per_degree.push_back(
-            static_cast<int>(femrad::uniform_mesh(scene, o).nodes.size()));
+        nodes_per_degree.push_back(static_cast<int>(femrad::mesh_for(o).nodes.size()));
     }
 
     if (args.has("--json")) {
         nlohmann::json j = {{"scene", scene.name},
+                            {"type", type},
                             {"stats", femrad::io::mesh_stats_to_json(st)},
                             {"nodes_per_degree", nodes_per_degree},
                             {"mesh_seconds", seconds}};
+        if (mesh.discontinuity)
+            j["discontinuity"] = femrad::io::discontinuity_to_json(*mesh.discontinuity);
         for (const auto& w : warnings)
             j["warnings"].push_back({{"pointer", w.pointer}, {"message", w.message}});
         std::cout << j.dump(2) << "\n";
@@ -203,7 +234,7 @@ int cmd_mesh(const Args& args) {
     for (const auto& w : warnings)
         std::printf("warning: %s: %s\n", w.pointer.c_str(), w.message.c_str());
     std::printf("scene      %s (%d surfaces)\n", scene.name.c_str(), st.surfaces);
-    std::printf("mesh       uniform, degree %d, max edge %g\n", st.degree,
+    std::printf("mesh       %s, degree %d, max edge %g\n", type.c_str(), st.degree,
                 st.max_edge_requested);
     std::printf("elements   %d\n", st.elements);
     std::printf("nodes      %d\n", st.nodes);
@@ -214,6 +245,29 @@ int cmd_mesh(const Args& args) {
     std::printf("area       %.10g\n", st.total_area);
     std::printf("edges      %.6g .. %.6g, smallest angle %.2f deg\n", st.min_edge,
                 st.max_edge, st.min_angle_degrees);
+    if (mesh.discontinuity) {
+        const femrad::DiscontinuityStats& d = mesh.discontinuity->stats;
+        std::printf("segments   %-4s %7s %7s %7s %7s %7s %7s %7s\n", "", "found", "hidden",
+                    "boundary", "merged", "tiny", "capped", "kept");
+        for (int k = 0; k < 3; ++k) {
+            const auto& c = d.kinds[static_cast<size_t>(k)];
+            std::printf("           %-4s %7lld %7lld %8lld %7lld %7lld %7lld %7lld\n",
+                        femrad::to_string(static_cast<femrad::SegmentKind>(k)).c_str(),
+                        static_cast<long long>(c.found), static_cast<long long>(c.hidden),
+                        static_cast<long long>(c.boundary), static_cast<long long>(c.merged),
+                        static_cast<long long>(c.tiny), static_cast<long long>(c.capped),
+                        static_cast<long long>(c.kept));
+        }
+        std::printf("emitters   %lld emitter-receiver pairs, %lld negligible\n",
+                    static_cast<long long>(d.emitter_receiver_pairs),
+                    static_cast<long long>(d.negligible_pairs));
+        std::printf("dropped    %lld closed-off regions, area %.6g\n",
+                    static_cast<long long>(d.regions_dropped), d.area_dropped);
+        std::printf("duplicated %lld nodes across D0 edges\n",
+                    static_cast<long long>(d.duplicated_nodes));
+        std::printf("stages     segments %.3f s, triangulation %.3f s\n", d.segments_s,
+                    d.triangulation_s);
+    }
     std::printf("time       %.3f s\n", seconds);
     return 0;
 }
@@ -391,7 +445,8 @@ int main(int argc, char** argv) {
         if (cmd == "mesh")
             return cmd_mesh(
                 Args(argc, argv, 2,
-                     {"--scene", "--degree", "--max-edge", "--target-elements", "--out"},
+                     {"--scene", "--type", "--degree", "--max-edge", "--target-elements",
+                      "--out", "--svg", "--surface"},
                      {"--json"}));
         if (cmd == "solve")
             return cmd_solve(argc, argv);

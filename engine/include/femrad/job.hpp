@@ -24,7 +24,10 @@ enum class Method {
     kGalerkin,     // W_i = N_i [TM93, EQ 8–9]
 };
 
-enum class MeshType { kUniform };
+enum class MeshType {
+    kUniform,        // femrad/mesher.hpp
+    kDiscontinuity,  // femrad/discontinuity.hpp
+};
 
 // How EQ 10 samples the surfaces (femrad/metrics.hpp).
 enum class SamplePattern { kCentred, kJittered };
@@ -36,9 +39,10 @@ struct SampleOptions {
 
 // How a reference solution is made [TM93, §5.1]: the paper's recipe is quadratic
 // elements (on a discontinuity mesh), a 314 × 314 × 157 hemicube, random rotation, and
-// several solves averaged. Until discontinuity meshes exist the mesh is the finest
-// uniform one within a budget: `target_elements` (default 3,000) or `max_edge`.
+// several solves averaged. The mesh is a discontinuity mesh (or, if asked, a uniform
+// one) within a budget: `target_elements` (default 3,000) or `max_edge`.
 struct ReferenceRecipe {
+    MeshType mesh_type = MeshType::kDiscontinuity;
     int degree = 2;
     Method method = Method::kCollocation;
     int precision = 0;  // Galerkin only; 0 = the degree's default
@@ -75,6 +79,10 @@ struct JobSpec {
     std::uint64_t seed = 1;
     ErrorSpec error;
 };
+
+// The mesh a job is solved on: uniform_mesh or discontinuity_mesh with the job's degree
+// and edge length (or element target), refusing more than max_elements elements.
+Mesh mesh_for(const JobSpec& job, std::int64_t max_elements = 50'000'000);
 
 // The precision Galerkin uses for a job (resolving 0 to the default).
 int galerkin_precision(const JobSpec& job);

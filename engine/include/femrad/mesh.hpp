@@ -10,11 +10,14 @@
 #include <femrad/scene.hpp>
 
 #include <array>
+#include <memory>
 #include <span>
 #include <string>
 #include <vector>
 
 namespace femrad {
+
+struct DiscontinuityInfo;  // femrad/discontinuity.hpp
 
 struct Element {
     int surface = -1;                // index into Scene::surfaces
@@ -39,6 +42,8 @@ struct Mesh {
     // node_elements[node_element_offsets[i] .. node_element_offsets[i + 1]).
     std::vector<int> node_element_offsets;
     std::vector<int> node_elements;
+    // Segments and statistics of a discontinuity mesh; null for a uniform mesh.
+    std::shared_ptr<const DiscontinuityInfo> discontinuity;
 
     int nodes_per_element() const { return femrad::nodes_per_element(degree); }
     std::span<const int> element_nodes(int e) const {

@@ -11,7 +11,9 @@
 #include <string_view>
 #include <utility>
 
+#include "femrad/discontinuity.hpp"
 #include "femrad/error.hpp"
+#include "femrad/io/mesh_json.hpp"
 #include "femrad/hemicube.hpp"
 #include "femrad/io/scene_json.hpp"
 #include "femrad/mesher.hpp"
@@ -38,7 +40,8 @@ using Name = std::pair<std::string_view, T>;
 
 constexpr Name<Method> kMethods[] = {{"collocation", Method::kCollocation},
                                      {"galerkin", Method::kGalerkin}};
-constexpr Name<MeshType> kMeshTypes[] = {{"uniform", MeshType::kUniform}};
+constexpr Name<MeshType> kMeshTypes[] = {{"uniform", MeshType::kUniform},
+                                          {"discontinuity", MeshType::kDiscontinuity}};
 constexpr Name<FormFactorKernel> kKernels[] = {{"hemicube", FormFactorKernel::kHemicube},
                                                {"analytic", FormFactorKernel::kAnalytic}};
 constexpr Name<HemicubeRotation> kRotations[] = {{"random", HemicubeRotation::kRandom},
@@ -206,10 +209,7 @@ void read_mesh(const json& j, const Pointer& p, JobSpec& job) {
     require_object(j, p);
     check_fields(j, p, {"type", "max_edge", "target_elements"});
     if (j.contains("type")) {
-        const Pointer tp = p / "type";
-        if (j.at("type") == "discontinuity")
-            fail(tp, "discontinuity meshing is not supported yet; use \"uniform\"");
-        job.mesh_type = read_enum(j.at("type"), tp, kMeshTypes);
+        job.mesh_type = read_enum(j.at("type"), p / "type", kMeshTypes);
     }
     if (j.contains("max_edge") && j.contains("target_elements"))
         fail(p, "give at most one of \"max_edge\" and \"target_elements\"");
@@ -255,8 +255,10 @@ void read_solver(const json& j, const Pointer& p, SolverOptions& solver) {
 void read_recipe(const json& j, const Pointer& p, ReferenceRecipe& r) {
     require_object(j, p);
     check_fields(j, p,
-                 {"degree", "method", "precision", "max_edge", "target_elements",
+                 {"mesh", "degree", "method", "precision", "max_edge", "target_elements",
                   "resolution", "solves", "seed"});
+    if (j.contains("mesh"))
+        r.mesh_type = read_enum(j.at("mesh"), p / "mesh", kMeshTypes);
     if (j.contains("degree"))
         r.degree = read_int_in(j.at("degree"), p / "degree", 0, kMaxDegree);
     if (j.contains("method"))
@@ -338,7 +340,8 @@ void read_error(const json& j, const Pointer& p, ErrorSpec& e) {
 }  // namespace
 
 json recipe_to_json(const ReferenceRecipe& r) {
-    json j = {{"degree", r.degree},
+    json j = {{"mesh", name_of(kMeshTypes, r.mesh_type)},
+              {"degree", r.degree},
               {"method", name_of(kMethods, r.method)},
               {"resolution", r.resolution},
               {"solves", r.solves},
@@ -621,6 +624,8 @@ json result_to_json(const Result& r, bool include_mesh) {
     };
     if (r.metrics)
         j["metrics"] = metrics_to_json(*r.metrics);
+    if (r.mesh.discontinuity)
+        j["discontinuity"] = discontinuity_to_json(*r.mesh.discontinuity);
 
     if (include_mesh) {
         const Mesh& m = r.mesh;

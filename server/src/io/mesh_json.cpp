@@ -1,6 +1,8 @@
 // femrad — mesh JSON.
 #include <femrad/io/mesh_json.hpp>
 
+#include <femrad/discontinuity.hpp>
+
 namespace femrad::io {
 
 nlohmann::json mesh_stats_to_json(const MeshStats& s) {
@@ -13,6 +15,26 @@ nlohmann::json mesh_stats_to_json(const MeshStats& s) {
             {"max_edge", s.max_edge},
             {"min_angle_degrees", s.min_angle_degrees},
             {"max_edge_requested", s.max_edge_requested}};
+}
+
+nlohmann::json discontinuity_to_json(const DiscontinuityInfo& info) {
+    const DiscontinuityStats& d = info.stats;
+    nlohmann::json j = {{"emitter_receiver_pairs", d.emitter_receiver_pairs},
+                        {"negligible_pairs", d.negligible_pairs},
+                        {"regions_dropped", d.regions_dropped},
+                        {"area_dropped", d.area_dropped},
+                        {"duplicated_nodes", d.duplicated_nodes},
+                        {"segments_s", d.segments_s},
+                        {"triangulation_s", d.triangulation_s},
+                        {"min_angle_degrees", info.min_angle_degrees}};
+    for (int k = 0; k < 3; ++k) {
+        const DiscontinuityStats::Kind& c = d.kinds[static_cast<size_t>(k)];
+        j[to_string(static_cast<SegmentKind>(k))] = {
+            {"found", c.found},   {"hidden", c.hidden}, {"boundary", c.boundary},
+            {"merged", c.merged}, {"tiny", c.tiny},     {"capped", c.capped},
+            {"kept", c.kept}};
+    }
+    return j;
 }
 
 nlohmann::json mesh_to_json(const Mesh& mesh, const Scene& scene) {
@@ -36,7 +58,8 @@ nlohmann::json mesh_to_json(const Mesh& mesh, const Scene& scene) {
         const auto ids = mesh.element_nodes(e);
         element_nodes.push_back(std::vector<int>(ids.begin(), ids.end()));
     }
-    return {
+    nlohmann::json j = {
+        {"type", mesh.discontinuity ? "discontinuity" : "uniform"},
         {"degree", mesh.degree},
         {"max_edge", mesh.max_edge},
         {"surfaces", std::move(surfaces)},
@@ -45,6 +68,9 @@ nlohmann::json mesh_to_json(const Mesh& mesh, const Scene& scene) {
         {"elements",
          {{"surface", std::move(element_surface)}, {"nodes", std::move(element_nodes)}}},
         {"stats", mesh_stats_to_json(mesh_stats(mesh))}};
+    if (mesh.discontinuity)
+        j["discontinuity"] = discontinuity_to_json(*mesh.discontinuity);
+    return j;
 }
 
 }  // namespace femrad::io

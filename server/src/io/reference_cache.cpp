@@ -150,12 +150,7 @@ std::shared_ptr<const Reference> ReferenceCache::load(const std::string& key,
     ref->recipe = recipe;
     ref->mesh_type = j.value("mesh_type", "uniform");
     ref->seconds = j.value("seconds", 0.0);
-    const JobSpec job = reference_job(scene, recipe, 0);
-    UniformMeshOptions mo;
-    mo.degree = job.degree;
-    mo.max_edge = job.max_edge;
-    mo.target_elements = job.target_elements;
-    ref->mesh = uniform_mesh(scene, mo);
+    ref->mesh = mesh_for(reference_job(scene, recipe, 0));
     const std::size_t n = ref->mesh.nodes.size();
     for (const json& s : j["solves"]) {
         if (!s.is_array() || s.size() != 3 * n)
