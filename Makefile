@@ -65,7 +65,8 @@ slow: build
 # machine: its timings are the result.
 sweep: build
 	/usr/bin/python3 tests/bench/sweep.py --femrad $(BUILD_DIR)/server/femrad \
-	    --reference-cache $(BUILD_DIR)/sweep/references --out docs/sweep
+	    --reference-cache $(BUILD_DIR)/sweep/references --out docs/sweep \
+	    --mesh-types uniform,discontinuity $(SWEEP_ARGS)
 
 bench: build
 	$(BUILD_DIR)/tests/bench/femrad_bench

@@ -5,6 +5,7 @@ include(GoogleTest)
 add_executable(engine_tests
   engine/analytic_test.cpp
   engine/basis_test.cpp
+  engine/discontinuity_test.cpp
   engine/hemicube_test.cpp
   engine/image_test.cpp
   engine/locate_test.cpp

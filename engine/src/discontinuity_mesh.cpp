@@ -454,25 +454,61 @@ struct Prepared {
     DiscontinuityStats stats;
 };
 
-// Triangulates every receiver at h; the statistics of this h go to `stats`.
+// A receiver without discontinuity segments needs nothing a uniform mesh lacks, and
+// the uniform mesher's structured subdivision resolves it better per node than a
+// Delaunay refinement of the same h (its triangles follow the polygon's shape: a long
+// strip is subdivided finer across than along). Such receivers are meshed uniformly.
+bool plain(const Prepared& prep, size_t r) { return prep.segments[r].empty(); }
+
+Scene one_surface(const Scene& scene, size_t r) {
+    Scene s;
+    s.surfaces = {scene.surfaces[r]};
+    return s;
+}
+
+// Triangulates every receiver with segments at h; the statistics go to `stats`.
 std::vector<Triangulation> triangulate_all(const Scene& scene, const Prepared& prep,
                                            double h, double min_angle,
                                            DiscontinuityStats& stats) {
-    std::vector<Triangulation> out;
-    out.reserve(scene.surfaces.size());
+    std::vector<Triangulation> out(scene.surfaces.size());
     for (size_t r = 0; r < scene.surfaces.size(); ++r) {
+        if (plain(prep, r))
+            continue;
         const detail::PlaneFrame& frame = prep.rays.frame(static_cast<int>(r));
-        out.push_back(triangulate(frame, prep.segments[r], h, min_angle));
-        drop_closed_regions(out.back(), frame, prep.rays, stats);
+        out[r] = triangulate(frame, prep.segments[r], h, min_angle);
+        drop_closed_regions(out[r], frame, prep.rays, stats);
     }
     return out;
 }
 
-std::int64_t kept_faces(const std::vector<Triangulation>& ts) {
+std::int64_t element_count(const Scene& scene, const Prepared& prep,
+                           const std::vector<Triangulation>& ts, double h) {
     std::int64_t n = 0;
-    for (const Triangulation& t : ts)
-        n += static_cast<std::int64_t>(std::count(t.dropped.begin(), t.dropped.end(), false));
+    for (size_t r = 0; r < ts.size(); ++r)
+        n += plain(prep, r) ? uniform_element_count(one_surface(scene, r), h)
+                            : static_cast<std::int64_t>(std::count(
+                                  ts[r].dropped.begin(), ts[r].dropped.end(), false));
     return n;
+}
+
+// Appends the uniform mesh of receiver r to the mesh.
+void add_uniform(const Scene& scene, size_t r, double h, Mesh& mesh) {
+    UniformMeshOptions o;
+    o.degree = mesh.degree;
+    o.max_edge = h;
+    const Mesh part = uniform_mesh(one_surface(scene, r), o);
+    const int offset = static_cast<int>(mesh.nodes.size());
+    for (Node n : part.nodes) {
+        n.surface = static_cast<int>(r);
+        mesh.nodes.push_back(n);
+    }
+    const int per = part.nodes_per_element();
+    for (Element e : part.elements) {
+        e.surface = static_cast<int>(r);
+        for (int k = 0; k < per; ++k)
+            e.nodes[static_cast<size_t>(k)] += offset;
+        mesh.elements.push_back(e);
+    }
 }
 
 }  // namespace
@@ -523,7 +559,7 @@ Mesh discontinuity_mesh(const Scene& scene, const DiscontinuityOptions& options)
         for (int it = 0; it < 8; ++it) {
             DiscontinuityStats trial = prep.stats;
             auto ts = triangulate_all(scene, prep, h, options.min_angle_degrees, trial);
-            const auto n = static_cast<double>(kept_faces(ts));
+            const auto n = static_cast<double>(element_count(scene, prep, ts, h));
             const double gap = std::abs(n - target);
             if (gap < best_gap) {
                 best_gap = gap;
@@ -553,7 +589,10 @@ Mesh discontinuity_mesh(const Scene& scene, const DiscontinuityOptions& options)
     for (size_t r = 0; r < scene.surfaces.size(); ++r) {
         const detail::PlaneFrame& frame = prep.rays.frame(static_cast<int>(r));
         mesh.surface_normals.push_back(frame.n);
-        add_elements(tris[r], frame, static_cast<int>(r), mesh, stats);
+        if (plain(prep, r))
+            add_uniform(scene, r, h, mesh);
+        else
+            add_elements(tris[r], frame, static_cast<int>(r), mesh, stats);
     }
     if (static_cast<std::int64_t>(mesh.elements.size()) > options.max_elements)
         throw InputError("job", "/mesh/max_edge",

@@ -462,14 +462,44 @@ async function main() {
     check('nothing is shown at the form top for it', !(await page.isVisible('[data-error-for="form"]')));
     await page.locator('#job-form').screenshot({ path: path.join(artifacts, 'viewer-invalid.png') });
 
+    // --- A discontinuity mesh: accepted, with its estimate ---------------------------
+    // Changing the form validates it (POST /v1/jobs:validate); the estimate is shown
+    // below the form and no field carries an error.
     await page.fill('#f-resolution', '32');
+    const validated = page.waitForResponse((x) => {
+      if (!x.url().endsWith('/v1/jobs:validate') || x.request().method() !== 'POST') return false;
+      try {
+        const job = x.request().postDataJSON();
+        return job.mesh.type === 'discontinuity' && job.hemicube.resolution === 32;
+      } catch {
+        return false;
+      }
+    });
     await page.selectOption('#f-mesh-type', 'discontinuity');
-    const disc = await refused('/mesh/type');
-    check('discontinuity meshing is refused by the server', disc.status === 422 && disc.matches, `${disc.status} ${disc.body.pointer}`);
-    const meshSlot = page.locator('[data-error-for="mesh.type"]');
-    await meshSlot.waitFor({ state: 'visible' });
-    check('its message is shown next to the mesh type', ((await meshSlot.textContent()) || '').includes('not supported'));
+    const checked = await validated;
+    const verdict = await checked.json();
+    check(
+      'a discontinuity mesh is accepted by the server',
+      checked.status() === 200 && verdict.job?.mesh?.type === 'discontinuity',
+      `${checked.status()} ${verdict.pointer || ''}`,
+    );
+    const elements = verdict.estimate?.elements;
+    if (Number.isInteger(elements)) {
+      await page.waitForFunction(
+        (n) => (document.getElementById('estimate').textContent || '').startsWith(`${n.toLocaleString('en-US')} elements`),
+        elements,
+      );
+    }
+    const estimate = (await page.textContent('#estimate')) || '';
+    check(
+      'its estimate is shown below the form',
+      Number.isInteger(elements) && elements > 0 && estimate.includes('nodes') && estimate.includes('hemicubes'),
+      JSON.stringify(estimate),
+    );
+    check('nothing is shown next to the mesh type', !(await page.isVisible('[data-error-for="mesh.type"]')));
+    check('the mesh type is not marked invalid', (await page.getAttribute('#f-mesh-type', 'aria-invalid')) === null);
     check('the hemicube error is gone once the value is valid', !(await page.isVisible('[data-error-for="hemicube.resolution"]')));
+    check('nothing is shown at the form top', !(await page.isVisible('[data-error-for="form"]')));
 
     check('no script errors on the page', pageErrors.length === 0, pageErrors.join(' | '));
   } finally {

@@ -10,13 +10,16 @@
 #include <functional>
 #include <limits>
 #include <map>
+#include <memory>
 #include <set>
 #include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
 
+#include "femrad/discontinuity.hpp"
 #include "femrad/error.hpp"
+#include "femrad/io/mesh_json.hpp"
 #include "femrad/io/scene_json.hpp"
 #include "femrad/mesher.hpp"
 
@@ -391,10 +394,8 @@ TEST(JobJson, RejectsOutOfRangeValues) {
                     "-0.5 is not a positive number");
     expect_rejected(with(base, "/mesh/target_elements", 0), "/mesh/target_elements",
                     "0 is not in [1, 50000000]");
-    expect_rejected(with(base, "/mesh/type", "discontinuity"), "/mesh/type",
-                    "discontinuity meshing is not supported yet");
     expect_rejected(with(base, "/mesh/type", "adaptive"), "/mesh/type",
-                    "\"adaptive\" is not one of \"uniform\"");
+                    "\"adaptive\" is not one of \"uniform\", \"discontinuity\"");
     expect_rejected(with(base, "/threads", -1), "/threads", "-1 is not in [0, 1024]");
     expect_rejected(with(base, "/threads", 1025), "/threads", "1025 is not in [0, 1024]");
     expect_rejected(with(base, "/seed", -1), "/seed",
@@ -414,6 +415,21 @@ TEST(JobJson, RejectsBothMeshSizes) {
     j["mesh"] = {{"max_edge", 0.1}, {"target_elements", 1000}};
     expect_rejected(j, "/mesh",
                     "give at most one of \"max_edge\" and \"target_elements\"");
+}
+
+TEST(JobJson, ReadsTheMeshType) {
+    EXPECT_EQ(job_from_json(with(minimal_job(), "/mesh/type", "uniform")).mesh_type,
+              MeshType::kUniform);
+    const JobSpec d = job_from_json(with(minimal_job(), "/mesh/type", "discontinuity"));
+    EXPECT_EQ(d.mesh_type, MeshType::kDiscontinuity);
+    const json w = job_to_json(d);
+    EXPECT_EQ(w["mesh"], json({{"type", "discontinuity"}}));
+    EXPECT_EQ(job_from_json(w).mesh_type, MeshType::kDiscontinuity);
+    EXPECT_EQ(job_to_json(job_from_json(w)), w);
+    expect_rejected(with(minimal_job(), "/mesh/type", "adaptive"), "/mesh/type",
+                    "\"adaptive\" is not one of \"uniform\", \"discontinuity\"");
+    expect_rejected(with(minimal_job(), "/mesh/type", ""), "/mesh/type",
+                    "is not one of \"uniform\", \"discontinuity\"");
 }
 
 TEST(JobJson, PrecisionOnlyForGalerkin) {
@@ -446,6 +462,7 @@ TEST(JobJson, ErrorBlock) {
                             {"residual", {{"points", 0}, {"resolution", 64}}}});
     const JobSpec b = job_from_json(full);
     EXPECT_EQ(b.error.reference, ErrorSpec::Reference::kRecipe);
+    EXPECT_EQ(b.error.recipe.mesh_type, MeshType::kDiscontinuity) << "the default";
     EXPECT_EQ(b.error.recipe.degree, 3);
     EXPECT_EQ(b.error.recipe.target_elements, 500);
     EXPECT_EQ(b.error.recipe.resolution, 200);
@@ -458,6 +475,26 @@ TEST(JobJson, ErrorBlock) {
     const json n = job_to_json(b);
     EXPECT_EQ(job_to_json(job_from_json(n)), n);
     EXPECT_EQ(n["error"]["reference"]["target_elements"], 500);
+    EXPECT_EQ(n["error"]["reference"]["mesh"], "discontinuity");
+
+    // The recipe's mesh: "uniform" is kept through normalising, a bad value is refused.
+    const JobSpec u = job_from_json(
+        with(minimal_job(), "/error/reference", {{"mesh", "uniform"}, {"degree", 1}}));
+    EXPECT_EQ(u.error.reference, ErrorSpec::Reference::kRecipe);
+    EXPECT_EQ(u.error.recipe.mesh_type, MeshType::kUniform);
+    const json un = job_to_json(u);
+    EXPECT_EQ(un["error"]["reference"]["mesh"], "uniform");
+    EXPECT_EQ(job_from_json(un).error.recipe.mesh_type, MeshType::kUniform);
+    EXPECT_EQ(job_to_json(job_from_json(un)), un);
+    EXPECT_EQ(job_from_json(with(minimal_job(), "/error/reference",
+                                 {{"mesh", "discontinuity"}}))
+                  .error.recipe.mesh_type,
+              MeshType::kDiscontinuity);
+    expect_rejected(with(minimal_job(), "/error/reference", {{"mesh", "square"}}),
+                    "/error/reference/mesh",
+                    "\"square\" is not one of \"uniform\", \"discontinuity\"");
+    expect_rejected(with(minimal_job(), "/error/reference", {{"mesh", 1}}),
+                    "/error/reference/mesh", "expected a string, got number");
 
     expect_rejected(with(minimal_job(), "/error/reference", "exact"), "/error/reference",
                     "\"exact\" is not one of \"auto\", \"none\" or a recipe object");
@@ -684,7 +721,10 @@ TEST(JobJson, ResolvesDefaultGalerkinPrecision) {
 TEST(JobJson, WrittenJobsMatchTheSchema) {
     MiniValidator v("job.schema.json");
     for (const json& j :
-         {minimal_job(), full_job(), with(minimal_job(), "/mesh/target_elements", 10)}) {
+         {minimal_job(), full_job(), with(minimal_job(), "/mesh/target_elements", 10),
+          with(minimal_job(), "/mesh/type", "discontinuity"),
+          with(minimal_job(), "/error/reference", {{"mesh", "uniform"}}),
+          with(minimal_job(), "/error", json::object())}) {
         EXPECT_TRUE(v.errors(j).empty()) << joined(v.errors(j));
         const json w = job_to_json(job_from_json(j));
         EXPECT_TRUE(v.errors(w).empty()) << joined(v.errors(w)) << w.dump(2);
@@ -693,6 +733,9 @@ TEST(JobJson, WrittenJobsMatchTheSchema) {
     EXPECT_FALSE(v.errors(with(minimal_job(), "/precision", 4)).empty());
     EXPECT_FALSE(v.errors(with(minimal_job(), "/hemicube/resolution", 101)).empty());
     EXPECT_FALSE(v.errors(with(minimal_job(), "/scene/surfaces/0/x", 1)).empty());
+    EXPECT_FALSE(v.errors(with(minimal_job(), "/mesh/type", "adaptive")).empty());
+    EXPECT_FALSE(
+        v.errors(with(minimal_job(), "/error/reference", {{"mesh", "square"}})).empty());
 }
 
 TEST(JobJson, SchemaDefaultsMatchTheReader) {
@@ -849,6 +892,88 @@ TEST(JobJson, ResultWithoutMesh) {
     EXPECT_TRUE(v.errors(j).empty()) << joined(v.errors(j));
 }
 
+TEST(JobJson, ResultOfADiscontinuityMesh) {
+    // A uniform mesh has no "discontinuity" object.
+    Result r = sample_result(1);
+    EXPECT_FALSE(result_to_json(r).contains("discontinuity"));
+    EXPECT_EQ(mesh_to_json(r.mesh, builtin_scene("plates"))["type"], "uniform");
+    EXPECT_FALSE(mesh_to_json(r.mesh, builtin_scene("plates")).contains("discontinuity"));
+
+    // A hand-made one: the statistics are written as they are.
+    auto info = std::make_shared<DiscontinuityInfo>();
+    DiscontinuityStats& d = info->stats;
+    for (int k = 0; k < 3; ++k) {
+        DiscontinuityStats::Kind& c = d.kinds[static_cast<std::size_t>(k)];
+        c.found = 10 * k + 7;
+        c.hidden = k;
+        c.boundary = 2;
+        c.merged = 3;
+        c.tiny = 1;
+        c.capped = 0;
+        c.kept = 1 + k;
+    }
+    d.emitter_receiver_pairs = 14;
+    d.negligible_pairs = 6;
+    d.regions_dropped = 1;
+    d.area_dropped = 0.0625;
+    d.duplicated_nodes = 9;
+    d.segments_s = 0.5;
+    d.triangulation_s = 0.25;
+    info->min_angle_degrees = 20.7;
+    r.mesh.discontinuity = info;
+    const json expected = {
+        {"emitter_receiver_pairs", 14},
+        {"negligible_pairs", 6},
+        {"regions_dropped", 1},
+        {"area_dropped", 0.0625},
+        {"duplicated_nodes", 9},
+        {"segments_s", 0.5},
+        {"triangulation_s", 0.25},
+        {"min_angle_degrees", 20.7},
+        {"D0", {{"found", 7}, {"hidden", 0}, {"boundary", 2}, {"merged", 3},
+                {"tiny", 1}, {"capped", 0}, {"kept", 1}}},
+        {"D1", {{"found", 17}, {"hidden", 1}, {"boundary", 2}, {"merged", 3},
+                {"tiny", 1}, {"capped", 0}, {"kept", 2}}},
+        {"D2", {{"found", 27}, {"hidden", 2}, {"boundary", 2}, {"merged", 3},
+                {"tiny", 1}, {"capped", 0}, {"kept", 3}}}};
+    MiniValidator v("result.schema.json");
+    for (const bool with_mesh : {true, false}) {
+        const json j = result_to_json(r, with_mesh);
+        EXPECT_EQ(j["discontinuity"], expected) << j["discontinuity"].dump(2);
+        EXPECT_TRUE(v.errors(j).empty()) << joined(v.errors(j));
+    }
+    const json m = mesh_to_json(r.mesh, builtin_scene("plates"));
+    EXPECT_EQ(m["type"], "discontinuity");
+    EXPECT_EQ(m["discontinuity"], expected);
+
+    // The schema's object is closed and complete.
+    json extra = result_to_json(r);
+    extra["discontinuity"]["D1"]["lost"] = 1;
+    EXPECT_FALSE(v.errors(extra).empty());
+    json missing = result_to_json(r);
+    missing["discontinuity"].erase("regions_dropped");
+    EXPECT_FALSE(v.errors(missing).empty());
+}
+
+TEST(JobJson, ResultOnARealDiscontinuityMesh) {
+    // The mesher's own statistics (fig1: contact lines and shadows) fit the schema.
+    Result r = sample_result(1);
+    const Scene fig1 = builtin_scene("fig1");
+    DiscontinuityOptions o;
+    o.degree = 1;
+    o.max_edge = 0.2;
+    r.mesh = discontinuity_mesh(fig1, o);
+    ASSERT_TRUE(r.mesh.discontinuity);
+    const json j = result_to_json(r);
+    ASSERT_TRUE(j.contains("discontinuity"));
+    EXPECT_EQ(j["discontinuity"], discontinuity_to_json(*r.mesh.discontinuity));
+    MiniValidator v("result.schema.json");
+    EXPECT_TRUE(v.errors(j).empty()) << joined(v.errors(j));
+    const json m = mesh_to_json(r.mesh, fig1);
+    EXPECT_EQ(m["type"], "discontinuity");
+    EXPECT_EQ(m["discontinuity"], j["discontinuity"]);
+}
+
 TEST(JobJson, NonFiniteNumbersAreWrittenAsNull) {
     Result r = sample_result(1);
     const double nan = std::numeric_limits<double>::quiet_NaN();
@@ -886,6 +1011,7 @@ TEST(JobJson, SchemaExamples) {
         {"job-invalid-degree-fraction.json", "/basis/degree"},
         {"job-invalid-degree-negative.json", "/basis/degree"},
         {"job-invalid-degree.json", "/basis/degree"},
+        {"job-invalid-error-reference-mesh.json", "/error/reference/mesh"},
         {"job-invalid-error-reference.json", "/error/reference"},
         {"job-invalid-error-spacing.json", "/error/sample_spacing"},
         {"job-invalid-error-unknown.json", "/error/norm"},

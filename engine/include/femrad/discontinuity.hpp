@@ -13,7 +13,8 @@
 // constrained Delaunay triangulation refined to the edge length h and a minimum angle)
 // and given degree-p nodes: shared across D1 and D2 edges (C0), duplicated across D0
 // edges (C−1). A region of a receiver that D0 lines close off from every light path is
-// dropped from the mesh.
+// dropped from the mesh. A receiver with no segment at all is meshed as the uniform
+// mesher would: only what the light requires is modelled.
 #pragma once
 
 #include <femrad/mesh.hpp>
