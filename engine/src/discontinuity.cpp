@@ -70,7 +70,9 @@ constexpr double kTinySegment = 1e-5;
 constexpr int kVisibilitySamples = 17;
 constexpr int kBisections = 40;
 
-double cross(const Vec2& a, const Vec2& b) { return a.x * b.y - a.y * b.x; }
+double cross(const Vec2& a, const Vec2& b) {
+    return a.x * b.y - a.y * b.x;
+}
 
 double point_segment_distance(const Vec2& p, const Vec2& a, const Vec2& b) {
     const Vec2 ab = b - a;
@@ -86,7 +88,9 @@ Vec2 PlaneFrame::to2(const Vec3& x) const {
     return {glm::dot(r, u), glm::dot(r, v)};
 }
 
-double PlaneFrame::distance(const Vec3& x) const { return glm::dot(n, x) - d; }
+double PlaneFrame::distance(const Vec3& x) const {
+    return glm::dot(n, x) - d;
+}
 
 PlaneFrame plane_frame(const Surface& surface) {
     const PolygonFrame pf = polygon_frame(surface.vertices);
@@ -175,7 +179,9 @@ struct Linear {
     double c0 = 0.0, c1 = 0.0;
     double operator()(double t) const { return c0 + c1 * t; }
 };
-Linear linear_through(double at0, double at1) { return {at0, at1 - at0}; }
+Linear linear_through(double at0, double at1) {
+    return {at0, at1 - at0};
+}
 
 // Shrinks [lo, hi] to where f(t) ≥ 0.
 void restrict_to(const Linear& f, double& lo, double& hi) {
@@ -228,7 +234,10 @@ class Finder {
   public:
     Finder(const Scene& scene, const SceneRays& rays, const DiscontinuityOptions& options,
            DiscontinuityStats& stats)
-        : m_scene(scene), m_rays(rays), m_options(options), m_stats(stats),
+        : m_scene(scene),
+          m_rays(rays),
+          m_options(options),
+          m_stats(stats),
           m_tol(rays.tolerance()) {}
 
     std::vector<Segment2> receiver(int r) {
@@ -365,7 +374,8 @@ class Finder {
 
     void shadows() {
         for (int e : emitters()) {
-            const std::vector<Vec3>& EV = m_scene.surfaces[static_cast<size_t>(e)].vertices;
+            const std::vector<Vec3>& EV =
+                m_scene.surfaces[static_cast<size_t>(e)].vertices;
             const PlaneFrame& Ef = m_rays.frame(e);
             for (size_t o = 0; o < m_scene.surfaces.size(); ++o) {
                 if (static_cast<int>(o) == e || static_cast<int>(o) == m_r)
@@ -523,14 +533,15 @@ class Finder {
                 int l = k;
                 while (l + 1 < kVisibilitySamples && vis[static_cast<size_t>(l + 1)])
                     ++l;
-                const double t0 =
-                    k == 0 ? p.t0
-                           : edge_between(ts[static_cast<size_t>(k - 1)],
-                                          ts[static_cast<size_t>(k)], false);
-                const double t1 = l == kVisibilitySamples - 1
-                                      ? p.t1
-                                      : edge_between(ts[static_cast<size_t>(l)],
-                                                     ts[static_cast<size_t>(l + 1)], true);
+                const double t0 = k == 0
+                                      ? p.t0
+                                      : edge_between(ts[static_cast<size_t>(k - 1)],
+                                                     ts[static_cast<size_t>(k)], false);
+                const double t1 =
+                    l == kVisibilitySamples - 1
+                        ? p.t1
+                        : edge_between(ts[static_cast<size_t>(l)],
+                                       ts[static_cast<size_t>(l + 1)], true);
                 add(kind, P2(t0), P2(t1), e, o);
                 kept = true;
                 k = l + 1;
@@ -556,7 +567,8 @@ class Finder {
 // Merges collinear overlapping segments (shadow lines with shadow lines, contact lines
 // with contact lines), drops tiny ones, and caps the count.
 std::vector<Segment2> tidy(std::vector<Segment2> in, double diameter,
-                           const DiscontinuityOptions& options, DiscontinuityStats& stats) {
+                           const DiscontinuityOptions& options,
+                           DiscontinuityStats& stats) {
     const double snap = kSnapTolerance * diameter;
     struct Line {
         bool contact;
@@ -644,12 +656,14 @@ std::vector<Segment2> tidy(std::vector<Segment2> in, double diameter,
     }
     // Cap: contact lines first, then the longest shadow lines.
     if (static_cast<int>(out.size()) > options.max_segments_per_receiver) {
-        std::stable_sort(out.begin(), out.end(), [](const Segment2& a, const Segment2& b) {
-            const bool ca = a.kind == SegmentKind::kD0, cb = b.kind == SegmentKind::kD0;
-            if (ca != cb)
-                return ca;
-            return glm::length(a.b - a.a) > glm::length(b.b - b.a);
-        });
+        std::stable_sort(out.begin(), out.end(),
+                         [](const Segment2& a, const Segment2& b) {
+                             const bool ca = a.kind == SegmentKind::kD0,
+                                        cb = b.kind == SegmentKind::kD0;
+                             if (ca != cb)
+                                 return ca;
+                             return glm::length(a.b - a.a) > glm::length(b.b - b.a);
+                         });
         for (size_t k = static_cast<size_t>(options.max_segments_per_receiver);
              k < out.size(); ++k)
             ++ks(out[k].kind).capped;
@@ -667,16 +681,15 @@ std::vector<std::vector<Segment2>> receiver_segments(const Scene& scene,
     Finder finder(scene, rays, options, stats);
     std::vector<std::vector<Segment2>> out(scene.surfaces.size());
     for (size_t r = 0; r < scene.surfaces.size(); ++r)
-        out[r] = tidy(finder.receiver(static_cast<int>(r)), rays.frame(static_cast<int>(r)).diameter,
-                      options, stats);
+        out[r] = tidy(finder.receiver(static_cast<int>(r)),
+                      rays.frame(static_cast<int>(r)).diameter, options, stats);
     return out;
 }
 
 }  // namespace detail
 
-std::vector<DiscontinuitySegment> discontinuity_segments(const Scene& scene,
-                                                         const DiscontinuityOptions& options,
-                                                         DiscontinuityStats* stats) {
+std::vector<DiscontinuitySegment> discontinuity_segments(
+    const Scene& scene, const DiscontinuityOptions& options, DiscontinuityStats* stats) {
     DiscontinuityStats local;
     DiscontinuityStats& st = stats ? *stats : local;
     const auto t = std::chrono::steady_clock::now();
@@ -702,7 +715,8 @@ namespace femrad {
 std::string receiver_svg(const Scene& scene, const Mesh& mesh, int surface) {
     if (surface < 0 || surface >= static_cast<int>(scene.surfaces.size()))
         throw InputError("mesh", "/surface", "no surface " + std::to_string(surface));
-    const detail::PlaneFrame f = detail::plane_frame(scene.surfaces[static_cast<size_t>(surface)]);
+    const detail::PlaneFrame f =
+        detail::plane_frame(scene.surfaces[static_cast<size_t>(surface)]);
     double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
     for (const detail::Vec2& q : f.polygon) {
         x0 = std::min(x0, q.x), y0 = std::min(y0, q.y);
@@ -721,11 +735,12 @@ std::string receiver_svg(const Scene& scene, const Mesh& mesh, int surface) {
     os.precision(6);
     os << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << w << "\" height=\"" << h
        << "\" viewBox=\"0 0 " << w << ' ' << h << "\">\n"
-       << "<title>" << (scene.surfaces[static_cast<size_t>(surface)].name.empty()
-                            ? "surface " + std::to_string(surface)
-                            : scene.surfaces[static_cast<size_t>(surface)].name)
-       << ": " << (mesh.discontinuity ? "discontinuity" : "uniform") << " mesh, p = "
-       << mesh.degree << "</title>\n"
+       << "<title>"
+       << (scene.surfaces[static_cast<size_t>(surface)].name.empty()
+               ? "surface " + std::to_string(surface)
+               : scene.surfaces[static_cast<size_t>(surface)].name)
+       << ": " << (mesh.discontinuity ? "discontinuity" : "uniform")
+       << " mesh, p = " << mesh.degree << "</title>\n"
        << "<defs><pattern id=\"hatch\" width=\"6\" height=\"6\" "
           "patternUnits=\"userSpaceOnUse\"><path d=\"M0,6 L6,0\" stroke=\"#999\"/>"
           "</pattern></defs>\n"
@@ -756,9 +771,9 @@ std::string receiver_svg(const Scene& scene, const Mesh& mesh, int surface) {
                                  : s.kind == SegmentKind::kD1 ? "#1f77b4"
                                                               : "#2ca02c";
             const auto a = px(s.a), b = px(s.b);
-            os << "<line class=\"" << to_string(s.kind) << "\" x1=\"" << a[0] << "\" y1=\""
-               << a[1] << "\" x2=\"" << b[0] << "\" y2=\"" << b[1] << "\" stroke=\""
-               << colour << "\"/>\n";
+            os << "<line class=\"" << to_string(s.kind) << "\" x1=\"" << a[0]
+               << "\" y1=\"" << a[1] << "\" x2=\"" << b[0] << "\" y2=\"" << b[1]
+               << "\" stroke=\"" << colour << "\"/>\n";
         }
     os << "</g>\n<g id=\"nodes\" fill=\"#333\">\n";
     for (const Node& n : mesh.nodes)

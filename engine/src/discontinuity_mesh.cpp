@@ -54,23 +54,24 @@ using K = CGAL::Exact_predicates_inexact_constructions_kernel;
 using Vb = CGAL::Delaunay_mesh_vertex_base_2<K>;
 using Fb = CGAL::Delaunay_mesh_face_base_2<K>;
 using Tds = CGAL::Triangulation_data_structure_2<Vb, Fb>;
-using CDT = CGAL::Constrained_Delaunay_triangulation_2<K, Tds, CGAL::Exact_predicates_tag>;
+using CDT =
+    CGAL::Constrained_Delaunay_triangulation_2<K, Tds, CGAL::Exact_predicates_tag>;
 using Criteria = CGAL::Delaunay_mesh_size_criteria_2<CDT>;
 using Point = CDT::Point;
 using detail::Vec2;
 
-constexpr double kSnap = 1e-6;     // relative to the receiver's diameter
-constexpr int kRegionRays = 8;     // × 8 directions per probe point
-constexpr int kRegionProbes = 3;   // probe points per region
-constexpr double kEdgeSlack = 1.6; // a refined mesh's elements per uniform one (below)
+constexpr double kSnap = 1e-6;      // relative to the receiver's diameter
+constexpr int kRegionRays = 8;      // × 8 directions per probe point
+constexpr int kRegionProbes = 3;    // probe points per region
+constexpr double kEdgeSlack = 1.6;  // a refined mesh's elements per uniform one (below)
 
 // One receiver's triangulation, flattened out of CGAL.
 struct Triangulation {
     std::vector<Vec2> vertices;
-    std::vector<std::array<int, 3>> faces;            // counter-clockwise
-    std::vector<std::array<int, 3>> neighbours;       // across the edge opposite corner
-                                                      // k; −1 outside the domain
-    std::vector<std::array<bool, 3>> contact;         // that edge is D0
+    std::vector<std::array<int, 3>> faces;       // counter-clockwise
+    std::vector<std::array<int, 3>> neighbours;  // across the edge opposite corner
+                                                 // k; −1 outside the domain
+    std::vector<std::array<bool, 3>> contact;    // that edge is D0
     std::vector<bool> dropped;
 };
 
@@ -293,7 +294,8 @@ void drop_closed_regions(Triangulation& t, const detail::PlaneFrame& frame,
                     const double ct = (i + 0.5) / kRegionRays;
                     const double st = std::sqrt(1.0 - ct * ct);
                     const double phi = 2.0 * std::numbers::pi * (j + 0.5) / kRegionRays;
-                    const Vec3 dir = ct * n + st * (std::cos(phi) * u + std::sin(phi) * v);
+                    const Vec3 dir =
+                        ct * n + st * (std::cos(phi) * u + std::sin(phi) * v);
                     lit = rays.first_front(x, dir, 10.0 * rays.tolerance()) >= 0;
                 }
         }
@@ -309,7 +311,9 @@ void drop_closed_regions(Triangulation& t, const detail::PlaneFrame& frame,
 
 struct UnionFind {
     std::vector<int> parent;
-    explicit UnionFind(size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0); }
+    explicit UnionFind(size_t n) : parent(n) {
+        std::iota(parent.begin(), parent.end(), 0);
+    }
     int find(int x) {
         while (parent[static_cast<size_t>(x)] != x)
             x = parent[static_cast<size_t>(x)] =
@@ -396,7 +400,8 @@ void add_elements(const Triangulation& t, const detail::PlaneFrame& frame, int s
                 const int root = corners.find(static_cast<int>(3 * f) + at_p);
                 auto [it, inserted] = corner_node.try_emplace(root, -1);
                 if (inserted)
-                    it->second = add_node(t.vertices[static_cast<size_t>(fv[static_cast<size_t>(at_p)])]);
+                    it->second = add_node(
+                        t.vertices[static_cast<size_t>(fv[static_cast<size_t>(at_p)])]);
                 id = it->second;
             } else if (zeros == 1) {
                 // On the edge between corners i and j (the two nonzero indices).
@@ -405,14 +410,17 @@ void add_elements(const Triangulation& t, const detail::PlaneFrame& frame, int s
                     if (m[static_cast<size_t>(c)] != 0)
                         (i < 0 ? i : j) = c;
                 const int opposite = 3 - i - j;
-                const int vi = fv[static_cast<size_t>(i)], vj = fv[static_cast<size_t>(j)];
-                const bool shared = kept(t.neighbours[f][static_cast<size_t>(opposite)]) &&
-                                    !t.contact[f][static_cast<size_t>(opposite)];
+                const int vi = fv[static_cast<size_t>(i)],
+                          vj = fv[static_cast<size_t>(j)];
+                const bool shared =
+                    kept(t.neighbours[f][static_cast<size_t>(opposite)]) &&
+                    !t.contact[f][static_cast<size_t>(opposite)];
                 const int lo = std::min(vi, vj), hi = std::max(vi, vj);
                 distinct_edges[{lo, hi}] = true;
                 const int side = shared ? -1 : static_cast<int>(f);
                 // Steps from lo along the edge.
-                const int s_lo = lo == vi ? m[static_cast<size_t>(j)] : m[static_cast<size_t>(i)];
+                const int s_lo =
+                    lo == vi ? m[static_cast<size_t>(j)] : m[static_cast<size_t>(i)];
                 auto [it, inserted] = edge_base.try_emplace({lo, hi, side}, -1);
                 if (inserted) {
                     it->second = static_cast<int>(mesh.nodes.size());
@@ -435,10 +443,9 @@ void add_elements(const Triangulation& t, const detail::PlaneFrame& frame, int s
     }
     const auto used = static_cast<std::int64_t>(
         std::count(vertex_used.begin(), vertex_used.end(), true));
-    stats.duplicated_nodes += static_cast<std::int64_t>(corner_node.size()) - used +
-                              static_cast<std::int64_t>(edge_base.size() -
-                                                        distinct_edges.size()) *
-                                  (p - 1);
+    stats.duplicated_nodes +=
+        static_cast<std::int64_t>(corner_node.size()) - used +
+        static_cast<std::int64_t>(edge_base.size() - distinct_edges.size()) * (p - 1);
 }
 
 std::string count_text(std::int64_t n) {
@@ -458,7 +465,9 @@ struct Prepared {
 // the uniform mesher's structured subdivision resolves it better per node than a
 // Delaunay refinement of the same h (its triangles follow the polygon's shape: a long
 // strip is subdivided finer across than along). Such receivers are meshed uniformly.
-bool plain(const Prepared& prep, size_t r) { return prep.segments[r].empty(); }
+bool plain(const Prepared& prep, size_t r) {
+    return prep.segments[r].empty();
+}
 
 Scene one_surface(const Scene& scene, size_t r) {
     Scene s;

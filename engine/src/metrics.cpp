@@ -268,8 +268,8 @@ Reference compute_reference(const Scene& scene, const ReferenceRecipe& recipe,
             b.push_back(n.radiosity);
         ref.solves.push_back(std::move(b));
         if (k == 0) {
-            ref.mesh_type =
-                recipe.mesh_type == MeshType::kDiscontinuity ? "discontinuity" : "uniform";
+            ref.mesh_type = recipe.mesh_type == MeshType::kDiscontinuity ? "discontinuity"
+                                                                         : "uniform";
             ref.mesh = std::move(r.mesh);
             ref.mean = std::move(r.nodes);
         }

@@ -104,9 +104,10 @@ JobEstimate estimate(const JobSpec& job, std::int64_t mesh_limit) {
     // times the refinement's slack (discontinuity_mesh.cpp); it is meshed for exact
     // counts when that is within the limit.
     const UniformMeshSize size = uniform_mesh_size(job.scene, mo);
-    est.elements = job.mesh_type == MeshType::kDiscontinuity && job.target_elements == 0
-                       ? static_cast<std::int64_t>(2.0 * static_cast<double>(size.elements))
-                       : size.elements;
+    est.elements =
+        job.mesh_type == MeshType::kDiscontinuity && job.target_elements == 0
+            ? static_cast<std::int64_t>(2.0 * static_cast<double>(size.elements))
+            : size.elements;
     if (est.elements <= mesh_limit) {
         const Mesh mesh = mesh_for(job);
         est.elements = static_cast<std::int64_t>(mesh.elements.size());

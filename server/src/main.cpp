@@ -10,13 +10,13 @@
 //
 // Exit codes: 0 success, 1 solved but the solver did not converge, 2 bad input or
 // usage, 3 internal error.
+#include <femrad/discontinuity.hpp>
 #include <femrad/error.hpp>
 #include <femrad/image.hpp>
 #include <femrad/io/job_json.hpp>
 #include <femrad/io/mesh_json.hpp>
 #include <femrad/io/reference_cache.hpp>
 #include <femrad/io/scene_json.hpp>
-#include <femrad/discontinuity.hpp>
 #include <femrad/job.hpp>
 #include <femrad/mesher.hpp>
 
@@ -52,7 +52,8 @@ const char* kUsage =
     "  mesh --scene NAME|FILE [--type uniform|discontinuity] [--degree P]\n"
     "       [--max-edge H | --target-elements N] [--out FILE] [--json]\n"
     "       [--svg FILE [--surface NAME|INDEX]]\n"
-    "      mesh a scene with degree-P Lagrange triangles (P in 0..3, default 1), uniformly\n"
+    "      mesh a scene with degree-P Lagrange triangles (P in 0..3, default 1), "
+    "uniformly\n"
     "      or along its discontinuities, and print its statistics; --out writes the\n"
     "      mesh as JSON, --svg draws one receiver (default \"floor\") with its segments\n"
     "  solve JOB.json [-o RESULT.json] [--render out.exr] [--png out.png]\n"
@@ -166,8 +167,9 @@ int cmd_mesh(const Args& args) {
     if (type == "discontinuity")
         job.mesh_type = femrad::MeshType::kDiscontinuity;
     else if (type != "uniform")
-        throw femrad::InputError("job", "/mesh/type",
-                                 "\"" + type + "\" is not \"uniform\" or \"discontinuity\"");
+        throw femrad::InputError(
+            "job", "/mesh/type",
+            "\"" + type + "\" is not \"uniform\" or \"discontinuity\"");
 
     const auto t0 = std::chrono::steady_clock::now();
     const femrad::Mesh mesh = femrad::mesh_for(job);
@@ -247,16 +249,16 @@ int cmd_mesh(const Args& args) {
                 st.max_edge, st.min_angle_degrees);
     if (mesh.discontinuity) {
         const femrad::DiscontinuityStats& d = mesh.discontinuity->stats;
-        std::printf("segments   %-4s %7s %7s %7s %7s %7s %7s %7s\n", "", "found", "hidden",
-                    "boundary", "merged", "tiny", "capped", "kept");
+        std::printf("segments   %-4s %7s %7s %7s %7s %7s %7s %7s\n", "", "found",
+                    "hidden", "boundary", "merged", "tiny", "capped", "kept");
         for (int k = 0; k < 3; ++k) {
             const auto& c = d.kinds[static_cast<size_t>(k)];
             std::printf("           %-4s %7lld %7lld %8lld %7lld %7lld %7lld %7lld\n",
                         femrad::to_string(static_cast<femrad::SegmentKind>(k)).c_str(),
                         static_cast<long long>(c.found), static_cast<long long>(c.hidden),
-                        static_cast<long long>(c.boundary), static_cast<long long>(c.merged),
-                        static_cast<long long>(c.tiny), static_cast<long long>(c.capped),
-                        static_cast<long long>(c.kept));
+                        static_cast<long long>(c.boundary),
+                        static_cast<long long>(c.merged), static_cast<long long>(c.tiny),
+                        static_cast<long long>(c.capped), static_cast<long long>(c.kept));
         }
         std::printf("emitters   %lld emitter-receiver pairs, %lld negligible\n",
                     static_cast<long long>(d.emitter_receiver_pairs),
@@ -443,11 +445,10 @@ int main(int argc, char** argv) {
         if (cmd == "scenes")
             return cmd_scenes(Args(argc, argv, 2, {"--export"}, {"--json"}));
         if (cmd == "mesh")
-            return cmd_mesh(
-                Args(argc, argv, 2,
-                     {"--scene", "--type", "--degree", "--max-edge", "--target-elements",
-                      "--out", "--svg", "--surface"},
-                     {"--json"}));
+            return cmd_mesh(Args(argc, argv, 2,
+                                 {"--scene", "--type", "--degree", "--max-edge",
+                                  "--target-elements", "--out", "--svg", "--surface"},
+                                 {"--json"}));
         if (cmd == "solve")
             return cmd_solve(argc, argv);
         if (cmd == "serve")

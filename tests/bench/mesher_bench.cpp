@@ -1,5 +1,6 @@
 // Mesher throughput: elements per second at degree 3 (target ≥ 10⁶ elements/s), for
 // meshes of about 10⁴ and 10⁶ elements, adjacency included.
+#include <femrad/discontinuity.hpp>
 #include <femrad/mesher.hpp>
 
 #include <benchmark/benchmark.h>
@@ -30,6 +31,34 @@ BENCHMARK_CAPTURE(BM_UniformMeshDegree3, plates, "plates")
 BENCHMARK_CAPTURE(BM_UniformMeshDegree3, cornell, "cornell")
     ->Arg(10'000)
     ->Arg(1'000'000)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
+// The discontinuity mesher at the default edge length (0.1 × the scene's diagonal):
+// segments, triangulation and nodes (target < 2 s per scene).
+void BM_DiscontinuityMesh(benchmark::State& state, const char* scene_name) {
+    const femrad::Scene scene = femrad::builtin_scene(scene_name);
+    femrad::DiscontinuityOptions options;
+    options.degree = static_cast<int>(state.range(0));
+    std::int64_t elements = 0, nodes = 0, segments = 0;
+    for (auto _ : state) {
+        const femrad::Mesh mesh = femrad::discontinuity_mesh(scene, options);
+        elements = static_cast<std::int64_t>(mesh.elements.size());
+        nodes = static_cast<std::int64_t>(mesh.nodes.size());
+        segments = static_cast<std::int64_t>(mesh.discontinuity->segments.size());
+        benchmark::DoNotOptimize(mesh.nodes.data());
+    }
+    state.counters["elements"] = static_cast<double>(elements);
+    state.counters["nodes"] = static_cast<double>(nodes);
+    state.counters["segments"] = static_cast<double>(segments);
+}
+
+BENCHMARK_CAPTURE(BM_DiscontinuityMesh, fig1, "fig1")
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_DiscontinuityMesh, cornell, "cornell")
+    ->Arg(2)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 

@@ -51,8 +51,7 @@ Scene parallel_squares() {
     s.name = "parallel-squares";
     s.surfaces.push_back(
         horizontal("receiver", -2, 2, -2, 2, 0.0, true, {0.5, 0.5, 0.5}));
-    s.surfaces.push_back(
-        horizontal("occluder", -kB, kB, -kB, kB, 1.0, false, {0, 0, 0}));
+    s.surfaces.push_back(horizontal("occluder", -kB, kB, -kB, kB, 1.0, false, {0, 0, 0}));
     s.surfaces.push_back(
         horizontal("emitter", -kA, kA, -kA, kA, 2.0, false, {0, 0, 0}, {1, 1, 1}));
     return s;
@@ -243,7 +242,8 @@ void check_valid(const Scene& scene, const Mesh& mesh) {
     const DiscontinuityInfo& info = *mesh.discontinuity;
     const double diag = scene_diagonal(scene);
     const double tol = 1e-9 * diag;
-    std::vector<double> dropped(scene.surfaces.size(), 0.0), area(scene.surfaces.size(), 0);
+    std::vector<double> dropped(scene.surfaces.size(), 0.0),
+        area(scene.surfaces.size(), 0);
     for (const auto& d : info.dropped)
         dropped[static_cast<size_t>(d.surface)] +=
             0.5 * glm::length(glm::cross(d.vertices[1] - d.vertices[0],
@@ -303,17 +303,19 @@ void check_valid(const Scene& scene, const Mesh& mesh) {
             near_constraint |= on_constraint(e.surface, e.vertices[k]);
         }
         // Receivers without segments are meshed uniformly: no angle promise there.
-        const bool triangulated =
-            std::any_of(info.segments.begin(), info.segments.end(),
-                        [&](const DiscontinuitySegment& g) { return g.receiver == e.surface; });
+        const bool triangulated = std::any_of(
+            info.segments.begin(), info.segments.end(),
+            [&](const DiscontinuitySegment& g) { return g.receiver == e.surface; });
         if (near_constraint || !triangulated)
             continue;
         for (int k = 0; k < 3; ++k) {
             const Vec3 u = e.vertices[(k + 1) % 3] - e.vertices[k];
             const Vec3 w = e.vertices[(k + 2) % 3] - e.vertices[k];
-            const double angle = std::acos(glm::dot(u, w) / (glm::length(u) * glm::length(w))) *
-                                 180.0 / std::numbers::pi;
-            EXPECT_GE(angle, min_angle) << scene.surfaces[static_cast<size_t>(e.surface)].name;
+            const double angle =
+                std::acos(glm::dot(u, w) / (glm::length(u) * glm::length(w))) * 180.0 /
+                std::numbers::pi;
+            EXPECT_GE(angle, min_angle)
+                << scene.surfaces[static_cast<size_t>(e.surface)].name;
         }
         ++checked_angles;
     }
@@ -362,8 +364,9 @@ TEST(Discontinuity, MeshesAreValid) {
 }
 
 // [TM93, §5.2]: on a mesh that follows the discontinuities the error of higher-degree
-// elements is lower at the same number of nodes. fig1 at a small size, against a discontinuity-mesh reference
-// (p = 2, 1,500 elements, N = 150, one solve: far finer than the meshes compared).
+// elements is lower at the same number of nodes. fig1 at a small size, against a
+// discontinuity-mesh reference (p = 2, 1,500 elements, N = 150, one solve: far finer than
+// the meshes compared).
 TEST(Discontinuity, Fig1ErrorIsLowerThanUniformAtEqualNodes) {
     const Scene scene = builtin_scene("fig1");
     ReferenceRecipe recipe;
@@ -384,7 +387,8 @@ TEST(Discontinuity, Fig1ErrorIsLowerThanUniformAtEqualNodes) {
         job.form_factors.resolution = 100;
         job.form_factors.rotation = HemicubeRotation::kRandom;
         const Result r = run(job);
-        const ErrorMetrics m = compare(scene, samples, mesh_field(r.mesh, r.nodes), reference);
+        const ErrorMetrics m =
+            compare(scene, samples, mesh_field(r.mesh, r.nodes), reference);
         return std::pair{m.rms_rel_luminance, static_cast<int>(r.nodes.size())};
     };
     // The discontinuity mesh's log error at the uniform mesh's node count, interpolated
@@ -402,11 +406,13 @@ TEST(Discontinuity, Fig1ErrorIsLowerThanUniformAtEqualNodes) {
         const auto [e1, n1] = disc[k + 1];
         ASSERT_LE(n0, n_uniform);
         ASSERT_GE(n1, n_uniform);
-        const double f = (std::log(n_uniform) - std::log(n0)) / (std::log(n1) - std::log(n0));
+        const double f =
+            (std::log(n_uniform) - std::log(n0)) / (std::log(n1) - std::log(n0));
         const double log_disc = std::log10(e0) + f * (std::log10(e1) - std::log10(e0));
-        std::printf("p%d at %d nodes: uniform log10 %.3f, discontinuity log10 %.3f "
-                    "(%d..%d nodes)\n",
-                    p, n_uniform, std::log10(e_uniform), log_disc, n0, n1);
+        std::printf(
+            "p%d at %d nodes: uniform log10 %.3f, discontinuity log10 %.3f "
+            "(%d..%d nodes)\n",
+            p, n_uniform, std::log10(e_uniform), log_disc, n0, n1);
         // Linear elements do not gain at this size (measured: −1.89 against −1.96 at
         // 389 nodes): the D1 lines cap a uniform mesh's rate at h^1.5 against h^2, a
         // difference that only shows on finer meshes (docs/sweep). Quadratic and cubic

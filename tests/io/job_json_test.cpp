@@ -486,8 +486,8 @@ TEST(JobJson, ErrorBlock) {
     EXPECT_EQ(un["error"]["reference"]["mesh"], "uniform");
     EXPECT_EQ(job_from_json(un).error.recipe.mesh_type, MeshType::kUniform);
     EXPECT_EQ(job_to_json(job_from_json(un)), un);
-    EXPECT_EQ(job_from_json(with(minimal_job(), "/error/reference",
-                                 {{"mesh", "discontinuity"}}))
+    EXPECT_EQ(job_from_json(
+                  with(minimal_job(), "/error/reference", {{"mesh", "discontinuity"}}))
                   .error.recipe.mesh_type,
               MeshType::kDiscontinuity);
     expect_rejected(with(minimal_job(), "/error/reference", {{"mesh", "square"}}),
@@ -921,21 +921,38 @@ TEST(JobJson, ResultOfADiscontinuityMesh) {
     d.triangulation_s = 0.25;
     info->min_angle_degrees = 20.7;
     r.mesh.discontinuity = info;
-    const json expected = {
-        {"emitter_receiver_pairs", 14},
-        {"negligible_pairs", 6},
-        {"regions_dropped", 1},
-        {"area_dropped", 0.0625},
-        {"duplicated_nodes", 9},
-        {"segments_s", 0.5},
-        {"triangulation_s", 0.25},
-        {"min_angle_degrees", 20.7},
-        {"D0", {{"found", 7}, {"hidden", 0}, {"boundary", 2}, {"merged", 3},
-                {"tiny", 1}, {"capped", 0}, {"kept", 1}}},
-        {"D1", {{"found", 17}, {"hidden", 1}, {"boundary", 2}, {"merged", 3},
-                {"tiny", 1}, {"capped", 0}, {"kept", 2}}},
-        {"D2", {{"found", 27}, {"hidden", 2}, {"boundary", 2}, {"merged", 3},
-                {"tiny", 1}, {"capped", 0}, {"kept", 3}}}};
+    const json expected = {{"emitter_receiver_pairs", 14},
+                           {"negligible_pairs", 6},
+                           {"regions_dropped", 1},
+                           {"area_dropped", 0.0625},
+                           {"duplicated_nodes", 9},
+                           {"segments_s", 0.5},
+                           {"triangulation_s", 0.25},
+                           {"min_angle_degrees", 20.7},
+                           {"D0",
+                            {{"found", 7},
+                             {"hidden", 0},
+                             {"boundary", 2},
+                             {"merged", 3},
+                             {"tiny", 1},
+                             {"capped", 0},
+                             {"kept", 1}}},
+                           {"D1",
+                            {{"found", 17},
+                             {"hidden", 1},
+                             {"boundary", 2},
+                             {"merged", 3},
+                             {"tiny", 1},
+                             {"capped", 0},
+                             {"kept", 2}}},
+                           {"D2",
+                            {{"found", 27},
+                             {"hidden", 2},
+                             {"boundary", 2},
+                             {"merged", 3},
+                             {"tiny", 1},
+                             {"capped", 0},
+                             {"kept", 3}}}};
     MiniValidator v("result.schema.json");
     for (const bool with_mesh : {true, false}) {
         const json j = result_to_json(r, with_mesh);

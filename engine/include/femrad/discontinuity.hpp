@@ -93,9 +93,8 @@ struct DiscontinuityInfo {
 
 // The discontinuity segments of a validated scene, after the occlusion test, merging
 // and capping, with the statistics of that stage.
-std::vector<DiscontinuitySegment> discontinuity_segments(const Scene& scene,
-                                                         const DiscontinuityOptions& options,
-                                                         DiscontinuityStats* stats);
+std::vector<DiscontinuitySegment> discontinuity_segments(
+    const Scene& scene, const DiscontinuityOptions& options, DiscontinuityStats* stats);
 
 // The discontinuity mesh of a validated scene. Throws InputError("job", pointer, ...)
 // for bad options, as uniform_mesh. mesh.discontinuity holds the segments and

@@ -13,8 +13,8 @@
 
 #include "femrad/discontinuity.hpp"
 #include "femrad/error.hpp"
-#include "femrad/io/mesh_json.hpp"
 #include "femrad/hemicube.hpp"
+#include "femrad/io/mesh_json.hpp"
 #include "femrad/io/scene_json.hpp"
 #include "femrad/mesher.hpp"
 #include "femrad/metrics.hpp"
@@ -41,7 +41,7 @@ using Name = std::pair<std::string_view, T>;
 constexpr Name<Method> kMethods[] = {{"collocation", Method::kCollocation},
                                      {"galerkin", Method::kGalerkin}};
 constexpr Name<MeshType> kMeshTypes[] = {{"uniform", MeshType::kUniform},
-                                          {"discontinuity", MeshType::kDiscontinuity}};
+                                         {"discontinuity", MeshType::kDiscontinuity}};
 constexpr Name<FormFactorKernel> kKernels[] = {{"hemicube", FormFactorKernel::kHemicube},
                                                {"analytic", FormFactorKernel::kAnalytic}};
 constexpr Name<HemicubeRotation> kRotations[] = {{"random", HemicubeRotation::kRandom},
