@@ -523,21 +523,8 @@ void add_uniform(const Scene& scene, size_t r, double h, Mesh& mesh) {
 }  // namespace
 
 Mesh discontinuity_mesh(const Scene& scene, const DiscontinuityOptions& options) {
-    if (options.degree < 0 || options.degree > kMaxDegree)
-        throw InputError("job", "/basis/degree",
-                         std::to_string(options.degree) + " is not in [0, 3]");
-    if (!(std::isfinite(options.max_edge) && options.max_edge >= 0.0))
-        throw InputError("job", "/mesh/max_edge", "must be a positive finite length");
-    if (options.target_elements < 0)
-        throw InputError("job", "/mesh/target_elements", "must be positive");
-    if (options.max_edge > 0.0 && options.target_elements > 0)
-        throw InputError("job", "/mesh", "give max_edge or target_elements, not both");
-    if (options.target_elements > options.max_elements)
-        throw InputError("job", "/mesh/target_elements",
-                         count_text(options.target_elements) + " is above the limit of " +
-                             count_text(options.max_elements) + " elements");
-    if (scene.surfaces.empty())
-        throw InputError("scene", "/surfaces", "the scene is empty");
+    check_mesh_options(scene, options.degree, options.max_edge, options.target_elements,
+                       options.max_elements);
     if (!(options.min_angle_degrees > 0.0 && options.min_angle_degrees <= 20.7))
         throw InputError("job", "/mesh/min_angle",
                          "must be in (0, 20.7] degrees, where refinement terminates");

@@ -341,23 +341,28 @@ UniformMeshSize uniform_mesh_size(const Scene& scene, const UniformMeshOptions& 
     return {h, element_count(coarse, h)};
 }
 
-Mesh uniform_mesh(const Scene& scene, const UniformMeshOptions& options) {
-    if (options.degree < 0 || options.degree > kMaxDegree)
+void check_mesh_options(const Scene& scene, int degree, double max_edge,
+                        std::int64_t target_elements, std::int64_t max_elements) {
+    if (degree < 0 || degree > kMaxDegree)
         throw InputError("job", "/basis/degree",
-                         std::to_string(options.degree) + " is not in [0, 3]");
-    if (!(std::isfinite(options.max_edge) && options.max_edge >= 0.0))
+                         std::to_string(degree) + " is not in [0, 3]");
+    if (!(std::isfinite(max_edge) && max_edge >= 0.0))
         throw InputError("job", "/mesh/max_edge", "must be a positive finite length");
-    if (options.target_elements < 0)
+    if (target_elements < 0)
         throw InputError("job", "/mesh/target_elements", "must be positive");
-    if (options.max_edge > 0.0 && options.target_elements > 0)
+    if (max_edge > 0.0 && target_elements > 0)
         throw InputError("job", "/mesh", "give max_edge or target_elements, not both");
-    if (options.target_elements > options.max_elements)
+    if (target_elements > max_elements)
         throw InputError("job", "/mesh/target_elements",
-                         format_count(options.target_elements) +
-                             " is above the limit of " +
-                             format_count(options.max_elements) + " elements");
+                         format_count(target_elements) + " is above the limit of " +
+                             format_count(max_elements) + " elements");
     if (scene.surfaces.empty())
         throw InputError("scene", "/surfaces", "the scene is empty");
+}
+
+Mesh uniform_mesh(const Scene& scene, const UniformMeshOptions& options) {
+    check_mesh_options(scene, options.degree, options.max_edge, options.target_elements,
+                       options.max_elements);
 
     const std::vector<CoarseSurface> coarse = coarse_triangulation(scene);
     const double h = resolve_edge(scene, coarse, options);

@@ -23,6 +23,12 @@ struct UniformMeshOptions {
 
 constexpr double kDefaultRelativeEdge = 0.1;
 
+// Checks the options every mesher shares (degree, max_edge, target_elements and the
+// element limit, a non-empty scene), throwing InputError at the offending job field:
+// "/basis/degree", "/mesh/max_edge", "/mesh/target_elements", "/mesh", "/surfaces".
+void check_mesh_options(const Scene& scene, int degree, double max_edge,
+                        std::int64_t target_elements, std::int64_t max_elements);
+
 // Meshes every surface of a validated scene. Throws InputError("job", pointer, reason)
 // for bad options, with pointers into the job document ("/basis/degree",
 // "/mesh/max_edge", "/mesh/target_elements").
