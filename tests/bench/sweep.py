@@ -116,8 +116,8 @@ CHECK_REFERENCE = {"degree": 2, "target_elements": 800, "resolution": 100, "solv
 SAMPLE_SPACING = {"fig1": 0.01, "cornell": 5.0}
 
 LEVELS = (-1.3, -1.6, -2.0)  # [TM93, §5.2]: hard to tell, indistinguishable, aliasing
-LEVEL_EXTRA = -2.3  # beyond the paper's levels: femrad's errors go lower
-TABLE_LEVELS = LEVELS + (LEVEL_EXTRA,)
+EXTRA_LEVELS = (-2.3, -2.6)  # beyond the paper's levels: femrad's errors go lower
+TABLE_LEVELS = LEVELS + EXTRA_LEVELS
 
 # Time model for the plan's estimate, per hemicube on this kind of 2-core machine with
 # both threads: A * N^2 + B * elements microseconds, plus a fixed cost per point
@@ -1067,12 +1067,32 @@ def config_name(key):
     return d, m, mt, n
 
 
+def equal_node_gains(uniform, disc):
+    """log10 error of the uniform points minus that of the discontinuity mesh at the same
+    node count, interpolated in (log nodes, log error) along the discontinuity points;
+    only at uniform node counts inside the discontinuity points' range."""
+    dp = sorted((r["nodes"], r["log10_rel_lum"]) for r in disc if r.get("nodes"))
+    out = []
+    for r in uniform:
+        n = r.get("nodes")
+        if not n or not dp or n < dp[0][0] or n > dp[-1][0]:
+            continue
+        for (n0, e0), (n1, e1) in zip(dp, dp[1:]):
+            if n0 <= n <= n1:
+                f = 0.0 if n1 == n0 else (math.log(n) - math.log(n0)) / (
+                    math.log(n1) - math.log(n0))
+                out.append((n, r["log10_rel_lum"] - (e0 + f * (e1 - e0))))
+                break
+    return out
+
+
 def summary_markdown(meta, references, records, plots):
     mach = meta["machine"]
     fem = meta["femrad"]
     L = []
     L.append("# femrad speed/accuracy sweep\n")
-    L.append("Error against time for uniform meshes of degree 0–3, collocation and "
+    L.append("Error against time for uniform and discontinuity meshes of degree 0–3, "
+             "collocation and "
              "Galerkin, after [TM93, §5 and Figure 2]. Written by `tests/bench/sweep.py`; "
              "every number below is in `sweep.csv` and `sweep.json` beside this file.\n")
     mem = mach.get("memory_bytes")
@@ -1133,6 +1153,8 @@ def summary_markdown(meta, references, records, plots):
              "hemicube N = " + ", ".join(str(n) for n in opt["hemicube_resolutions"])
              + "; mesh types " + ", ".join(opt["mesh_types"]) + ".")
     ref_opt = meta["configurations"]["reference"]
+    ref_mesh = " and ".join(sorted({r.get("mesh") for r in references.values()
+                                    if r.get("mesh")})) or "uniform"
     L.append(("- **Reference:** `\"reference\": \"auto\"` — femrad's default recipe, "
               if ref_opt == "auto" else
               f"- **Reference:** `{json.dumps(ref_opt, sort_keys=True)}` (not the default "
@@ -1142,8 +1164,8 @@ def summary_markdown(meta, references, records, plots):
              "averaged solves: the hemicube noise left in it) is a floor below which a "
              "measured error means nothing; the plots shade it when it is in range. It "
              "does not include the reference's own discretisation error: the reference "
-             "is a uniform mesh a few times finer than the finest points, so the errors "
-             "of the finest points are partly the reference's.")
+             f"is a {ref_mesh} mesh a few times finer than the finest points, so the "
+             "errors of the finest points are partly the reference's.")
     L.append("- **Residual estimate:** the RMS of the integral-equation residual at "
              f"{opt['residual_points']} random points with a hemicube of "
              f"{opt['residual_resolution']}, relative to the RMS radiosity, computed "
@@ -1189,8 +1211,10 @@ def summary_markdown(meta, references, records, plots):
                  "§5.2]: interpolated linearly in log time between the two mesh densities "
                  "that bracket the level on the configuration's lower envelope (the best "
                  "error reached so far against time). ≤ means the coarsest mesh already "
-                 f"reached it. The column {lvl(LEVEL_EXTRA)}* is not one of the paper's "
-                 "levels; it is there because femrad's errors go below them.")
+                 "reached it. The columns "
+                 + ", ".join(f"{lvl(lv)}*" for lv in EXTRA_LEVELS)
+                 + " are not among the paper's levels; they are there because femrad's "
+                 "errors go below them.")
         if unc is not None:
             below = [lv for lv in TABLE_LEVELS if lv < unc]
             L.append(f"The reference's own uncertainty is log10 {unc:+.2f}"
@@ -1198,8 +1222,9 @@ def summary_markdown(meta, references, records, plots):
                         "are not resolved by this reference." if below else "."))
         L.append("")
         L.append("| p | method | mesh | N | t(−1.3) | t(−1.6) | t(−2.0) | "
-                 f"t({lvl(LEVEL_EXTRA)})* | best log10 err | at | nodes |")
-        L.append("|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+                 + " | ".join(f"t({lvl(lv)})*" for lv in EXTRA_LEVELS)
+                 + " | best log10 err | at | nodes |")
+        L.append("|---:|---|---|---:|" + "---:|" * len(TABLE_LEVELS) + "---:|---:|---:|")
         best = {lv: [] for lv in TABLE_LEVELS}
         for key, g in group_configs(sp).items():
             d, m, mt, n = config_name(key)
@@ -1238,6 +1263,37 @@ def summary_markdown(meta, references, records, plots):
             L.append(f"| {lvl(lv)}{star} | {short_config(key)} | {fmt_s(t)} | "
                      + " | ".join(per_n) + " |")
         L.append("")
+        groups = group_configs(sp)
+        pairs = [(k, g, groups.get((k[0], k[1], "discontinuity", k[3])))
+                 for k, g in groups.items() if k[2] == "uniform"]
+        pairs = [(k, g, d) for k, g, d in pairs if d]
+        if pairs:
+            L.append("### Discontinuity against uniform meshes\n")
+            L.append("Gain = log10 error of the uniform mesh minus that of the "
+                     "discontinuity mesh at the same number of nodes (interpolated in log "
+                     "nodes along the discontinuity meshes; only where their node ranges "
+                     "overlap): positive means the discontinuity mesh is more accurate. "
+                     "Best = the lowest error of each mesh type over its densities.\n")
+            L.append("| p | method | N | gain: median (min … max) | compared at nodes | "
+                     "best uniform (nodes) | best discontinuity (nodes) |")
+            L.append("|---:|---|---:|---|---|---:|---:|")
+            for k, g, d in pairs:
+                dd, m, _, n = config_name(k)
+                gains = equal_node_gains(g, d)
+                bu = min(g, key=lambda r: r["log10_rel_lum"])
+                bd = min(d, key=lambda r: r["log10_rel_lum"])
+                if gains:
+                    vals = sorted(x for _, x in gains)
+                    med = vals[len(vals) // 2] if len(vals) % 2 else 0.5 * (
+                        vals[len(vals) // 2 - 1] + vals[len(vals) // 2])
+                    gain = f"{med:+.2f} ({vals[0]:+.2f} … {vals[-1]:+.2f})"
+                    at = f"{min(x for x, _ in gains)}–{max(x for x, _ in gains)}"
+                else:
+                    gain, at = "no overlap", "—"
+                L.append(f"| {dd} | {m} | {n} | {gain} | {at} | "
+                         f"{fmt_log(bu['log10_rel_lum'])} ({bu.get('nodes')}) | "
+                         f"{fmt_log(bd['log10_rel_lum'])} ({bd.get('nodes')}) |")
+            L.append("")
         L.append("### Does the residual estimate rank the error?\n")
         L.append("Spearman's rank correlation between the residual estimate "
                  "(`residual_rms_rel_lum`) and the EQ 10 error (`rms_rel_lum`), over the "
@@ -1260,14 +1316,15 @@ def summary_markdown(meta, references, records, plots):
     L.append("## Mesh densities\n")
     L.append("`mesh.max_edge` per scene and degree (fig1 in metres, cornell in "
              "millimetres), and the node counts measured:\n")
-    L.append("| scene | p | max_edge → nodes |")
-    L.append("|---|---:|---|")
+    L.append("| scene | mesh | p | max_edge → nodes |")
+    L.append("|---|---|---:|---|")
     seen = {}
     for r in records:
-        if r.get("nodes") is not None and r["mesh_type"] == "uniform":
-            seen.setdefault((r["scene"], r["degree"]), {})[r["max_edge"]] = r["nodes"]
-    for (scene, d), hs in sorted(seen.items()):
-        L.append(f"| {scene} | {d} | " + ", ".join(
+        if r.get("nodes") is not None:
+            seen.setdefault((r["scene"], r["mesh_type"], r["degree"]), {})[
+                r["max_edge"]] = r["nodes"]
+    for (scene, mt, d), hs in sorted(seen.items()):
+        L.append(f"| {scene} | {mt} | {d} | " + ", ".join(
             f"{h:g} → {n}" for h, n in sorted(hs.items(), reverse=True)) + " |")
     L.append("")
 
@@ -1440,6 +1497,9 @@ def main(argv=None):
                     help="keep every job and result document under OUT/results")
     ap.add_argument("--dry-run", action="store_true",
                     help="print the plan and its estimated time, run nothing")
+    ap.add_argument("--rerender", action="store_true",
+                    help="run nothing: rewrite summary.md and the plots of OUT from its "
+                         "sweep.json")
     ap.add_argument("--check", action="store_true",
                     help="smoke test: --quick on fig1 into a temporary directory, then "
                          "check the outputs and that the error falls with refinement")
@@ -1481,6 +1541,11 @@ def main(argv=None):
     signal.signal(signal.SIGTERM, on_term)  # stop as on Ctrl-C: kill femrad, keep results
     if args.check:
         return check(args)
+    if args.rerender:
+        with open(os.path.join(args.out, "sweep.json"), encoding="utf-8") as f:
+            doc = json.load(f)
+        write_outputs(args.out, doc["metadata"], doc["references"], doc["points"])
+        return 0
     return run_sweep(args)
 
 
