@@ -5,6 +5,7 @@ include(GoogleTest)
 add_executable(engine_tests
   engine/analytic_test.cpp
   engine/basis_test.cpp
+  engine/creases_test.cpp
   engine/discontinuity_test.cpp
   engine/hemicube_test.cpp
   engine/image_test.cpp
@@ -22,6 +23,11 @@ target_link_libraries(engine_tests PRIVATE femrad::engine PNG::PNG Eigen3::Eigen
 target_compile_definitions(engine_tests PRIVATE
   FEMRAD_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
 gtest_discover_tests(engine_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
+# The property tests again with 8× as many random members (label `slow`).
+add_test(NAME engine.properties_slow
+  COMMAND engine_tests --gtest_filter=Creases.*:Robustness.*)
+set_tests_properties(engine.properties_slow PROPERTIES LABELS slow TIMEOUT 3600
+                                                     ENVIRONMENT FEMRAD_PROPERTY_SCALE=8)
 
 # io-layer tests: JSON and OBJ, no sockets.
 add_subdirectory(io)

@@ -9,9 +9,9 @@
 // - The point seen through a cell is the exact intersection of the cell-centre ray with
 //   the element's plane, so its barycentric coordinates are perspective-correct without
 //   interpolation.
-// - The eye is moved a tiny, scale-relative distance into its element and off its
-//   surface (hemicube_eye) so that nodes on edges, boundaries and concave corners do
-//   not sit on a neighbouring surface's plane.
+// - The eye is moved a tiny, relative distance into its element, within its plane
+//   (hemicube_eye), so that nodes on edges, boundaries and creases of any dihedral
+//   angle do not sit on a neighbouring surface's plane.
 // - Back faces are not culled outright: they add nothing to F (surfaces emit and
 //   reflect from their front only) but they occlude, as the opaque panels they are.
 //   A point that can only see back faces (the floor under a block standing on it, the
@@ -37,13 +37,14 @@ namespace {
 
 constexpr double kPi = std::numbers::pi;
 
-// Eye offset, as a fraction of the home element's size √area: toward its centroid and
-// along its normal. Small enough to change a form factor by O(1e-7) relative, large
-// enough that the neighbouring surface's elements are at a depth far above rounding.
+// Eye offset toward the home element's centroid, as a fraction of the distance to it.
+// Small enough to change a form factor by O(1e-7) relative, large enough that a
+// neighbouring surface's elements are at a depth far above rounding.
 constexpr double kEyeInward = 1e-7;
-constexpr double kEyeLift = 1e-7;
-// Near plane, relative to the scene's bounding-box diagonal: below any eye offset.
-constexpr double kNearRelative = 1e-12;
+// Near plane, relative to the scene's bounding-box diagonal: far below the eye's
+// distance to a neighbouring surface at any crease the mesh can hold, far above the
+// rounding of coordinates relative to the eye (ε ≈ 1e-16 of the scene).
+constexpr double kNearRelative = 1e-14;
 // Two surfaces are coplanar when their normals agree to this and their planes are this
 // close, relative to the scene's size.
 constexpr double kCoplanarCos = 1e-12;
@@ -197,11 +198,15 @@ double hemicube_rotation(std::uint64_t seed, std::uint64_t index) {
 }
 
 Vec3 hemicube_eye(const Mesh& mesh, int home, const Vec3& x) {
+    // Into the element, never off its plane. A neighbour meeting the home surface at an
+    // edge through x with dihedral angle θ is then in front of the eye by
+    // kEyeInward·d·sin θ (d the distance from x to the centroid across that edge):
+    // positive for every θ in (0, π). A lift along the normal, however small, puts the
+    // eye behind the neighbour's plane once tan θ < lift / (inward move), and the node
+    // then sees only the neighbour's back.
     const Element& e = mesh.elements[home];
     const Vec3 centroid = (e.vertices[0] + e.vertices[1] + e.vertices[2]) / 3.0;
-    const double size = std::sqrt(e.area);
-    return x + kEyeInward * (centroid - x) +
-           kEyeLift * size * mesh.surface_normals[e.surface];
+    return x + kEyeInward * (centroid - x);
 }
 
 void Hemicube::render(const Vec3& eye, const Vec3& normal, double rotation,

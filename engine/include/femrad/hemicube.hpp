@@ -153,10 +153,10 @@ void Hemicube::for_each_sample(Visit&& visit) const {
 // (SplitMix64), the same on every platform and thread count.
 double hemicube_rotation(std::uint64_t seed, std::uint64_t index);
 
-// Where the eye sits for a point x of element `home`: moved a tiny, scale-relative
-// distance toward the element's centroid and off the surface along its normal, so that
-// points on element edges, surface boundaries and concave corners project without
-// singularity (see hemicube.cpp).
+// Where the eye sits for a point x of element `home`: moved a tiny relative distance
+// toward the element's centroid, within the element's plane, so that points on element
+// edges, surface boundaries and creases of any dihedral angle in (0°, 180°) see every
+// neighbouring surface from its front (see hemicube.cpp).
 Vec3 hemicube_eye(const Mesh& mesh, int home, const Vec3& x);
 
 }  // namespace femrad
