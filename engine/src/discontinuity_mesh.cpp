@@ -448,12 +448,6 @@ void add_elements(const Triangulation& t, const detail::PlaneFrame& frame, int s
         static_cast<std::int64_t>(edge_base.size() - distinct_edges.size()) * (p - 1);
 }
 
-std::string count_text(std::int64_t n) {
-    std::ostringstream os;
-    os << n;
-    return os.str();
-}
-
 // The prepared scene: segments found once, triangulated at any h.
 struct Prepared {
     detail::SceneRays rays;
@@ -492,12 +486,13 @@ std::vector<Triangulation> triangulate_all(const Scene& scene, const Prepared& p
 
 std::int64_t element_count(const Scene& scene, const Prepared& prep,
                            const std::vector<Triangulation>& ts, double h) {
-    std::int64_t n = 0;
+    double n = 0.0;  // saturating: a plain receiver's count may be kSaturatedCount
     for (size_t r = 0; r < ts.size(); ++r)
-        n += plain(prep, r) ? uniform_element_count(one_surface(scene, r), h)
-                            : static_cast<std::int64_t>(std::count(
-                                  ts[r].dropped.begin(), ts[r].dropped.end(), false));
-    return n;
+        n += plain(prep, r)
+                 ? static_cast<double>(uniform_element_count(one_surface(scene, r), h))
+                 : static_cast<double>(
+                       std::count(ts[r].dropped.begin(), ts[r].dropped.end(), false));
+    return saturated_count(n);
 }
 
 // Appends the uniform mesh of receiver r to the mesh.
@@ -571,10 +566,10 @@ Mesh discontinuity_mesh(const Scene& scene, const DiscontinuityOptions& options)
     } else {
         if (expected(h) > static_cast<double>(options.max_elements))
             throw InputError("job", "/mesh/max_edge",
-                             "an edge length of " + std::to_string(h) + " gives about " +
-                                 count_text(static_cast<std::int64_t>(expected(h))) +
+                             "an edge length of " + format_length(h) + " gives about " +
+                                 format_count(saturated_count(expected(h))) +
                                  " elements, above the limit of " +
-                                 count_text(options.max_elements));
+                                 format_count(options.max_elements));
         tris = triangulate_all(scene, prep, h, options.min_angle_degrees, stats);
     }
     const auto t2 = std::chrono::steady_clock::now();
@@ -592,9 +587,9 @@ Mesh discontinuity_mesh(const Scene& scene, const DiscontinuityOptions& options)
     }
     if (static_cast<std::int64_t>(mesh.elements.size()) > options.max_elements)
         throw InputError("job", "/mesh/max_edge",
-                         count_text(static_cast<std::int64_t>(mesh.elements.size())) +
+                         format_count(static_cast<std::int64_t>(mesh.elements.size())) +
                              " elements, above the limit of " +
-                             count_text(options.max_elements));
+                             format_count(options.max_elements));
     build_adjacency(mesh);
 
     auto info = std::make_shared<DiscontinuityInfo>();

@@ -22,6 +22,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <numbers>
 #include <sstream>
@@ -57,9 +58,18 @@ bool in_triangle(const Vec2& p, const Vec2& a, const Vec2& b, const Vec2& c, dou
     return cross2(a, b, p) >= -eps && cross2(b, c, p) >= -eps && cross2(c, a, p) >= -eps;
 }
 
+// Subdivisions of a coarse triangle's edges for edge length h, as a real number so that
+// no h (down to the smallest subnormal) can overflow it: +inf when longest/h does.
+double subdivisions_real(double longest_edge, double h) {
+    return std::max(1.0, std::ceil(longest_edge / h * (1.0 - kCeilSlack)));
+}
+
+// The same as an int, for a mesh that is actually built (its count is within the
+// element limit, so the subdivision count fits).
 int subdivisions(double longest_edge, double h) {
-    return std::max(1,
-                    static_cast<int>(std::ceil(longest_edge / h * (1.0 - kCeilSlack))));
+    const double n = subdivisions_real(longest_edge, h);
+    FEMRAD_CHECK(n <= static_cast<double>(std::numeric_limits<int>::max()));
+    return static_cast<int>(n);
 }
 
 double longest_edge(const std::vector<Vec3>& v,
@@ -69,12 +79,6 @@ double longest_edge(const std::vector<Vec3>& v,
         for (int k = 0; k < 3; ++k)
             longest = std::max(longest, glm::length(v[t[(k + 1) % 3]] - v[t[k]]));
     return longest;
-}
-
-std::string format_count(std::int64_t n) {
-    std::ostringstream os;
-    os << n;
-    return os.str();
 }
 
 // The coarse triangulation of every surface, computed once per mesh call.
@@ -97,13 +101,15 @@ std::vector<CoarseSurface> coarse_triangulation(const Scene& scene) {
     return out;
 }
 
+// Counted in double and saturated at kSaturatedCount, so that no edge length wraps the
+// count (1e-8 on the Cornell box gives about 1e23 elements).
 std::int64_t element_count(const std::vector<CoarseSurface>& coarse, double h) {
-    std::int64_t count = 0;
+    double count = 0.0;
     for (const CoarseSurface& c : coarse) {
-        const std::int64_t n = subdivisions(c.longest, h);
-        count += static_cast<std::int64_t>(c.triangles.size()) * n * n;
+        const double n = subdivisions_real(c.longest, h);
+        count += static_cast<double>(c.triangles.size()) * n * n;
     }
-    return count;
+    return saturated_count(count);
 }
 
 // The h whose element count is closest to `target` (ties: the finer mesh).
@@ -246,6 +252,22 @@ void mesh_surface(const Surface& surface, int surface_index, const CoarseSurface
 
 }  // namespace
 
+std::string format_count(std::int64_t n) {
+    std::ostringstream os;
+    if (n >= kSaturatedCount)
+        os << "more than " << kSaturatedCount;
+    else
+        os << n;
+    return os.str();
+}
+
+std::string format_length(double h) {
+    std::ostringstream os;
+    os.precision(6);
+    os << h;
+    return os.str();
+}
+
 std::vector<std::array<int, 3>> triangulate_polygon(const std::vector<Vec3>& vertices,
                                                     const Vec3& normal) {
     // Project onto the polygon's plane, counter-clockwise about the normal.
@@ -369,7 +391,7 @@ Mesh uniform_mesh(const Scene& scene, const UniformMeshOptions& options) {
     const std::int64_t count = element_count(coarse, h);
     if (count > options.max_elements)
         throw InputError("job", "/mesh/max_edge",
-                         "an edge length of " + std::to_string(h) + " gives " +
+                         "an edge length of " + format_length(h) + " gives " +
                              format_count(count) + " elements, above the limit of " +
                              format_count(options.max_elements));
 

@@ -104,10 +104,11 @@ JobEstimate estimate(const JobSpec& job, std::int64_t mesh_limit) {
     // times the refinement's slack (discontinuity_mesh.cpp); it is meshed for exact
     // counts when that is within the limit.
     const UniformMeshSize size = uniform_mesh_size(job.scene, mo);
-    est.elements =
-        job.mesh_type == MeshType::kDiscontinuity && job.target_elements == 0
-            ? static_cast<std::int64_t>(2.0 * static_cast<double>(size.elements))
-            : size.elements;
+    est.elements = job.mesh_type == MeshType::kDiscontinuity && job.target_elements == 0
+                       ? saturated_count(2.0 * static_cast<double>(size.elements))
+                       : size.elements;
+    // Every count here is saturated at kSaturatedCount (mesher.hpp), never wrapped: a
+    // mesh too large to count is estimated as that, and any limit refuses it.
     if (est.elements <= mesh_limit) {
         const Mesh mesh = mesh_for(job);
         est.elements = static_cast<std::int64_t>(mesh.elements.size());
@@ -119,10 +120,10 @@ JobEstimate estimate(const JobSpec& job, std::int64_t mesh_limit) {
         // Nodes of a degree-p triangulation: about p²/2 per element (one per element
         // for p = 0), as the shared vertices and edges are counted once.
         const double per_element = job.degree == 0 ? 1.0 : job.degree * job.degree / 2.0;
-        est.nodes =
-            static_cast<std::int64_t>(static_cast<double>(est.elements) * per_element);
-        est.hemicubes =
-            galerkin ? est.elements * triangle_rule_size(precision) : est.nodes;
+        est.nodes = saturated_count(static_cast<double>(est.elements) * per_element);
+        est.hemicubes = galerkin ? saturated_count(static_cast<double>(est.elements) *
+                                                   triangle_rule_size(precision))
+                                 : est.nodes;
     }
     const std::int64_t n = job.form_factors.resolution;
     est.cells_per_hemicube =
@@ -139,7 +140,8 @@ JobEstimate estimate(const JobSpec& job, std::int64_t mesh_limit) {
         est.cells_per_hemicube > 0
             ? std::min(est.nodes, est.cells_per_hemicube * per_element * points)
             : est.nodes;
-    est.k_bytes = est.nodes * per_row * 12;
+    est.k_bytes = saturated_count(static_cast<double>(est.nodes) *
+                                  static_cast<double>(per_row) * 12.0);
     return est;
 }
 

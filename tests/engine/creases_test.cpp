@@ -67,7 +67,8 @@ std::pair<double, double> interior_dihedral_range(const std::vector<Polygon>& fa
             if (shared < 2)
                 continue;
             // Inward normals n_i, n_j: the interior angle is π − angle(n_i, n_j).
-            const double c = std::clamp(glm::dot(newell(faces[i]), newell(faces[j])), -1.0, 1.0);
+            const double c =
+                std::clamp(glm::dot(newell(faces[i]), newell(faces[j])), -1.0, 1.0);
             const double theta = 180.0 - std::acos(c) * 180.0 / kPi;
             lo = std::min(lo, theta);
             hi = std::max(hi, theta);
@@ -90,7 +91,8 @@ Scene furnace_scene(const std::vector<Polygon>& faces, double rho) {
 }
 
 // Solves the furnace in every degree and method; returns the worst relative error.
-void expect_furnace(const std::vector<Polygon>& faces, double size, const std::string& what) {
+void expect_furnace(const std::vector<Polygon>& faces, double size,
+                    const std::string& what) {
     const double rho = 0.9, exact = 1.0 / (1.0 - rho);
     const auto [lo, hi] = interior_dihedral_range(faces);
     for (int p = 0; p <= 3; ++p)
@@ -219,10 +221,9 @@ TEST(Creases, FurnaceOnTetrahedra) {
         // about it, at random heights along it.
         const double t = deg * kPi / 180.0;
         const double r1 = 0.5 + u(rng), r2 = 0.5 + u(rng);
-        const std::vector<Vec3> v = {Vec3(0, 0, 0), Vec3(0, 0, 1),
-                                     Vec3(r1, 0, 0.2 + 0.6 * u(rng)),
-                                     Vec3(r2 * std::cos(t), r2 * std::sin(t),
-                                          0.2 + 0.6 * u(rng))};
+        const std::vector<Vec3> v = {
+            Vec3(0, 0, 0), Vec3(0, 0, 1), Vec3(r1, 0, 0.2 + 0.6 * u(rng)),
+            Vec3(r2 * std::cos(t), r2 * std::sin(t), 0.2 + 0.6 * u(rng))};
         std::ostringstream what;
         what << "tetrahedron with a " << deg << "° edge";
         expect_furnace(convex_hull(v), 1.0, what.str());
@@ -289,19 +290,22 @@ TEST(Creases, OpenWedgeMatchesLambertsFormula) {
                 // At the wedge's corners F(x) has a different limit from each direction:
                 // the oracle takes the one from inside the node's first element, a step
                 // of 1e-7 toward its centroid, within the receiver's plane.
-                const Element& home = r.mesh.elements[r.mesh.elements_of(static_cast<int>(i)).front()];
-                const Vec3 centroid = (home.vertices[0] + home.vertices[1] + home.vertices[2]) / 3.0;
+                const Element& home =
+                    r.mesh.elements[r.mesh.elements_of(static_cast<int>(i)).front()];
+                const Vec3 centroid =
+                    (home.vertices[0] + home.vertices[1] + home.vertices[2]) / 3.0;
                 const double exact =
-                    0.2 + 0.5 * point_polygon_form_factor(n.position + 1e-7 * (centroid - n.position),
-                                                          Vec3(0, 0, 1), emitter.vertices);
+                    0.2 + 0.5 * point_polygon_form_factor(
+                                    n.position + 1e-7 * (centroid - n.position),
+                                    Vec3(0, 0, 1), emitter.vertices);
                 const double e = std::abs(n.radiosity[0] - exact) / exact;
                 worst = std::max(worst, e);
                 if (n.position.y < 1e-12)
                     worst_edge = std::max(worst_edge, e);
             }
             // The hemicube's own sampling error at N = 256 is a few 1e-4 here.
-            EXPECT_LT(worst, 3e-3) << deg << "° wedge, p=" << p << " (edge nodes "
-                                   << worst_edge << ")";
+            EXPECT_LT(worst, 3e-3)
+                << deg << "° wedge, p=" << p << " (edge nodes " << worst_edge << ")";
         }
     }
 }

@@ -388,6 +388,21 @@ class Limits(ServiceTest):
             self.assertEqual(r.body["jobs"], [], "a refused job was stored")
             s.healthy()
 
+    def test_tiny_max_edge_is_refused_not_wrapped(self):
+        # Element counts saturate instead of wrapping: down to the smallest subnormal an
+        # edge length is refused at its pointer, never solved on a wrong mesh, never 500.
+        with Server() as s:
+            for h in (1e-3, 2.5e-7, 1e-7, 1e-8, 1e-100, 5e-324):
+                for mesh_type in ("uniform", "discontinuity"):
+                    body = {"scene": "cornell", "mesh": {"type": mesh_type, "max_edge": h}}
+                    for path in ("/v1/jobs:validate", "/v1/jobs"):
+                        r = s.request("POST", path, body=body)
+                        p = self.assertProblem(r, 422, "limit-exceeded",
+                                               pointer="/mesh/max_edge",
+                                               where=f"{path} {mesh_type} max_edge {h}")
+                        self.assertGreater(p["estimate"], p["maximum"], p)
+            s.healthy()
+
     def test_queue_full(self):
         with Server(extra_args=["--max-queue", "16", "--workers", "1"]) as s:
             slow = s.submit(LONG_JOB).body["id"]

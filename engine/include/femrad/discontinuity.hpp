@@ -18,6 +18,7 @@
 #pragma once
 
 #include <femrad/mesh.hpp>
+#include <femrad/mesher.hpp>
 #include <femrad/scene.hpp>
 
 #include <array>
@@ -46,7 +47,7 @@ struct DiscontinuityOptions {
     // uniform mesher).
     double max_edge = 0.0;
     std::int64_t target_elements = 0;
-    std::int64_t max_elements = 50'000'000;
+    std::int64_t max_elements = kMaxMeshElements;
     // The refinement's minimum angle: CGAL's shape bound B = sin²(angle); 0.125 is
     // 20.7°, the largest bound for which Delaunay refinement is known to terminate.
     double min_angle_degrees = 20.7;

@@ -7,6 +7,7 @@
 
 #include <femrad/formfactor.hpp>
 #include <femrad/mesh.hpp>
+#include <femrad/mesher.hpp>
 #include <femrad/scene.hpp>
 #include <femrad/solver.hpp>
 
@@ -82,7 +83,7 @@ struct JobSpec {
 
 // The mesh a job is solved on: uniform_mesh or discontinuity_mesh with the job's degree
 // and edge length (or element target), refusing more than max_elements elements.
-Mesh mesh_for(const JobSpec& job, std::int64_t max_elements = 50'000'000);
+Mesh mesh_for(const JobSpec& job, std::int64_t max_elements = kMaxMeshElements);
 
 // The precision Galerkin uses for a job (resolving 0 to the default).
 int galerkin_precision(const JobSpec& job);

@@ -5,8 +5,13 @@
 #include <femrad/scene.hpp>
 
 #include <cstdint>
+#include <string>
 
 namespace femrad {
+
+// The most elements any mesh may have (a memory guard; the service's own limits are
+// lower).
+constexpr std::int64_t kMaxMeshElements = 50'000'000;
 
 struct UniformMeshOptions {
     int degree = 1;  // basis degree p in [0, 3]
@@ -18,10 +23,22 @@ struct UniformMeshOptions {
     // diagonal.
     std::int64_t target_elements = 0;
     // Refuse meshes larger than this many elements (memory guard).
-    std::int64_t max_elements = 50'000'000;
+    std::int64_t max_elements = kMaxMeshElements;
 };
 
 constexpr double kDefaultRelativeEdge = 0.1;
+
+// Element, node and byte counts saturate here instead of wrapping: 2⁶², so that a sum or
+// a small multiple of saturated counts still fits in int64. A count at this value means
+// "more than can be counted" and is refused by every limit.
+constexpr std::int64_t kSaturatedCount = std::int64_t{1} << 62;
+// A non-negative real count (possibly +inf or NaN from an extreme input) as an int64,
+// saturated at kSaturatedCount.
+inline std::int64_t saturated_count(double n) {
+    return n >= 0.0 && n < static_cast<double>(kSaturatedCount)
+               ? static_cast<std::int64_t>(n)
+               : kSaturatedCount;
+}
 
 // Checks the options every mesher shares (degree, max_edge, target_elements and the
 // element limit, a non-empty scene), throwing InputError at the offending job field:
@@ -34,7 +51,13 @@ void check_mesh_options(const Scene& scene, int degree, double max_edge,
 // "/mesh/max_edge", "/mesh/target_elements").
 Mesh uniform_mesh(const Scene& scene, const UniformMeshOptions& options);
 
-// The element count uniform_mesh would produce for an edge length h, without meshing.
+// A count for a message ("more than 4611686018427387904" when saturated), and a length
+// with 6 significant digits (1e-08, not std::to_string's 0.000000).
+std::string format_count(std::int64_t n);
+std::string format_length(double length);
+
+// The element count uniform_mesh would produce for an edge length h, without meshing
+// (saturated at kSaturatedCount).
 std::int64_t uniform_element_count(const Scene& scene, double h);
 
 // The edge length and element count uniform_mesh would produce for `options`, without
