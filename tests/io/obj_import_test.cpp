@@ -1,6 +1,7 @@
 // Wavefront OBJ + MTL import: faces stay whole polygons, Kd → reflectance, Ke → emission.
 #include "femrad/io/obj_import.hpp"
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -155,10 +156,11 @@ TEST(ObjImport, UnreadableFile) {
 }
 
 TEST(ObjImport, ParseErrorNamesLine) {
+    // A line statement (ignored otherwise) with index 0: tinyobjloader's own refusal.
     const std::string path =
-        write_temp("zero_index.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n");
-    expect_rejected(path, "", path + ": Failed parse `f' line");
-    expect_rejected(path, "", "line 4");
+        write_temp("zero_line.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nl 0 1\n");
+    expect_rejected(path, "", path + ": Failed parse `l' line");
+    expect_rejected(path, "", "line 5");
 }
 
 TEST(ObjImport, VertexIndexOutOfRange) {
@@ -167,6 +169,242 @@ TEST(ObjImport, VertexIndexOutOfRange) {
     expect_rejected(
         path, "",
         path + ":4: face 0 of object \"default\": vertex index 9 is not in [1, 3]");
+}
+
+// Numbers tinyobjloader would read as something else (0 for what it cannot parse, the
+// number up to a stray character, an index wrapped into int) are refused, naming the
+// file, the line and the object.
+TEST(ObjImport, RejectsNanCoordinate) {
+    const std::string path =
+        write_temp("nan.obj", "v 0 0 0\nv 1 0 0\ng box\nv nan 1 0\nf 1 2 3\n");
+    expect_rejected(path, "",
+                    path +
+                        ":4: vertex 3 in object \"box\": coordinate x \"nan\" is not a "
+                        "finite number");
+}
+
+TEST(ObjImport, RejectsMissingCoordinate) {
+    const std::string path =
+        write_temp("no_z.obj", "o panel\nv 0 0 0\nv 1 0\nv 0 1 0\nf 1 2 3\n");
+    expect_rejected(path, "",
+                    path +
+                        ":3: vertex 2 in object \"panel\": it has 2 numbers; a vertex "
+                        "is x y z, optionally followed by w or by an r g b colour");
+}
+
+TEST(ObjImport, RejectsIndexBeyondInt64) {
+    // 2^63: atoi saturates it and wraps it to -1, the last vertex.
+    const std::string path = write_temp("index_2_63.obj",
+                                        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\n"
+                                        "o tri\nf 1 2 9223372036854775808\n");
+    expect_rejected(path, "",
+                    path +
+                        ":6: face 0 of object \"tri\": vertex index "
+                        "9223372036854775808 is not in [1, 4]");
+}
+
+TEST(ObjImport, RejectsInfiniteCoordinate) {
+    const std::string inf =
+        write_temp("inf.obj", "g wall\nv 0 0 0\nv 1 0 0\nv inf 1 0\nf 1 2 3\n");
+    expect_rejected(inf, "",
+                    inf +
+                        ":4: vertex 3 in object \"wall\": coordinate x \"inf\" is not a "
+                        "finite number");
+    const std::string minus_inf =
+        write_temp("minus_inf.obj", "g wall\nv 0 0 0\nv 1 0 -inf\nv 0 1 0\nf 1 2 3\n");
+    expect_rejected(minus_inf, "",
+                    minus_inf +
+                        ":3: vertex 2 in object \"wall\": coordinate z \"-inf\" "
+                        "is not a finite number");
+}
+
+TEST(ObjImport, RejectsCoordinateOverflowingDouble) {
+    const std::string path =
+        write_temp("huge.obj", "o slab\nv 0 0 0\nv 1 0 0\nv 0 1e400 0\nf 1 2 3\n");
+    expect_rejected(path, "",
+                    path +
+                        ":4: vertex 3 in object \"slab\": coordinate y \"1e400\" is out "
+                        "of the range of a double");
+}
+
+TEST(ObjImport, RejectsGarbageInVertex) {
+    const std::string word =
+        write_temp("abc.obj", "o box\nv 0 0 0\nv 1 0 0\nv 0 1 abc\nf 1 2 3\n");
+    expect_rejected(word, "",
+                    word +
+                        ":4: vertex 3 in object \"box\": coordinate z \"abc\" is not a "
+                        "number");
+    // tinyobjloader would read "1x" as 1.
+    const std::string suffix =
+        write_temp("suffix.obj", "o box\nv 0 0 0\nv 1 0 0\nv 0 1x 0\nf 1 2 3\n");
+    expect_rejected(suffix, "",
+                    suffix +
+                        ":4: vertex 3 in object \"box\": coordinate y \"1x\" is not a "
+                        "number");
+    const std::string colour =
+        write_temp("bad_colour.obj",
+                   "o box\nv 0 0 0 1 1 1\nv 1 0 0 1 one 1\nv 0 1 0 1 1 1\n"
+                   "f 1 2 3\n");
+    expect_rejected(colour, "",
+                    colour +
+                        ":3: vertex 2 in object \"box\": colour g \"one\" is not a "
+                        "number");
+    // Bytes that are not printable ASCII are shown escaped.
+    const std::string binary =
+        write_temp("binary.obj", "o box\nv 0 0 0\nv 1 0 0\nv 0 1 \xff\x01\nf 1 2 3\n");
+    expect_rejected(binary, "",
+                    binary +
+                        ":4: vertex 3 in object \"box\": coordinate z "
+                        "\"\\xff\\x01\" is not a number");
+}
+
+TEST(ObjImport, RejectsRelativeIndexBeforeFirstVertex) {
+    const std::string path =
+        write_temp("far_back.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\no tri\nf -1 -2 -4\n");
+    expect_rejected(path, "",
+                    path +
+                        ":5: face 0 of object \"tri\": relative vertex index -4 is not "
+                        "in [-3, -1], the vertices above this line");
+    const std::string first = write_temp(
+        "back_to_nothing.obj", "o tri\nf -1 -2 -3\nv 0 0 0\nv 1 0 0\nv 0 1 0\n");
+    expect_rejected(first, "",
+                    first +
+                        ":2: face 0 of object \"tri\": relative vertex index -1 has no "
+                        "vertex above this line to refer to");
+}
+
+TEST(ObjImport, RejectsIndexZero) {
+    const std::string path =
+        write_temp("zero_index.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\ng floor\nf 0 1 2\n");
+    expect_rejected(path, "",
+                    path +
+                        ":5: face 0 of object \"floor\": vertex index 0 is not valid: "
+                        "indices count from 1, or back from -1");
+}
+
+TEST(ObjImport, RejectsIndexPastTheEnd) {
+    const std::string path = write_temp("past_end.obj",
+                                        "v 0 0 0\nv 1 0 0\nv 0 1 0\n"
+                                        "o tri\nf 1 2 3\nf 1 2 4\n");
+    expect_rejected(
+        path, "", path + ":6: face 1 of object \"tri\": vertex index 4 is not in [1, 3]");
+    // 2^32 + 3: atoi would wrap it to vertex 3.
+    const std::string wrapped =
+        write_temp("wrapped.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\no tri\nf 1 2 4294967299\n");
+    expect_rejected(wrapped, "",
+                    wrapped +
+                        ":5: face 0 of object \"tri\": vertex index 4294967299 is "
+                        "not in [1, 3]");
+    // A face of fewer than 3 vertices is dropped, but its indices are still checked.
+    const std::string short_face = write_temp(
+        "short_face.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\no tri\nf 1 2 3\nf 1 9\n");
+    expect_rejected(short_face, "",
+                    short_face +
+                        ":6: face with fewer than 3 vertices in object \"tri\": "
+                        "vertex index 9 is not in [1, 3]");
+}
+
+TEST(ObjImport, RejectsBadTextureAndNormalIndices) {
+    const std::string zero = write_temp("zero_normal.obj",
+                                        "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\n"
+                                        "o tri\nf 1//1 2//1 3//0\n");
+    expect_rejected(zero, "",
+                    zero +
+                        ":6: face 0 of object \"tri\": \"3//0\": normal index 0 is not "
+                        "valid");
+    const std::string wrapped = write_temp("wrapped_uv.obj",
+                                           "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\n"
+                                           "o tri\nf 1/1 2/1 3/4294967297\n");
+    expect_rejected(wrapped, "",
+                    wrapped +
+                        ":6: face 0 of object \"tri\": \"3/4294967297\": texture "
+                        "coordinate index 4294967297 is not valid");
+    const std::string shape =
+        write_temp("bad_ref.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\no tri\nf 1 2 3/\n");
+    expect_rejected(shape, "",
+                    shape +
+                        ":5: face 0 of object \"tri\": \"3/\" is not a vertex "
+                        "reference (v, v/vt, v//vn or v/vt/vn with integer indices)");
+}
+
+TEST(ObjImport, ErrorLinesCountEveryLineEnding) {
+    // tinyobjloader ends a line at "\n", "\r\n" or a lone "\r".
+    const std::string cr =
+        write_temp("cr.obj", "v 0 0 0\rv 1 0 0\r\rv 0 1 nan\rf 1 2 3\r");
+    expect_rejected(cr, "",
+                    cr +
+                        ":4: vertex 3 in object \"default\": coordinate z \"nan\" is not "
+                        "a finite number");
+    const std::string crlf =
+        write_temp("crlf.obj", "v 0 0 0\r\nv 1 0 0\r\n\r\nv 0 1 nan\r\nf 1 2 3\r\n");
+    expect_rejected(crlf, "",
+                    crlf +
+                        ":4: vertex 3 in object \"default\": coordinate z \"nan\" is "
+                        "not a finite number");
+}
+
+TEST(ObjImport, AcceptsTheNumberAndIndexFormsOfRealFiles) {
+    // CRLF, tabs, a comment after the numbers, w, an r g b colour, signs, ".5", "5.",
+    // an exponent, an underflow to 0, texture and normal references, relative indices,
+    // an index to a vertex further down, and a group with two names.
+    const std::string path = write_temp("forms.obj",
+                                        "# exported\r\n"
+                                        "v\t+0.5 -0 0 # first\r\n"
+                                        "v 1.5e0 .5 0 1.0\r\n"
+                                        "v 5. 1 0 0.2 0.4 0.6\r\n"
+                                        "v 1E-3 1e-400 2\r\n"
+                                        "vt 0 0\r\nvt 1 0\r\nvt 1 1\r\nvn 0 0 1\r\n"
+                                        "g left side\r\n"
+                                        "f 1/1/1 2/2/1 3/3/1\r\n"
+                                        "f -3//-1 -2//1 -1//1\r\n"
+                                        "o after\r\n"
+                                        "f 1/1 3/3 6/2\r\n"
+                                        "v 0 -1 0\r\n"
+                                        "v 1 -1 0\r\n");
+    const Scene s = import_obj(path);
+    ASSERT_EQ(s.surfaces.size(), 3u);
+    EXPECT_EQ(s.surfaces[0].name, "left side/default/0");
+    EXPECT_EQ(s.surfaces[1].name, "left side/default/1");
+    EXPECT_EQ(s.surfaces[2].name, "after/default/0");
+    const std::vector<Vec3>& a = s.surfaces[0].vertices;
+    ASSERT_EQ(a.size(), 3u);
+    EXPECT_NEAR(a[0].x, 0.5, kObjPrecision);
+    EXPECT_EQ(a[0].y, 0.0);
+    EXPECT_NEAR(a[1].x, 1.5, kObjPrecision);
+    EXPECT_NEAR(a[1].y, 0.5, kObjPrecision);
+    EXPECT_NEAR(a[2].x, 5.0, kObjPrecision);
+    const std::vector<Vec3>& b = s.surfaces[1].vertices;
+    ASSERT_EQ(b.size(), 3u);
+    EXPECT_NEAR(b[0].x, 1.5, kObjPrecision) << "relative index -3 is vertex 2";
+    EXPECT_NEAR(b[2].x, 1e-3, kObjPrecision);
+    EXPECT_EQ(b[2].y, 0.0) << "1e-400 underflows to 0";
+    EXPECT_NEAR(b[2].z, 2.0, kObjPrecision);
+    const std::vector<Vec3>& c = s.surfaces[2].vertices;
+    ASSERT_EQ(c.size(), 3u);
+    EXPECT_EQ(c[2], Vec3(1, -1, 0)) << "vertex 6 is defined below the face";
+}
+
+// The models in FEMRAD_OBJ_MODELS (default /work/shared/data/obj): real exports, read as
+// they are. Two of them are refused, as before, by scene validation, not by the reader.
+TEST(ObjImport, RealModelsReadAsBefore) {
+    const char* env = std::getenv("FEMRAD_OBJ_MODELS");
+    const fs::path dir = env && *env ? fs::path(env) : fs::path("/work/shared/data/obj");
+    if (!fs::exists(dir / "CornellBox-Sphere.obj"))
+        GTEST_SKIP() << "no OBJ models in " << dir;
+
+    const Scene sphere = import_obj((dir / "CornellBox-Sphere.obj").string());
+    EXPECT_EQ(sphere.surfaces.size(), 1284u) << "1,280 triangles and 4 quads";
+
+    const std::string original = (dir / "CornellBox-Original.obj").string();
+    expect_rejected(original, "/surfaces/4/vertices/1",
+                    original + ":62: face 0 of object \"leftWall\": vertex 1 lies ");
+    expect_rejected(original, "/surfaces/4/vertices/1", "off the polygon's plane");
+
+    const std::string box = (dir / "cornell_box.obj").string();
+    expect_rejected(box, "/surfaces/0/reflectance/0",
+                    box +
+                        ":27: face 0 of object \"floor\" with material \"white\" "
+                        "(MTL Kd): 1 is not in [0, 1)");
 }
 
 TEST(ObjImport, MaterialOutOfRangeNamesFaceAndMaterial) {

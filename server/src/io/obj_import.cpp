@@ -4,11 +4,16 @@
 
 #include <cctype>
 #include <cerrno>
+#include <charconv>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <memory>
 #include <sstream>
+#include <string_view>
+#include <system_error>
+#include <utility>
 
 #include <tiny_obj_loader.h>
 
@@ -23,24 +28,351 @@ namespace {
 // mid grey, so an untextured model still shows interreflection.
 constexpr double kDefaultReflectance = 0.5;
 
-// 1-based line numbers of the face statements tinyobjloader keeps ("f" with at least 3
-// vertex references), in file order, which is the order of its shapes' faces.
-std::vector<std::size_t> face_lines(const std::string& text) {
-    std::vector<std::size_t> lines;
-    std::istringstream in(text);
-    std::string line;
-    for (std::size_t number = 1; std::getline(in, line); ++number) {
-        std::istringstream words(line);
-        std::string word;
-        if (!(words >> word) || word != "f")
-            continue;
-        int count = 0;
-        while (words >> word)
-            ++count;
-        if (count >= 3)
-            lines.push_back(number);
+// ---- The pre-pass -------------------------------------------------------------------
+// tinyobjloader reads numbers leniently: a coordinate it cannot parse ("nan", "inf",
+// "abc") or that is missing becomes 0, a number is read up to its first stray character,
+// and indices go through atoi, so one past the range of int wraps (2^32 + 2 is vertex 2,
+// 2^63 is -1, the last vertex). Before it sees the text, every vertex and face statement
+// is checked here, exactly as tinyobjloader will split it into lines, statements and
+// words, so the numbers it then reads are the numbers written.
+
+bool is_blank(char c) {
+    return c == ' ' || c == '\t';
+}
+bool is_digit(char c) {
+    return c >= '0' && c <= '9';
+}
+
+// Calls f(number, line) for every line as tinyobjloader 2.0rc10 reads them: "\n", "\r\n"
+// and a lone "\r" each end a line, and a line stops at a NUL (it parses C strings).
+template <class F>
+void for_each_line(std::string_view text, F&& f) {
+    std::size_t number = 0;
+    std::size_t start = 0;
+    while (start < text.size()) {
+        std::size_t end = text.find_first_of("\r\n", start);
+        if (end == std::string_view::npos)
+            end = text.size();
+        const std::string_view line = text.substr(start, end - start);
+        f(++number, line.substr(0, line.find('\0')));
+        start = end;
+        if (start < text.size())
+            start +=
+                text[start] == '\r' && start + 1 < text.size() && text[start + 1] == '\n'
+                    ? 2
+                    : 1;
     }
-    return lines;
+}
+
+// The words of s, split at runs of spaces and tabs (tinyobjloader's separators), into
+// *out.
+void split_words(std::string_view s, std::vector<std::string_view>* out) {
+    out->clear();
+    std::size_t i = 0;
+    for (;;) {
+        while (i < s.size() && is_blank(s[i]))
+            ++i;
+        if (i == s.size())
+            return;
+        const std::size_t begin = i;
+        while (i < s.size() && !is_blank(s[i]))
+            ++i;
+        out->push_back(s.substr(begin, i - begin));
+    }
+}
+
+// The keyword of a statement that matters here ('v', 'f', 'o' or 'g'; 0 for any other
+// line) and in *rest what follows the keyword and its blank. tinyobjloader needs a space
+// or tab after the keyword; a bare "v" or "f" is taken here too, so that a vertex
+// without coordinates is refused rather than skipped.
+char statement(std::string_view line, std::string_view* rest) {
+    std::size_t i = 0;
+    while (i < line.size() && is_blank(line[i]))
+        ++i;
+    if (i == line.size())
+        return 0;
+    const char keyword = line[i];
+    if (keyword != 'v' && keyword != 'f' && keyword != 'o' && keyword != 'g')
+        return 0;
+    if (i + 1 < line.size() && is_blank(line[i + 1])) {
+        *rest = line.substr(i + 2);
+        return keyword;
+    }
+    if (i + 1 == line.size() && (keyword == 'v' || keyword == 'f')) {
+        *rest = {};
+        return keyword;
+    }
+    return 0;
+}
+
+// A word as it goes into a message: quoted, cut after 40 bytes, and with every byte
+// outside printable ASCII written as \xNN, so that the message stays valid UTF-8.
+std::string quoted(std::string_view word) {
+    constexpr std::size_t kShown = 40;
+    std::string s = "\"";
+    for (const char c : word.substr(0, kShown)) {
+        const auto byte = static_cast<unsigned char>(c);
+        if (byte >= 0x20 && byte < 0x7f) {
+            s += c;
+        } else {
+            char hex[5];
+            std::snprintf(hex, sizeof hex, "\\x%02x", byte);
+            s += hex;
+        }
+    }
+    if (word.size() > kShown)
+        s += "...";
+    return s + "\"";
+}
+
+enum class Number { ok, not_finite, not_a_number, out_of_range };
+
+// Whether a whole word is a decimal number of the form tinyobjloader reads —
+// [sign] digits [. [digits]] or [sign] . digits, then optionally e [sign] digits — and
+// within the range of a double. A number too small for a double is fine: it reads as 0
+// or a subnormal, as it would anywhere.
+Number check_number(std::string_view w) {
+    std::size_t i = 0;
+    if (i < w.size() && (w[i] == '+' || w[i] == '-'))
+        ++i;
+    const std::size_t int_begin = i;
+    while (i < w.size() && is_digit(w[i]))
+        ++i;
+    const std::size_t int_end = i;
+    std::size_t frac_begin = i;
+    std::size_t frac_end = i;
+    if (i < w.size() && w[i] == '.') {
+        frac_begin = ++i;
+        while (i < w.size() && is_digit(w[i]))
+            ++i;
+        frac_end = i;
+    }
+    bool ok = int_end > int_begin || frac_end > frac_begin;
+    constexpr long long kExponentCap = 1'000'000'000'000LL;
+    long long exponent = 0;  // saturates at kExponentCap
+    if (ok && i < w.size() && (w[i] == 'e' || w[i] == 'E')) {
+        ++i;
+        bool negative = false;
+        if (i < w.size() && (w[i] == '+' || w[i] == '-'))
+            negative = w[i++] == '-';
+        const std::size_t exp_begin = i;
+        for (; i < w.size() && is_digit(w[i]); ++i)
+            if (exponent < kExponentCap)
+                exponent = 10 * exponent + (w[i] - '0');
+        ok = i > exp_begin;
+        if (negative)
+            exponent = -exponent;
+    }
+    if (!ok || i != w.size()) {
+        std::string body(w.substr(int_begin, 3));
+        for (char& c : body)
+            c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+        return body == "nan" || body == "inf" ? Number::not_finite : Number::not_a_number;
+    }
+    // from_chars takes no '+'.
+    const std::string_view digits = w[0] == '+' ? w.substr(1) : w;
+    double value = 0;
+    const auto [end, ec] =
+        std::from_chars(digits.data(), digits.data() + digits.size(), value);
+    if (ec == std::errc::result_out_of_range) {
+        // Overflow and underflow look alike here; the decimal magnitude of the first
+        // significant digit tells them apart (the value is >= 1 iff it is positive).
+        long long magnitude = 0;
+        std::size_t k = int_begin;
+        while (k < int_end && w[k] == '0')
+            ++k;
+        if (k < int_end) {
+            magnitude = static_cast<long long>(int_end - k);
+        } else {
+            k = frac_begin;
+            while (k < frac_end && w[k] == '0')
+                ++k;
+            magnitude = -static_cast<long long>(k - frac_begin);
+        }
+        return magnitude + exponent > 0 ? Number::out_of_range : Number::ok;
+    }
+    if (ec != std::errc() || end != digits.data() + digits.size())
+        return Number::not_a_number;
+    return Number::ok;
+}
+
+// A vertex statement (the words after "v"): x y z, optionally followed by w, or by an
+// r g b colour (tinyobjloader's extension); every value a finite number. Returns what is
+// wrong, or "".
+std::string check_vertex(const std::vector<std::string_view>& words) {
+    const std::size_t n = words.size();
+    for (std::size_t i = 0; i < n; ++i) {
+        const Number number = check_number(words[i]);
+        if (number == Number::ok)
+            continue;
+        std::string what;
+        if (i < 3)
+            what = std::string("coordinate ") + "xyz"[i];
+        else if (n == 4)
+            what = "w";
+        else if (n == 6)
+            what = std::string("colour ") + "rgb"[i - 3];
+        else
+            what = "number " + std::to_string(i + 1);
+        what += " " + quoted(words[i]);
+        switch (number) {
+            case Number::not_finite:
+                return what + " is not a finite number";
+            case Number::out_of_range:
+                return what + " is out of the range of a double";
+            default:
+                return what + " is not a number";
+        }
+    }
+    if (n != 3 && n != 4 && n != 6)
+        return "it has " + std::to_string(n) + (n == 1 ? " number" : " numbers") +
+               "; a vertex is x y z, optionally followed by w or by an r g b colour";
+    return "";
+}
+
+// An integer written as [sign] digits, in full. Its magnitude saturates at kIndexCap,
+// which is above any index a file can use.
+struct Integer {
+    bool negative = false;
+    std::uint64_t magnitude = 0;
+};
+constexpr std::uint64_t kIndexCap = std::uint64_t{1} << 62;
+
+bool parse_integer(std::string_view w, Integer* out) {
+    std::size_t i = 0;
+    out->negative = false;
+    out->magnitude = 0;
+    if (i < w.size() && (w[i] == '+' || w[i] == '-'))
+        out->negative = w[i++] == '-';
+    if (i == w.size())
+        return false;
+    for (; i < w.size(); ++i) {
+        if (!is_digit(w[i]))
+            return false;
+        if (out->magnitude < kIndexCap)
+            out->magnitude = 10 * out->magnitude + static_cast<std::uint64_t>(w[i] - '0');
+    }
+    return true;
+}
+
+// A face statement's vertex references (the words after "f"): v, v/vt, v//vn or
+// v/vt/vn, each an integer. A vertex index is 1 to the file's vertex count
+// (tinyobjloader resolves an index to a vertex further down the file), or -1 back to
+// minus the number of vertices above the face. Texture coordinate and normal indices
+// are not used; they must still be integers that tinyobjloader reads as written
+// (non-zero, within int). Returns what is wrong, or "".
+std::string check_face(const std::vector<std::string_view>& words,
+                       std::size_t vertices_above, std::size_t vertex_total) {
+    constexpr std::uint64_t kIntMax = 2147483647;
+    for (const std::string_view word : words) {
+        const std::size_t slash = word.find('/');
+        const std::string_view v = word.substr(0, slash);
+        std::string_view vt, vn;
+        bool shape_ok = true;
+        if (slash != std::string_view::npos) {
+            const std::string_view rest = word.substr(slash + 1);
+            const std::size_t second = rest.find('/');
+            vt = rest.substr(0, second);
+            if (second != std::string_view::npos)
+                vn = rest.substr(second + 1);
+            shape_ok = second == std::string_view::npos ? !vt.empty() : !vn.empty();
+        }
+        Integer index, uv, normal;
+        if (!shape_ok || !parse_integer(v, &index) ||
+            (!vt.empty() && !parse_integer(vt, &uv)) ||
+            (!vn.empty() && !parse_integer(vn, &normal)))
+            return quoted(word) +
+                   " is not a vertex reference (v, v/vt, v//vn or v/vt/vn with integer "
+                   "indices)";
+        const std::string written(v);
+        if (index.magnitude == 0)
+            return "vertex index " + written +
+                   " is not valid: indices count from 1, or back from -1";
+        if (!index.negative && index.magnitude > vertex_total)
+            return "vertex index " + written + " is not in [1, " +
+                   std::to_string(vertex_total) + "]";
+        if (index.negative && index.magnitude > vertices_above)
+            return "relative vertex index " + written +
+                   (vertices_above == 0
+                        ? " has no vertex above this line to refer to"
+                        : " is not in [-" + std::to_string(vertices_above) +
+                              ", -1], the vertices above this line");
+        if (!vt.empty() && (uv.magnitude == 0 || uv.magnitude > kIntMax))
+            return quoted(word) + ": texture coordinate index " + std::string(vt) +
+                   " is not valid";
+        if (!vn.empty() && (normal.magnitude == 0 || normal.magnitude > kIntMax))
+            return quoted(word) + ": normal index " + std::string(vn) + " is not valid";
+    }
+    return "";
+}
+
+// What the pre-pass returns: the 1-based line numbers of the faces tinyobjloader keeps
+// (an "f" with at least 3 vertex references) in file order, which is the order of its
+// shapes' faces, and the number of vertices.
+struct PrePass {
+    std::vector<std::size_t> face_lines;
+    std::size_t vertex_count = 0;
+};
+
+// Checks every vertex and face statement of the text (see above). Errors name the file,
+// the line and the object: the "o"/"g" name as tinyobjloader gives it, or "default".
+PrePass check_statements(const std::string& path, std::string_view text) {
+    PrePass result;
+    std::string_view rest;
+    for_each_line(text, [&](std::size_t, std::string_view line) {
+        if (statement(line, &rest) == 'v')
+            ++result.vertex_count;
+    });
+
+    std::vector<std::string_view> words;
+    std::string object;            // the current shape's name
+    std::size_t vertices = 0;      // vertex statements so far
+    std::size_t object_faces = 0;  // kept faces so far in the current shape
+    for_each_line(text, [&](std::size_t number, std::string_view line) {
+        const char keyword = statement(line, &rest);
+        if (keyword == 0)
+            return;
+        if (keyword == 'o') {  // the rest of the line, verbatim
+            object = std::string(rest);
+            object_faces = 0;
+            return;
+        }
+        if (keyword == 'g') {  // the names, joined by a space
+            split_words(rest, &words);
+            object.clear();
+            for (const std::string_view w : words)
+                object += (object.empty() ? "" : " ") + std::string(w);
+            object_faces = 0;
+            return;
+        }
+        // Where a problem lies, for the message: only built for one.
+        const auto refuse = [&](const std::string& what, const std::string& reason) {
+            throw InputError(
+                "scene", "",
+                path + ":" + std::to_string(number) + ": " + what + " object \"" +
+                    (object.empty() ? std::string("default") : object) + "\": " + reason);
+        };
+        if (keyword == 'v') {
+            ++vertices;
+            // A "#" starts a comment: tinyobjloader reads no number from it.
+            split_words(rest.substr(0, rest.find('#')), &words);
+            if (std::string reason = check_vertex(words); !reason.empty())
+                refuse("vertex " + std::to_string(vertices) + " in", reason);
+            return;
+        }
+        split_words(rest, &words);  // 'f'
+        const bool kept = words.size() >= 3;
+        if (std::string reason = check_face(words, vertices, result.vertex_count);
+            !reason.empty())
+            refuse(kept ? "face " + std::to_string(object_faces) + " of"
+                        : "face with fewer than 3 vertices in",
+                   reason);
+        if (kept) {
+            result.face_lines.push_back(number);
+            ++object_faces;
+        }
+    });
+    return result;
 }
 
 // Where surface i came from, for error messages.
@@ -80,6 +412,8 @@ Scene import_obj(const std::string& path, std::vector<SceneWarning>* warnings) {
     if (mtl_dir.empty())
         mtl_dir = ".";
 
+    PrePass checked = check_statements(path, text);
+
     tinyobj::attrib_t attrib;
     std::vector<tinyobj::shape_t> shapes;
     std::vector<tinyobj::material_t> materials;
@@ -98,13 +432,14 @@ Scene import_obj(const std::string& path, std::vector<SceneWarning>* warnings) {
     add_warnings(path, warn, warnings);
 
     // Line numbers are only trusted when every face statement is accounted for.
-    std::vector<std::size_t> lines = face_lines(text);
+    std::vector<std::size_t> lines = std::move(checked.face_lines);
     std::size_t face_count = 0;
     for (const tinyobj::shape_t& shape : shapes)
         face_count += shape.mesh.num_face_vertices.size();
     if (lines.size() != face_count)
         lines.clear();
     const std::size_t vertex_count = attrib.vertices.size() / 3;
+    FEMRAD_CHECK_EQ(vertex_count, checked.vertex_count);
     Scene scene;
     scene.name = std::filesystem::path(path).stem().string();
     std::vector<FaceOrigin> origins;
