@@ -14,6 +14,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <sstream>
 
 namespace femrad {
 namespace {
@@ -33,14 +34,89 @@ void check_job(const JobSpec& job) {
         throw InputError("job", "/precision",
                          std::to_string(job.precision) + " is not in [1, 20]");
     const FormFactorOptions& ff = job.form_factors;
-    if (ff.kernel == FormFactorKernel::kHemicube)
-        (void)hemicube_cells(ff.resolution, ff.cells);  // throws for a bad resolution
+    if (ff.kernel == FormFactorKernel::kHemicube) {
+        // Throws for a bad resolution.
+        const auto cells = hemicube_cells(ff.resolution, ff.cells);
+        // A row of K sums to at most the table's total T (a point that sees surfaces in
+        // every direction), so the reflected power ρ·T of a closed scene exceeds what
+        // arrives once ρ·T ≥ 1: (A − K)B = E then has no non-negative solution and a
+        // solver returns negative radiosity. Exact cells have T = 1 to rounding; the
+        // paper's midpoint cells have T ≈ 1 + 0.542/N² (hemicube.hpp).
+        double rho_max = 0.0;
+        for (const Surface& s : job.scene.surfaces)
+            for (double r : s.reflectance)
+                rho_max = std::max(rho_max, r);
+        if (rho_max * cells->total() >= 1.0) {
+            std::ostringstream os;
+            os.precision(8);
+            os << "the "
+               << (ff.cells == CellFormFactors::kMidpoint ? "midpoint" : "exact")
+               << " cell form factors at N = " << ff.resolution << " sum to "
+               << cells->total() << ", so a surface of reflectance " << rho_max
+               << " reflects more than it receives (" << rho_max * cells->total()
+               << " ≥ 1) and the system has no physical solution; use \"exact\" cells or "
+                  "a "
+                  "larger resolution";
+            throw InputError("job", "/hemicube/cells", os.str());
+        }
+    }
     if (ff.threads < 0)
         throw InputError("job", "/threads", "must be ≥ 0");
     if (!(job.solver.tolerance > 0.0 && job.solver.tolerance < 1.0))
         throw InputError("job", "/solver/tolerance", "must be in (0, 1)");
     if (job.solver.max_iterations < 1)
         throw InputError("job", "/solver/max_iterations", "must be ≥ 1");
+}
+
+// E ≥ 0 and ρ ≥ 0 make the exact radiosity non-negative everywhere. Nodal values below
+// zero mean that the discretisation overshoots where the radiosity changes faster than
+// the mesh resolves (a shadow edge the mesh does not follow): the Lagrange basis of
+// degree ≥ 2 is not positive, and a Galerkin projection oscillates at a step for any
+// degree. Collocation at degree ≤ 1 takes point values through K ≥ 0, so there a
+// negative value means the system was not a physical one. Either way the user is told
+// where.
+std::string negative_radiosity_warning(const JobSpec& job, const Result& result) {
+    double largest = 0.0;
+    for (const NodeResult& node : result.nodes)
+        for (double b : node.radiosity)
+            largest = std::max(largest, std::abs(b));
+    std::size_t count = 0;
+    double lowest = 0.0;
+    int where = -1;
+    for (const NodeResult& node : result.nodes)
+        for (double b : node.radiosity)
+            if (b < -1e-12 * largest) {
+                ++count;
+                if (b < lowest) {
+                    lowest = b;
+                    where = node.surface;
+                }
+                break;
+            }
+    if (count == 0)
+        return {};
+    std::ostringstream os;
+    os.precision(4);
+    const std::string& name = job.scene.surfaces[static_cast<std::size_t>(where)].name;
+    const bool galerkin = job.method == Method::kGalerkin;
+    const bool overshoot = galerkin || job.degree >= 2;
+    os << (galerkin    ? "/method"
+           : overshoot ? "/basis/degree"
+                       : "/solver")
+       << ": " << count << " of " << result.nodes.size()
+       << " nodes have negative radiosity (lowest " << lowest << ", on surface " << where
+       << (name.empty() ? "" : " '" + name + "'") << ", /surfaces/" << where << ")";
+    if (overshoot)
+        os << ": "
+           << (galerkin ? "the Galerkin projection"
+                        : "the degree-" + std::to_string(job.degree) + " interpolation")
+           << " overshoots where the radiosity changes faster than the mesh "
+              "resolves (shadow boundaries); refine there or use a discontinuity mesh"
+           << (galerkin ? "" : " or a lower degree");
+    else
+        os << ": with E ≥ 0 and ρ ≥ 0 this cannot be right; the system is not a physical "
+              "one (see the solver report)";
+    return os.str();
 }
 
 }  // namespace
@@ -305,6 +381,8 @@ Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& canc
     for (size_t i = 0; i < n; ++i)
         result.nodes[i] = {
             mesh.nodes[i].position, mesh.nodes[i].surface, {B[0][i], B[1][i], B[2][i]}};
+    if (std::string w = negative_radiosity_warning(job, result); !w.empty())
+        result.warnings.push_back(std::move(w));
 
     // Power balance: emitted = absorbed + escaped.
     //   emitted  = Σ_s E_s A_s (exact);

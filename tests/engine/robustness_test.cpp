@@ -1,11 +1,13 @@
 // Jobs at the extremes of what the validator accepts: each is either solved right or
 // refused with the pointer of the field at fault, never solved wrongly in silence.
 #include <femrad/error.hpp>
+#include <femrad/hemicube.hpp>
 #include <femrad/job.hpp>
 #include <femrad/mesher.hpp>
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -70,6 +72,101 @@ TEST(Robustness, TinyEdgesAreRefusedAtTheirPointer) {
             EXPECT_GT(e.k_bytes, 0) << h;
             EXPECT_EQ(refusal([&] { run(job); }), "/mesh/max_edge") << h;
             EXPECT_EQ(refusal([&] { mesh_for(job); }), "/mesh/max_edge") << h;
+        }
+}
+
+Scene furnace(double rho) {
+    Scene s = builtin_scene("furnace");
+    for (Surface& surface : s.surfaces) {
+        surface.emission = {1.0, 1.0, 1.0};
+        surface.reflectance = {rho, rho, rho};
+    }
+    return s;
+}
+
+// The midpoint cells sum to T > 1: where ρ·T ≥ 1 the closed box has no physical
+// solution (B = −39.5 for an exact 100 at ρ = 0.99, N = 4), and the job is refused at
+// /hemicube/cells; below, the solution is positive. Exact cells always solve.
+TEST(Robustness, MidpointCellsNearRhoOneAreRefusedOrPositive) {
+    for (int N : {2, 4, 6, 8, 16, 64})
+        for (double rho : {0.5, 0.9, 0.97, 0.99, 0.999}) {
+            const double T = hemicube_cells(N, CellFormFactors::kMidpoint)->total();
+            JobSpec job;
+            job.scene = furnace(rho);
+            job.max_edge = 0.75;
+            job.form_factors.resolution = N;
+            job.form_factors.cells = CellFormFactors::kMidpoint;
+            job.solver.tolerance = 1e-10;
+            job.solver.max_iterations = 200000;
+            if (rho * T >= 1.0) {
+                EXPECT_EQ(refusal([&] { run(job); }), "/hemicube/cells")
+                    << "N=" << N << " rho=" << rho;
+                EXPECT_EQ(refusal([&] { estimate(job, 1000); }), "/hemicube/cells");
+                job.form_factors.cells = CellFormFactors::kExact;
+            }
+            const Result r = run(job);
+            double lowest = 1e300;
+            for (const NodeResult& n : r.nodes)
+                lowest = std::min(lowest, n.radiosity[0]);
+            EXPECT_GT(lowest, 0.0) << "N=" << N << " rho=" << rho;
+            if (job.form_factors.cells == CellFormFactors::kExact) {
+                EXPECT_NEAR(lowest, 1.0 / (1.0 - rho), 1e-6 / (1.0 - rho))
+                    << "N=" << N << " rho=" << rho;
+            }
+        }
+}
+
+// A lamp 2 cm over a floor casts a step the mesh does not follow: Galerkin (any degree)
+// and collocation of degree ≥ 2 may then give negative nodal radiosity, and the result
+// says so with the surface's pointer; collocation at degree 1 stays non-negative.
+TEST(Robustness, NegativeRadiosityIsWarnedAbout) {
+    Scene s;
+    Surface floor, lamp;
+    floor.name = "floor";
+    floor.vertices = {Vec3(-1.5, 0, -1.5), Vec3(-1.5, 0, 1.5), Vec3(1.5, 0, 1.5),
+                      Vec3(1.5, 0, -1.5)};
+    floor.reflectance = {0.5, 0.5, 0.5};
+    lamp.name = "lamp";
+    lamp.vertices = {Vec3(-0.5, 0.02, -0.5), Vec3(0.5, 0.02, -0.5), Vec3(0.5, 0.02, 0.5),
+                     Vec3(-0.5, 0.02, 0.5)};
+    lamp.emission = {1.0, 1.0, 1.0};
+    s.surfaces = {floor, lamp};
+    for (Method method : {Method::kCollocation, Method::kGalerkin})
+        for (int p = 1; p <= 3; ++p) {
+            JobSpec job;
+            job.scene = s;
+            job.max_edge = 0.7;
+            job.degree = p;
+            job.method = method;
+            job.form_factors.resolution = 64;
+            const Result r = run(job);
+            double lowest = 0.0;
+            for (const NodeResult& n : r.nodes)
+                lowest = std::min(lowest, n.radiosity[0]);
+            std::string warning;
+            for (const std::string& w : r.warnings)
+                if (w.find("negative radiosity") != std::string::npos)
+                    warning = w;
+            const std::string what =
+                std::string(method == Method::kGalerkin ? "galerkin" : "collocation") +
+                " p=" + std::to_string(p);
+            if (lowest < 0.0) {
+                EXPECT_NE(warning.find("/surfaces/0"), std::string::npos) << what;
+                EXPECT_EQ(
+                    warning.rfind(
+                        method == Method::kGalerkin ? "/method" : "/basis/degree", 0),
+                    0u)
+                    << what << ": " << warning;
+            } else {
+                EXPECT_TRUE(warning.empty()) << what << ": " << warning;
+            }
+            if (method == Method::kCollocation && p == 1) {
+                EXPECT_GE(lowest, 0.0) << what;
+            }
+            if (method == Method::kGalerkin) {
+                EXPECT_LT(lowest, 0.0)
+                    << what << ": the scene no longer tests the warning";
+            }
         }
 }
 
