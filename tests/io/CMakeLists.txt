@@ -7,7 +7,8 @@ add_executable(io_tests
 target_link_libraries(io_tests PRIVATE femrad::io GTest::gtest_main femrad_warnings)
 target_compile_definitions(io_tests PRIVATE
   FEMRAD_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data"
-  FEMRAD_SCHEMA_DIR="${PROJECT_SOURCE_DIR}/schema")
+  FEMRAD_SCHEMA_DIR="${PROJECT_SOURCE_DIR}/schema"
+  FEMRAD_OBJ_MODELS_DIR="${PROJECT_SOURCE_DIR}/../shared/data/obj")
 gtest_discover_tests(io_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 60)
 
 # The scene schema against its examples (skips when python3-jsonschema is missing).

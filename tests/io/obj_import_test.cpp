@@ -384,11 +384,12 @@ TEST(ObjImport, AcceptsTheNumberAndIndexFormsOfRealFiles) {
     EXPECT_EQ(c[2], Vec3(1, -1, 0)) << "vertex 6 is defined below the face";
 }
 
-// The models in FEMRAD_OBJ_MODELS (default /work/shared/data/obj): real exports, read as
+// The models in FEMRAD_OBJ_MODELS (default: the shared data folder beside the checkout,
+// FEMRAD_OBJ_MODELS_DIR): real exports, read as
 // they are. Two of them are refused, as before, by scene validation, not by the reader.
 TEST(ObjImport, RealModelsReadAsBefore) {
     const char* env = std::getenv("FEMRAD_OBJ_MODELS");
-    const fs::path dir = env && *env ? fs::path(env) : fs::path("/work/shared/data/obj");
+    const fs::path dir = env && *env ? fs::path(env) : fs::path(FEMRAD_OBJ_MODELS_DIR);
     if (!fs::exists(dir / "CornellBox-Sphere.obj"))
         GTEST_SKIP() << "no OBJ models in " << dir;
 
