@@ -14,6 +14,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
+#include <mutex>
 #include <sstream>
 
 namespace femrad {
@@ -246,15 +248,23 @@ void measure(const JobSpec& job, Result& result, ReferenceSource& references,
                     ++m_solve;
             }
             void hemicubes(std::size_t done, std::size_t total) override {
+                // The reference's rows run on several threads, whose reports may arrive
+                // out of order: only a count above the last one is passed on.
                 const auto k = static_cast<std::size_t>(std::max(m_solve, 0));
-                m_outer.hemicubes(k * total + done,
-                                  static_cast<std::size_t>(m_solves) * total);
+                const std::size_t value = k * total + done;
+                std::lock_guard lock(m_mutex);
+                if (value <= m_last && m_last != 0)
+                    return;
+                m_last = value;
+                m_outer.hemicubes(value, static_cast<std::size_t>(m_solves) * total);
             }
 
           private:
             ProgressSink& m_outer;
             int m_solves;
             int m_solve = -1;  // solves run one after another
+            std::mutex m_mutex;
+            std::size_t m_last = 0;
         };
         ReferenceProgress reference_progress(progress, m.recipe.solves);
         const std::shared_ptr<const Reference> ref = references.get(
@@ -295,8 +305,108 @@ Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& canc
     return solve(job, progress, cancel, references);
 }
 
+namespace {
+
+Result solve_centred(const JobSpec& job, ProgressSink& progress,
+                     const CancelToken& cancel, ReferenceSource& references);
+
+// The centre of the scene's bounding box: solve() works in coordinates relative to it.
+Vec3 scene_centre(const Scene& scene) {
+    Vec3 lo(std::numeric_limits<double>::infinity()), hi(-lo);
+    for (const Surface& s : scene.surfaces)
+        for (const Vec3& v : s.vertices) {
+            lo = glm::min(lo, v);
+            hi = glm::max(hi, v);
+        }
+    if (!(lo.x <= hi.x && lo.y <= hi.y && lo.z <= hi.z))
+        return Vec3(0.0);
+    return 0.5 * lo + 0.5 * hi;
+}
+
+void translate(Scene& scene, const Vec3& d) {
+    for (Surface& s : scene.surfaces)
+        for (Vec3& v : s.vertices)
+            v += d;
+    if (scene.camera) {
+        scene.camera->position += d;
+        scene.camera->look_at += d;
+    }
+}
+
+void translate(Mesh& mesh, const Vec3& d) {
+    for (Element& e : mesh.elements)
+        for (Vec3& v : e.vertices)
+            v += d;
+    for (Node& n : mesh.nodes)
+        n.position += d;
+    if (mesh.discontinuity) {
+        auto info = std::make_shared<DiscontinuityInfo>(*mesh.discontinuity);
+        for (DiscontinuitySegment& s : info->segments) {
+            s.a += d;
+            s.b += d;
+        }
+        for (auto& dropped : info->dropped)
+            for (Vec3& v : dropped.vertices)
+                v += d;
+        mesh.discontinuity = std::move(info);
+    }
+}
+
+void translate(std::vector<NodeResult>& nodes, const Vec3& d) {
+    for (NodeResult& n : nodes)
+        n.position += d;
+}
+
+// The references of a scene that solve() moved by `shift`: asked of `outer` for the
+// scene as the user gave it (so caches keep their keys), and moved by the same shift.
+class ShiftedReferences : public ReferenceSource {
+  public:
+    ShiftedReferences(ReferenceSource& outer, const Scene& world, const Vec3& shift)
+        : m_outer(outer), m_world(world), m_shift(shift) {}
+    std::shared_ptr<const Reference> get(const Scene&, const ReferenceRecipe& recipe,
+                                         ProgressSink& progress,
+                                         const CancelToken& cancel,
+                                         std::string& origin) override {
+        auto ref = std::make_shared<Reference>(
+            *m_outer.get(m_world, recipe, progress, cancel, origin));
+        translate(ref->mesh, m_shift);
+        translate(ref->mean, m_shift);
+        return ref;
+    }
+
+  private:
+    ReferenceSource& m_outer;
+    const Scene& m_world;
+    Vec3 m_shift;
+};
+
+}  // namespace
+
+// Position must not change the answer: a scene far from the origin (fig1 moved by 1e8)
+// keeps only ~1e-8 of its size in each coordinate, and every relative tolerance of the
+// hemicube, the meshers and point location is far below that. So the job is solved in
+// coordinates relative to the centre of the scene's bounding box, where the precision is
+// that of the scene's own size, and the mesh and nodes are moved back at the end. The
+// subtraction is exact for coordinates within a factor of 2 of the centre (Sterbenz),
+// so the scene's geometry changes by nothing beyond the rounding of its input.
 Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel,
              ReferenceSource& references) {
+    const Vec3 centre = scene_centre(job.scene);
+    if (centre == Vec3(0.0))
+        return solve_centred(job, progress, cancel, references);
+    JobSpec local = job;
+    translate(local.scene, -centre);
+    ShiftedReferences shifted(references, job.scene, -centre);
+    Result result = solve_centred(local, progress, cancel, shifted);
+    translate(result.mesh, centre);
+    translate(result.nodes, centre);
+    return result;
+}
+
+namespace {
+
+Result solve_centred(const JobSpec& job, ProgressSink& progress,
+                     const CancelToken& cancel, ReferenceSource& references) {
     const Clock::time_point t_start = Clock::now();
     check_job(job);
     Result result;
@@ -433,5 +543,7 @@ Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& canc
     progress.phase(Phase::kDone);
     return result;
 }
+
+}  // namespace
 
 }  // namespace femrad

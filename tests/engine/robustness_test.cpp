@@ -9,7 +9,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <glm/geometric.hpp>
+#include <iostream>
 #include <limits>
+#include <random>
 
 namespace femrad {
 namespace {
@@ -168,6 +171,57 @@ TEST(Robustness, NegativeRadiosityIsWarnedAbout) {
                     << what << ": the scene no longer tests the warning";
             }
         }
+}
+
+}  // namespace
+}  // namespace femrad
+
+namespace femrad {
+namespace {
+
+Scene translated(Scene s, const Vec3& d) {
+    for (Surface& surface : s.surfaces)
+        for (Vec3& v : surface.vertices)
+            v += d;
+    return s;
+}
+
+// A translation changes nothing beyond rounding: fig1 moved by up to 1e8 (where a
+// coordinate keeps 1e-8 of the room) gives the radiosity of fig1 at the origin, node by
+// node, for random directions of the move.
+TEST(Robustness, TranslationChangesNothing) {
+    JobSpec job;
+    job.scene = builtin_scene("fig1");
+    job.max_edge = 0.25;
+    job.form_factors.resolution = 32;
+    const Result base = run(job);
+    std::mt19937_64 rng(5);
+    std::normal_distribution<double> g(0.0, 1.0);
+    for (double distance : {1e3, 3e7, 1e8}) {
+        const Vec3 d = distance * glm::normalize(Vec3(g(rng), g(rng), g(rng)));
+        JobSpec moved = job;
+        moved.scene = translated(job.scene, d);
+        const Result r = run(moved);
+        ASSERT_EQ(r.nodes.size(), base.nodes.size());
+        double worst = 0.0, largest = 0.0, sum = 0.0;
+        for (size_t i = 0; i < r.nodes.size(); ++i)
+            for (int c = 0; c < 3; ++c) {
+                largest = std::max(largest, base.nodes[i].radiosity[c]);
+                const double e =
+                    std::abs(r.nodes[i].radiosity[c] - base.nodes[i].radiosity[c]);
+                worst = std::max(worst, e);
+                sum += e;
+            }
+        std::cout << "fig1 moved by " << distance << ": largest nodal change "
+                  << worst / largest << " of the largest B, mean "
+                  << sum / (3.0 * r.nodes.size()) / largest << "\n";
+        EXPECT_LT(worst, 1e-8 * largest) << "moved by " << distance;
+        EXPECT_LT(sum / (3.0 * r.nodes.size()), 1e-9 * largest)
+            << "moved by " << distance;
+        // The nodes are where they were, moved.
+        EXPECT_LT(glm::length(r.nodes[7].position - d - base.nodes[7].position),
+                  1e-7 * distance);
+    }
 }
 
 }  // namespace
