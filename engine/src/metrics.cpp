@@ -3,6 +3,7 @@
 #include <femrad/error.hpp>
 #include <femrad/formfactor.hpp>
 #include <femrad/locate.hpp>
+#include <femrad/mesher.hpp>
 #include <femrad/metrics.hpp>
 
 #include <glm/geometric.hpp>
@@ -110,12 +111,15 @@ std::vector<SurfaceSample> surface_samples(const Scene& scene,
                 hi[k] = std::max(hi[k], q[k]);
             }
         }
-        const auto nu = static_cast<std::int64_t>(std::ceil((hi[0] - lo[0]) / h));
-        const auto nv = static_cast<std::int64_t>(std::ceil((hi[1] - lo[1]) / h));
-        if (nu * nv > 200'000'000)
+        // Counted in double: a spacing of 1e-300 must be refused, not wrap to none.
+        const double nu_real = std::ceil((hi[0] - lo[0]) / h);
+        const double nv_real = std::ceil((hi[1] - lo[1]) / h);
+        if (!(nu_real * nv_real <= 200'000'000.0))
             throw InputError(
                 "job", "/error/sample_spacing",
                 "gives more than 2e8 samples on surface " + std::to_string(s));
+        const auto nu = static_cast<std::int64_t>(nu_real);
+        const auto nv = static_cast<std::int64_t>(nv_real);
         for (std::int64_t j = 0; j < nv; ++j)
             for (std::int64_t i = 0; i < nu; ++i) {
                 double a = 0.5, b = 0.5;
@@ -129,6 +133,12 @@ std::vector<SurfaceSample> surface_samples(const Scene& scene,
                     out.push_back({static_cast<int>(s), v[0] + x * u + y * w});
             }
     }
+    // An error from no samples would read as zero error: refuse instead.
+    if (out.empty())
+        throw InputError("job", "/error/sample_spacing",
+                         "a spacing of " + format_length(h) +
+                             " puts no sample on any surface (it is larger than every "
+                             "surface); use a smaller spacing or 0 for the default");
     return out;
 }
 

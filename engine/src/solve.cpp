@@ -123,7 +123,9 @@ std::string negative_radiosity_warning(const JobSpec& job, const Result& result)
 
 }  // namespace
 
-Mesh mesh_for(const JobSpec& job, std::int64_t max_elements) {
+namespace {
+// The mesh of a job in the job's own coordinates (solve() calls it on the centred scene).
+Mesh mesh_in_place(const JobSpec& job, std::int64_t max_elements) {
     if (job.mesh_type == MeshType::kDiscontinuity) {
         DiscontinuityOptions o;
         o.degree = job.degree;
@@ -139,6 +141,7 @@ Mesh mesh_for(const JobSpec& job, std::int64_t max_elements) {
     o.max_elements = max_elements;
     return uniform_mesh(job.scene, o);
 }
+}  // namespace
 
 int galerkin_precision(const JobSpec& job) {
     if (job.precision > 0)
@@ -382,6 +385,19 @@ class ShiftedReferences : public ReferenceSource {
 
 }  // namespace
 
+// The same mesh solve() builds: meshed about the scene's centre, then moved back, so
+// that it is bit for bit the mesh of a solve (a reference cache rebuilds it).
+Mesh mesh_for(const JobSpec& job, std::int64_t max_elements) {
+    const Vec3 centre = scene_centre(job.scene);
+    if (centre == Vec3(0.0))
+        return mesh_in_place(job, max_elements);
+    JobSpec local = job;
+    translate(local.scene, -centre);
+    Mesh mesh = mesh_in_place(local, max_elements);
+    translate(mesh, centre);
+    return mesh;
+}
+
 // Position must not change the answer: a scene far from the origin (fig1 moved by 1e8)
 // keeps only ~1e-8 of its size in each coordinate, and every relative tolerance of the
 // hemicube, the meshers and point location is far below that. So the job is solved in
@@ -419,7 +435,7 @@ Result solve_centred(const JobSpec& job, ProgressSink& progress,
     // Mesh.
     progress.phase(Phase::kMesh);
     Clock::time_point t = Clock::now();
-    result.mesh = mesh_for(job);
+    result.mesh = mesh_in_place(job, kMaxMeshElements);
     const Mesh& mesh = result.mesh;
     result.timings.mesh_s = seconds_since(t);
     if (cancel.cancelled())

@@ -4,6 +4,7 @@
 #include <femrad/hemicube.hpp>
 #include <femrad/job.hpp>
 #include <femrad/mesher.hpp>
+#include <femrad/metrics.hpp>
 
 #include <gtest/gtest.h>
 
@@ -222,6 +223,27 @@ TEST(Robustness, TranslationChangesNothing) {
         EXPECT_LT(glm::length(r.nodes[7].position - d - base.nodes[7].position),
                   1e-7 * distance);
     }
+}
+
+}  // namespace
+}  // namespace femrad
+
+namespace femrad {
+namespace {
+
+// EQ 10 from no samples would report zero error: a sample spacing that gives none (or
+// too many to count) is refused at /error/sample_spacing, from 1e-300 to 1e308.
+TEST(Robustness, SampleSpacingsThatGiveNoSamplesAreRefused) {
+    const Scene fig1 = builtin_scene("fig1");
+    for (double spacing : {1e-300, 1e-20, 1e10, 1e308}) {
+        SampleOptions o;
+        o.spacing = spacing;
+        EXPECT_EQ(refusal([&] { surface_samples(fig1, o); }), "/error/sample_spacing")
+            << spacing;
+    }
+    SampleOptions fine;
+    fine.spacing = 0.05;
+    EXPECT_GT(surface_samples(fig1, fine).size(), 1000u);
 }
 
 }  // namespace
