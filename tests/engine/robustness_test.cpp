@@ -248,3 +248,38 @@ TEST(Robustness, SampleSpacingsThatGiveNoSamplesAreRefused) {
 
 }  // namespace
 }  // namespace femrad
+
+namespace femrad {
+namespace {
+
+// The radiosity is linear in E: the closed furnace gives B = 2E for E from 1e-300 to
+// 1e300 (1e-170 gave 0 and 1e154 failed as ‖E‖² left the double range), and an E whose
+// radiosity cannot be a double is reported as not converged, with that reason.
+TEST(Robustness, EmissionAtTheEndsOfTheDoubleRange) {
+    for (double E : {1e-300, 1e-170, 1e-20, 1e154, 1e200, 1e300}) {
+        JobSpec job;
+        job.scene = furnace(0.5);
+        for (Surface& s : job.scene.surfaces)
+            s.emission = {E, E, E};
+        job.max_edge = 0.75;
+        job.form_factors.resolution = 16;
+        job.solver.tolerance = 1e-12;
+        const Result r = run(job);
+        EXPECT_TRUE(r.solver.converged) << "E=" << E;
+        for (const NodeResult& n : r.nodes)
+            ASSERT_NEAR(n.radiosity[1] / (2.0 * E), 1.0, 1e-9) << "E=" << E;
+    }
+    JobSpec job;
+    job.scene = furnace(0.9);
+    for (Surface& s : job.scene.surfaces)
+        s.emission = {1e308, 1e308, 1e308};
+    job.max_edge = 0.75;
+    job.form_factors.resolution = 16;
+    const Result r = run(job);
+    EXPECT_FALSE(r.solver.converged);
+    EXPECT_NE(r.solver.channels[0].reason.find("overflows"), std::string::npos)
+        << r.solver.channels[0].reason;
+}
+
+}  // namespace
+}  // namespace femrad
