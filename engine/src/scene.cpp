@@ -299,14 +299,20 @@ std::vector<SceneWarning> validate(const Scene& scene, const ValidationTolerance
     return warnings;
 }
 
-double scene_diagonal(const Scene& scene) {
+SceneBounds scene_bounds(const Scene& scene) {
+    SceneBounds b;
     if (scene.surfaces.empty() || scene.surfaces[0].vertices.empty())
-        return 0.0;
-    Vec3 lo = scene.surfaces[0].vertices[0], hi = lo;
+        return b;
+    b.lo = b.hi = scene.surfaces[0].vertices[0];
     for (const Surface& s : scene.surfaces)
         for (const Vec3& p : s.vertices)
-            lo = glm::min(lo, p), hi = glm::max(hi, p);
-    return glm::distance(lo, hi);
+            b.lo = glm::min(b.lo, p), b.hi = glm::max(b.hi, p);
+    return b;
+}
+
+double scene_diagonal(const Scene& scene) {
+    const SceneBounds b = scene_bounds(scene);
+    return glm::distance(b.lo, b.hi);
 }
 
 }  // namespace femrad

@@ -14,7 +14,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <limits>
 #include <mutex>
 #include <sstream>
 
@@ -57,8 +56,7 @@ void check_job(const JobSpec& job) {
                << cells->total() << ", so a surface of reflectance " << rho_max
                << " reflects more than it receives (" << rho_max * cells->total()
                << " ≥ 1) and the system has no physical solution; use \"exact\" cells or "
-                  "a "
-                  "larger resolution";
+                  "a larger resolution";
             throw InputError("job", "/hemicube/cells", os.str());
         }
     }
@@ -310,22 +308,6 @@ Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& canc
 
 namespace {
 
-Result solve_centred(const JobSpec& job, ProgressSink& progress,
-                     const CancelToken& cancel, ReferenceSource& references);
-
-// The centre of the scene's bounding box: solve() works in coordinates relative to it.
-Vec3 scene_centre(const Scene& scene) {
-    Vec3 lo(std::numeric_limits<double>::infinity()), hi(-lo);
-    for (const Surface& s : scene.surfaces)
-        for (const Vec3& v : s.vertices) {
-            lo = glm::min(lo, v);
-            hi = glm::max(hi, v);
-        }
-    if (!(lo.x <= hi.x && lo.y <= hi.y && lo.z <= hi.z))
-        return Vec3(0.0);
-    return 0.5 * lo + 0.5 * hi;
-}
-
 void translate(Scene& scene, const Vec3& d) {
     for (Surface& s : scene.surfaces)
         for (Vec3& v : s.vertices)
@@ -334,6 +316,16 @@ void translate(Scene& scene, const Vec3& d) {
         scene.camera->position += d;
         scene.camera->look_at += d;
     }
+}
+
+// The job with its scene moved so that the centre of its bounding box is the origin;
+// `centre` is set to where that centre was.
+JobSpec centred_job(const JobSpec& job, Vec3& centre) {
+    const SceneBounds b = scene_bounds(job.scene);
+    centre = 0.5 * b.lo + 0.5 * b.hi;
+    JobSpec local = job;
+    translate(local.scene, -centre);
+    return local;
 }
 
 void translate(Mesh& mesh, const Vec3& d) {
@@ -382,44 +374,6 @@ class ShiftedReferences : public ReferenceSource {
     const Scene& m_world;
     Vec3 m_shift;
 };
-
-}  // namespace
-
-// The same mesh solve() builds: meshed about the scene's centre, then moved back, so
-// that it is bit for bit the mesh of a solve (a reference cache rebuilds it).
-Mesh mesh_for(const JobSpec& job, std::int64_t max_elements) {
-    const Vec3 centre = scene_centre(job.scene);
-    if (centre == Vec3(0.0))
-        return mesh_in_place(job, max_elements);
-    JobSpec local = job;
-    translate(local.scene, -centre);
-    Mesh mesh = mesh_in_place(local, max_elements);
-    translate(mesh, centre);
-    return mesh;
-}
-
-// Position must not change the answer: a scene far from the origin (fig1 moved by 1e8)
-// keeps only ~1e-8 of its size in each coordinate, and every relative tolerance of the
-// hemicube, the meshers and point location is far below that. So the job is solved in
-// coordinates relative to the centre of the scene's bounding box, where the precision is
-// that of the scene's own size, and the mesh and nodes are moved back at the end. The
-// subtraction is exact for coordinates within a factor of 2 of the centre (Sterbenz),
-// so the scene's geometry changes by nothing beyond the rounding of its input.
-Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel,
-             ReferenceSource& references) {
-    const Vec3 centre = scene_centre(job.scene);
-    if (centre == Vec3(0.0))
-        return solve_centred(job, progress, cancel, references);
-    JobSpec local = job;
-    translate(local.scene, -centre);
-    ShiftedReferences shifted(references, job.scene, -centre);
-    Result result = solve_centred(local, progress, cancel, shifted);
-    translate(result.mesh, centre);
-    translate(result.nodes, centre);
-    return result;
-}
-
-namespace {
 
 Result solve_centred(const JobSpec& job, ProgressSink& progress,
                      const CancelToken& cancel, ReferenceSource& references) {
@@ -561,5 +515,32 @@ Result solve_centred(const JobSpec& job, ProgressSink& progress,
 }
 
 }  // namespace
+
+// The same mesh solve() builds: meshed about the scene's centre, then moved back, so
+// that it is bit for bit the mesh of a solve (a reference cache rebuilds it).
+Mesh mesh_for(const JobSpec& job, std::int64_t max_elements) {
+    Vec3 centre;
+    Mesh mesh = mesh_in_place(centred_job(job, centre), max_elements);
+    translate(mesh, centre);
+    return mesh;
+}
+
+// Position must not change the answer: a scene far from the origin (fig1 moved by 1e8)
+// keeps only ~1e-8 of its size in each coordinate, and every relative tolerance of the
+// hemicube, the meshers and point location is far below that. So the job is solved in
+// coordinates relative to the centre of the scene's bounding box, where the precision is
+// that of the scene's own size, and the mesh and nodes are moved back at the end. The
+// subtraction is exact for coordinates within a factor of 2 of the centre (Sterbenz),
+// so the scene's geometry changes by nothing beyond the rounding of its input.
+Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel,
+             ReferenceSource& references) {
+    Vec3 centre;
+    const JobSpec local = centred_job(job, centre);
+    ShiftedReferences shifted(references, job.scene, -centre);
+    Result result = solve_centred(local, progress, cancel, shifted);
+    translate(result.mesh, centre);
+    translate(result.nodes, centre);
+    return result;
+}
 
 }  // namespace femrad

@@ -715,54 +715,11 @@ bool better(const Attempt& a, const Attempt& b) {
     return !std::isfinite(b.residual) || a.residual < b.residual;
 }
 
-}  // namespace
-
-namespace {
-ChannelReport solve_scaled(const CsrMatrix& A, bool A_is_identity, const CsrMatrix& F,
-                           const std::vector<double>& rho, const std::vector<double>& b,
-                           std::vector<double>& x, const SolverOptions& options,
-                           const std::atomic<bool>* cancel);
-}  // namespace
-
-// The system is linear, so it is solved for b scaled by a power of two that brings its
-// largest entry to [1, 2), and x is scaled back: exact in binary floating point, and
-// it keeps ‖b‖₂ and every product inside the double range whatever the scene's units
-// (an emission of 1e-170 squared underflows to 0, one of 1e154 squared overflows).
-ChannelReport solve_channel(const CsrMatrix& A, bool A_is_identity, const CsrMatrix& F,
-                            const std::vector<double>& rho, const std::vector<double>& b,
-                            std::vector<double>& x, const SolverOptions& options,
-                            const std::atomic<bool>* cancel) {
-    double largest = 0.0;
-    for (double v : b)
-        largest = std::max(largest, std::abs(v));
-    if (!(largest > 0.0) || !std::isfinite(largest))
-        return solve_scaled(A, A_is_identity, F, rho, b, x, options, cancel);
-    const int k = std::ilogb(largest);
-    std::vector<double> bs(b.size());
-    for (size_t i = 0; i < b.size(); ++i)
-        bs[i] = std::ldexp(b[i], -k);
-    for (double& v : x)
-        v = std::ldexp(v, -k);
-    ChannelReport report = solve_scaled(A, A_is_identity, F, rho, bs, x, options, cancel);
-    bool finite = true;
-    for (double& v : x) {
-        v = std::ldexp(v, k);
-        finite = finite && std::isfinite(v);
-    }
-    if (!finite && report.converged) {
-        report.converged = false;
-        report.reason =
-            "the radiosity overflows the double range (above 1.8e308): "
-            "express the emission in larger units";
-    }
-    return report;
-}
-
-namespace {
-ChannelReport solve_scaled(const CsrMatrix& A, bool A_is_identity, const CsrMatrix& F,
-                           const std::vector<double>& rho, const std::vector<double>& b,
-                           std::vector<double>& x, const SolverOptions& options,
-                           const std::atomic<bool>* cancel) {
+// solve_channel without the scaling: b exactly as it is given.
+ChannelReport solve_as_given(const CsrMatrix& A, bool A_is_identity, const CsrMatrix& F,
+                             const std::vector<double>& rho, const std::vector<double>& b,
+                             std::vector<double>& x, const SolverOptions& options,
+                             const std::atomic<bool>* cancel) {
     CancelPoll poll(cancel);
     poll.check();
     const int n = F.n;
@@ -857,7 +814,43 @@ ChannelReport solve_scaled(const CsrMatrix& A, bool A_is_identity, const CsrMatr
     report.history = std::move(answer.history);
     return report;
 }
+
 }  // namespace
+
+// The system is linear, so it is solved for b scaled by a power of two that brings its
+// largest entry to [1, 2), and x is scaled back: exact in binary floating point, and
+// it keeps ‖b‖₂ and every product inside the double range whatever the scene's units
+// (an emission of 1e-170 squared underflows to 0, one of 1e154 squared overflows).
+ChannelReport solve_channel(const CsrMatrix& A, bool A_is_identity, const CsrMatrix& F,
+                            const std::vector<double>& rho, const std::vector<double>& b,
+                            std::vector<double>& x, const SolverOptions& options,
+                            const std::atomic<bool>* cancel) {
+    double largest = 0.0;
+    for (double v : b)
+        largest = std::max(largest, std::abs(v));
+    if (!(largest > 0.0) || !std::isfinite(largest))
+        return solve_as_given(A, A_is_identity, F, rho, b, x, options, cancel);
+    const int k = std::ilogb(largest);
+    std::vector<double> bs(b.size());
+    for (size_t i = 0; i < b.size(); ++i)
+        bs[i] = std::ldexp(b[i], -k);
+    for (double& v : x)
+        v = std::ldexp(v, -k);
+    ChannelReport report =
+        solve_as_given(A, A_is_identity, F, rho, bs, x, options, cancel);
+    bool finite = true;
+    for (double& v : x) {
+        v = std::ldexp(v, k);
+        finite = finite && std::isfinite(v);
+    }
+    if (!finite && report.converged) {
+        report.converged = false;
+        report.reason =
+            "the radiosity overflows the double range (above 1.8e308): "
+            "express the emission in larger units";
+    }
+    return report;
+}
 
 std::string to_string(SolverKind kind) {
     switch (kind) {

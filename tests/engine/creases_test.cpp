@@ -9,6 +9,8 @@
 #include <femrad/analytic.hpp>
 #include <femrad/job.hpp>
 
+#include "support.hpp"
+
 #include <gtest/gtest.h>
 #include <glm/geometric.hpp>
 
@@ -22,6 +24,8 @@
 namespace femrad {
 namespace {
 
+using test::no_progress;
+
 constexpr double kPi = std::numbers::pi;
 using Polygon = std::vector<Vec3>;
 
@@ -29,11 +33,6 @@ int members(int base) {
     const char* s = std::getenv("FEMRAD_PROPERTY_SCALE");
     const int scale = s ? std::max(1, std::atoi(s)) : 1;
     return base * scale;
-}
-
-ProgressSink& no_progress() {
-    static ProgressSink sink;
-    return sink;
 }
 
 Vec3 newell(const Polygon& p) {

@@ -6,6 +6,8 @@
 #include <femrad/mesher.hpp>
 #include <femrad/metrics.hpp>
 
+#include "support.hpp"
+
 #include <gtest/gtest.h>
 
 #include <glm/geometric.hpp>
@@ -21,11 +23,7 @@
 namespace femrad {
 namespace {
 
-Result run(const JobSpec& job) {
-    ProgressSink sink;
-    CancelToken cancel;
-    return solve(job, sink, cancel);
-}
+using test::run;
 
 // A horizontal square [x0, x1] × [z0, z1] at height y, facing up or down.
 Surface horizontal(const std::string& name, double x0, double x1, double z0, double z1,

@@ -5,6 +5,8 @@
 #include <femrad/job.hpp>
 #include <femrad/metrics.hpp>
 
+#include "support.hpp"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -15,11 +17,7 @@
 namespace femrad {
 namespace {
 
-Result run(const JobSpec& job) {
-    ProgressSink sink;
-    CancelToken cancel;
-    return solve(job, sink, cancel);
-}
+using test::run;
 
 Surface square(double z0, const std::string& name, int axis_flip = 0) {
     Surface s;

@@ -6,11 +6,13 @@
 #include <femrad/mesher.hpp>
 #include <femrad/metrics.hpp>
 
+#include "support.hpp"
+
 #include <gtest/gtest.h>
+#include <glm/geometric.hpp>
 
 #include <algorithm>
 #include <cmath>
-#include <glm/geometric.hpp>
 #include <iostream>
 #include <limits>
 #include <random>
@@ -18,15 +20,8 @@
 namespace femrad {
 namespace {
 
-ProgressSink& no_progress() {
-    static ProgressSink sink;
-    return sink;
-}
-
-Result run(const JobSpec& job) {
-    CancelToken cancel;
-    return solve(job, no_progress(), cancel);
-}
+using test::furnace;
+using test::run;
 
 // The pointer of the InputError that f throws ("<none>" when it throws none).
 template <typename F>
@@ -77,15 +72,6 @@ TEST(Robustness, TinyEdgesAreRefusedAtTheirPointer) {
             EXPECT_EQ(refusal([&] { run(job); }), "/mesh/max_edge") << h;
             EXPECT_EQ(refusal([&] { mesh_for(job); }), "/mesh/max_edge") << h;
         }
-}
-
-Scene furnace(double rho) {
-    Scene s = builtin_scene("furnace");
-    for (Surface& surface : s.surfaces) {
-        surface.emission = {1.0, 1.0, 1.0};
-        surface.reflectance = {rho, rho, rho};
-    }
-    return s;
 }
 
 // The midpoint cells sum to T > 1: where ρ·T ≥ 1 the closed box has no physical
@@ -174,12 +160,6 @@ TEST(Robustness, NegativeRadiosityIsWarnedAbout) {
         }
 }
 
-}  // namespace
-}  // namespace femrad
-
-namespace femrad {
-namespace {
-
 Scene translated(Scene s, const Vec3& d) {
     for (Surface& surface : s.surfaces)
         for (Vec3& v : surface.vertices)
@@ -225,12 +205,6 @@ TEST(Robustness, TranslationChangesNothing) {
     }
 }
 
-}  // namespace
-}  // namespace femrad
-
-namespace femrad {
-namespace {
-
 // EQ 10 from no samples would report zero error: a sample spacing that gives none (or
 // too many to count) is refused at /error/sample_spacing, from 1e-300 to 1e308.
 TEST(Robustness, SampleSpacingsThatGiveNoSamplesAreRefused) {
@@ -245,12 +219,6 @@ TEST(Robustness, SampleSpacingsThatGiveNoSamplesAreRefused) {
     fine.spacing = 0.05;
     EXPECT_GT(surface_samples(fig1, fine).size(), 1000u);
 }
-
-}  // namespace
-}  // namespace femrad
-
-namespace femrad {
-namespace {
 
 // The radiosity is linear in E: the closed furnace gives B = 2E for E from 1e-300 to
 // 1e300 (1e-170 gave 0 and 1e154 failed as ‖E‖² left the double range), and an E whose

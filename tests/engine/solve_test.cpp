@@ -6,6 +6,8 @@
 #include <femrad/job.hpp>
 #include <femrad/mesher.hpp>
 
+#include "support.hpp"
+
 #include <gtest/gtest.h>
 #include <glm/geometric.hpp>
 
@@ -17,22 +19,9 @@
 namespace femrad {
 namespace {
 
-ProgressSink& no_progress() {
-    static ProgressSink sink;
-    return sink;
-}
-
-Result run(const JobSpec& job) {
-    CancelToken cancel;
-    return solve(job, no_progress(), cancel);
-}
-
-Scene furnace(double rho) {
-    Scene s = builtin_scene("furnace");
-    for (Surface& surface : s.surfaces)
-        surface.reflectance = {rho, rho, rho};
-    return s;
-}
+using test::furnace;
+using test::no_progress;
+using test::run;
 
 double max_relative_error(const Result& r, double exact) {
     double worst = 0.0;

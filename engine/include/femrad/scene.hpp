@@ -58,6 +58,13 @@ struct PolygonFrame {
 // Newell normal, area, centroid and planarity of a polygon (any vertex count ≥ 3).
 PolygonFrame polygon_frame(const std::vector<Vec3>& vertices);
 
+// The scene's axis-aligned bounding box over all vertices (both corners 0 for a scene
+// without vertices).
+struct SceneBounds {
+    Vec3 lo{0.0}, hi{0.0};
+};
+SceneBounds scene_bounds(const Scene& scene);
+
 // The length of the diagonal of the scene's bounding box (0 for an empty scene): the
 // scale that relative tolerances and default lengths refer to.
 double scene_diagonal(const Scene& scene);
