@@ -64,6 +64,8 @@ const char* kUsage =
     "      its error (\"error\" block) keeps its references in --reference-cache DIR\n"
     "  serve [--host 127.0.0.1] [--port 8080] [--data ./var] [--workers 1]\n"
     "        [--max-queue 16] [--http-threads 16] [--max-body BYTES]\n"
+    "        [--max-connections 512] [--idle-timeout 5] [--header-timeout 10]\n"
+    "        [--request-timeout 30] [--write-timeout 30]\n"
     "        [--max-elements N] [--max-hemicubes N] [--max-cell-visits N]\n"
     "        [--max-k-bytes BYTES] [--web DIR]\n"
     "      run the HTTP job service (docs/service.md) until SIGTERM or SIGINT;\n"
@@ -394,6 +396,12 @@ int cmd_serve(const Args& args) {
     o.web = args.get("--web").value_or(o.web);
     o.http_threads = args.number<int>("--http-threads").value_or(o.http_threads);
     const auto max_body = args.number<long long>("--max-body");
+    o.max_connections = args.number<int>("--max-connections").value_or(o.max_connections);
+    o.idle_timeout = args.number<double>("--idle-timeout").value_or(o.idle_timeout);
+    o.header_timeout = args.number<double>("--header-timeout").value_or(o.header_timeout);
+    o.request_timeout =
+        args.number<double>("--request-timeout").value_or(o.request_timeout);
+    o.write_timeout = args.number<double>("--write-timeout").value_or(o.write_timeout);
     femrad::service::ManagerOptions& m = o.manager;
     m.workers = args.number<int>("--workers").value_or(m.workers);
     m.max_queue = args.number<int>("--max-queue").value_or(m.max_queue);
@@ -414,6 +422,14 @@ int cmd_serve(const Args& args) {
         throw UsageError("--max-queue must be ≥ 0");
     if (o.http_threads < 2 || o.http_threads > 1024)
         throw UsageError("--http-threads must be in [2, 1024]");
+    if (o.max_connections < 1 || o.max_connections > 100000)
+        throw UsageError("--max-connections must be in [1, 100000]");
+    for (const double t :
+         {o.idle_timeout, o.header_timeout, o.request_timeout, o.write_timeout})
+        if (!(t >= 0.1 && t <= 86400))
+            throw UsageError("timeouts must be in [0.1, 86400] seconds");
+    if (o.header_timeout > o.request_timeout)
+        throw UsageError("--header-timeout must not exceed --request-timeout");
     if (max_body) {
         if (*max_body < 1)
             throw UsageError("--max-body must be positive");
@@ -455,7 +471,9 @@ int main(int argc, char** argv) {
             return cmd_serve(
                 Args(argc, argv, 2,
                      {"--host", "--port", "--data", "--workers", "--max-queue",
-                      "--http-threads", "--max-body", "--max-elements", "--max-hemicubes",
+                      "--http-threads", "--max-body", "--max-connections",
+                      "--idle-timeout", "--header-timeout", "--request-timeout",
+                      "--write-timeout", "--max-elements", "--max-hemicubes",
                       "--max-cell-visits", "--max-k-bytes", "--web"},
                      {}));
         throw UsageError("unknown command '" + cmd + "'");

@@ -3,7 +3,8 @@
 # exits 77 (skipped) without it.
 find_program(FEMRAD_SERVICE_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(FEMRAD_SERVICE_PYTHON3)
-  foreach(name lifecycle hardening durability concurrency schema_agreement client)
+  foreach(name lifecycle hardening durability concurrency schema_agreement client
+      connections)
     add_test(NAME service.${name}
       COMMAND ${FEMRAD_SERVICE_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/test_${name}.py
               $<TARGET_FILE:femrad> ${PROJECT_SOURCE_DIR}/schema)

@@ -6,20 +6,44 @@
 // - the error handler overwrites every ≥ 400 body: it only fills empty ones;
 // - an escaping exception would leak into a header: the exception handler answers 500;
 // - a wrong method is a 404 to httplib: catch-all routes answer 405 or 404 here;
-// - every connection holds a pool thread: the pool is sized, and no solve runs on it.
+// - every connection holds a pool thread, with per-recv timeouts only, and pipelined
+//   requests are dropped: connections are served here instead (Connections, below);
+// - SO_REUSEPORT lets a second server share the port: only SO_REUSEADDR is set.
 #include "http.hpp"
 
 #include <femrad/scene.hpp>
 
 #include <httplib.h>
+#include <netdb.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <poll.h>
 #include <pthread.h>
 #include <signal.h>
+#include <sys/epoll.h>
+#include <sys/eventfd.h>
+#include <sys/resource.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <cstdint>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <ctime>
+#include <deque>
 #include <filesystem>
+#include <map>
+#include <mutex>
+#include <optional>
 #include <regex>
+#include <string_view>
 #include <thread>
 #include <utility>
 #include <vector>
@@ -445,15 +469,872 @@ void add_routes(httplib::Server& svr, JobManager& jobs) {
     svr.Options(".*", fallback);
 }
 
+// ---- Connections --------------------------------------------------------------------
+// httplib 0.11.4 gives each connection one pool thread from accept to close, times out
+// each recv() on its own (a byte every few seconds holds a thread for ever), starts a
+// new stream for every request (pipelined bytes are lost) and listens with a backlog of
+// 5. The service keeps httplib's request parsing and routing (process_request) and
+// owns the connections around it:
+// - the accept loop hands every socket to a reactor (epoll) that reads request heads
+//   and small bodies without a thread; a connection takes a request thread only once
+//   its request is complete, or its body is too large to buffer, and gives the thread
+//   back when the response is written;
+// - deadlines are per request, not per recv: idle, headers, whole request, response;
+// - requests whose bodies are still arriving hold at most half the threads, so that
+//   health and status requests always find one;
+// - over the connection cap the longest-idle connection is closed, or the newcomer
+//   gets a fast 503 with Retry-After;
+// - on stop every wait is cut short, and requests in flight get a grace period.
+
+using Clock = std::chrono::steady_clock;
+
+constexpr std::size_t kMaxHead = 64 * 1024;  // request line and header fields, bytes
+constexpr int kMaxHeaderFields = 100;
+constexpr std::size_t kMaxBufferedBody = 256 * 1024;  // bodies read by the reactor
+constexpr int kListenBacklog = 1024;
+constexpr std::size_t kMaxRequestsPerConnection = 1000;
+constexpr std::size_t kMaxRanges = 8;  // after coalescing; more: the whole file
+constexpr auto kPollSlice = std::chrono::milliseconds(100);  // how soon a wait sees stop
+constexpr auto kLinger = std::chrono::seconds(1);  // reading what a closed client sends
+
+Clock::duration to_duration(double seconds) {
+    return std::chrono::duration_cast<Clock::duration>(
+        std::chrono::duration<double>(seconds));
+}
+
+int poll_ms(Clock::time_point deadline) {
+    const auto left = deadline - Clock::now();
+    if (left <= Clock::duration::zero())
+        return 0;
+    return static_cast<int>(std::chrono::duration_cast<std::chrono::milliseconds>(
+                                std::min<Clock::duration>(left, kPollSlice))
+                                .count()) +
+           1;
+}
+
+// One client connection. Owned by exactly one of: the reactor (parked), a work queue,
+// a request thread.
+struct Conn {
+    int fd = -1;
+    std::string in;                   // bytes read and not consumed yet
+    Clock::time_point idle_since;     // parked with nothing in `in`
+    Clock::time_point request_start;  // the first byte of the request in `in`
+    bool draining = false;  // answered and half-closed: discard until EOF or kLinger
+    std::size_t requests = 0;
+};
+
+// What a connection's buffered bytes allow.
+enum class Readiness { kWait, kComplete, kPartial, kRefuse };
+
+struct Evaluation {
+    Readiness readiness = Readiness::kWait;
+    std::optional<Problem> problem;  // kRefuse
+    std::string instance;
+};
+
+bool iequals(std::string_view a, std::string_view b) {
+    if (a.size() != b.size())
+        return false;
+    for (std::size_t i = 0; i < a.size(); ++i)
+        if (std::tolower(static_cast<unsigned char>(a[i])) !=
+            std::tolower(static_cast<unsigned char>(b[i])))
+            return false;
+    return true;
+}
+
+std::string_view trim(std::string_view s) {
+    while (!s.empty() && (s.front() == ' ' || s.front() == '\t'))
+        s.remove_prefix(1);
+    while (!s.empty() && (s.back() == ' ' || s.back() == '\t'))
+        s.remove_suffix(1);
+    return s;
+}
+
+Problem bad_request(const std::string& detail) {
+    return Problem(400, "bad-request", "Bad request", detail);
+}
+
+// Checks a request head (the bytes before the blank line) that httplib would take
+// as it is, and says whether its body is in `in` yet. Refused here: a path with a
+// NUL, a control character or an encoded NUL, '/' or '\'; more than kMaxHeaderFields
+// fields; Content-Length that is not a number, or given twice with two values; a body
+// over the limit.
+Evaluation evaluate(const std::string& in, std::size_t max_body) {
+    Evaluation e;
+    const std::size_t end = in.find("\r\n\r\n");
+    if (end == std::string::npos) {
+        if (in.size() > kMaxHead) {
+            e.readiness = Readiness::kRefuse;
+            e.problem =
+                Problem(431, "header-fields-too-large", "Request header fields too large",
+                        "the request line and header fields are over " +
+                            std::to_string(kMaxHead) + " bytes");
+        }
+        return e;
+    }
+    const std::string_view head(in.data(), end + 2);  // every line ends with CRLF
+    const std::size_t line_end = head.find("\r\n");
+    const std::string_view request_line = head.substr(0, line_end);
+    const std::size_t sp1 = request_line.find(' ');
+    const std::size_t sp2 =
+        sp1 == std::string_view::npos ? sp1 : request_line.find(' ', sp1 + 1);
+    if (sp2 != std::string_view::npos) {
+        const std::string_view target = request_line.substr(sp1 + 1, sp2 - sp1 - 1);
+        const std::string_view path = target.substr(0, target.find_first_of("?#"));
+        e.instance = std::string(path);
+        for (const char c : target)
+            if (static_cast<unsigned char>(c) < 0x21 || c == 0x7f) {
+                e.readiness = Readiness::kRefuse;
+                e.problem =
+                    bad_request("the request target contains a control character");
+                return e;
+            }
+        for (std::size_t i = 0; i + 2 < path.size(); ++i) {
+            if (path[i] != '%')
+                continue;
+            const std::string code{
+                static_cast<char>(std::tolower(static_cast<unsigned char>(path[i + 1]))),
+                static_cast<char>(std::tolower(static_cast<unsigned char>(path[i + 2])))};
+            if (code == "00" || code == "2f" || code == "5c") {
+                e.readiness = Readiness::kRefuse;
+                e.problem = not_found("the path contains an encoded NUL, '/' or '\\' (%" +
+                                      code + "); no resource has one in its name");
+                return e;
+            }
+        }
+    }
+    int fields = 0;
+    std::optional<std::uint64_t> content_length;
+    bool transfer_encoding = false, expect_continue = false;
+    for (std::size_t pos = line_end + 2; pos < head.size();) {
+        const std::size_t next = head.find("\r\n", pos);
+        const std::string_view line = head.substr(pos, next - pos);
+        pos = next + 2;
+        if (++fields > kMaxHeaderFields) {
+            e.readiness = Readiness::kRefuse;
+            e.problem =
+                Problem(431, "header-fields-too-large", "Request header fields too large",
+                        "the request has more than " + std::to_string(kMaxHeaderFields) +
+                            " header fields");
+            return e;
+        }
+        const std::size_t colon = line.find(':');
+        if (colon == std::string_view::npos)
+            continue;  // httplib skips it
+        const std::string_view name = trim(line.substr(0, colon));
+        const std::string_view value = trim(line.substr(colon + 1));
+        if (iequals(name, "Content-Length")) {
+            std::uint64_t n = 0;
+            bool digits = !value.empty() && value.size() <= 18;
+            for (const char c : value) {
+                digits = digits && c >= '0' && c <= '9';
+                n = n * 10 + static_cast<std::uint64_t>(c - '0');
+            }
+            if (!digits) {
+                e.readiness = Readiness::kRefuse;
+                e.problem =
+                    bad_request("Content-Length is not a decimal number of bytes");
+                return e;
+            }
+            if (content_length && *content_length != n) {
+                e.readiness = Readiness::kRefuse;
+                e.problem = bad_request(
+                    "the request has Content-Length headers with different values");
+                return e;
+            }
+            content_length = n;
+        } else if (iequals(name, "Transfer-Encoding")) {
+            transfer_encoding = true;
+        } else if (iequals(name, "Expect")) {
+            expect_continue = iequals(value, "100-continue");
+        }
+    }
+    // Transfer-Encoding is answered (411) before any body is read.
+    const std::uint64_t body = transfer_encoding ? 0 : content_length.value_or(0);
+    if (body > max_body) {
+        e.readiness = Readiness::kRefuse;
+        e.problem = generic_problem(413);
+        return e;
+    }
+    if (expect_continue || body > kMaxBufferedBody)
+        e.readiness = Readiness::kPartial;
+    else if (in.size() >= end + 4 + body)
+        e.readiness = Readiness::kComplete;
+    return e;
+}
+
+const char* reason_phrase(int status) {
+    switch (status) {
+        case 400:
+            return "Bad Request";
+        case 404:
+            return "Not Found";
+        case 408:
+            return "Request Timeout";
+        case 413:
+            return "Payload Too Large";
+        case 431:
+            return "Request Header Fields Too Large";
+        case 503:
+            return "Service Unavailable";
+        default:
+            return "Error";
+    }
+}
+
+std::string problem_response(const Problem& p, const std::string& instance,
+                             bool retry_after) {
+    const std::string body = dump(p.to_json(instance));
+    std::string out = "HTTP/1.1 " + std::to_string(p.status()) + " " +
+                      reason_phrase(p.status()) +
+                      "\r\nContent-Type: application/problem+json\r\nContent-Length: " +
+                      std::to_string(body.size()) + "\r\nConnection: close\r\n";
+    if (retry_after)
+        out += "Retry-After: 1\r\n";
+    return out + "\r\n" + body;
+}
+
+Problem request_timeout_problem() {
+    return Problem(408, "request-timeout", "Request timeout",
+                   "the request did not arrive in time (see --header-timeout and "
+                   "--request-timeout)");
+}
+
+class Connections;
+
+// What one request on a request thread tells the connection layer.
+struct RequestState {
+    const Connections* owner = nullptr;
+    bool close = false;      // the response says Connection: close
+    bool timed_out = false;  // reading the body ran past the request's deadline
+};
+thread_local RequestState* t_request = nullptr;
+
+class HttpServer : public httplib::Server {
+  public:
+    void set_connections(Connections* c) { m_connections = c; }
+    int listen_socket() const { return svr_sock_; }
+    // One request from a stream that holds a complete head.
+    bool serve_request(httplib::Stream& strm, bool close_connection, bool& closed);
+
+  private:
+    bool process_and_close_socket(socket_t sock) override;
+    Connections* m_connections = nullptr;
+};
+
+// httplib's accept loop runs each accepted socket's task at once, on its own thread:
+// the task only hands the socket to the reactor.
+class InlineQueue : public httplib::TaskQueue {
+  public:
+    void enqueue(std::function<void()> fn) override { fn(); }
+    void shutdown() override {}
+};
+
+class Connections {
+  public:
+    Connections(HttpServer& server, const ServeOptions& o);
+    ~Connections();
+    Connections(const Connections&) = delete;
+    Connections& operator=(const Connections&) = delete;
+
+    void adopt(int fd);  // from the accept thread
+    // Closes every idle connection, cuts every wait and gives requests in flight
+    // stop_grace to finish. False when some did not (their threads are left running).
+    bool stop();
+
+    bool stopping() const { return m_stopping.load(); }
+    Clock::time_point stop_deadline() const {
+        return Clock::time_point(Clock::duration(m_stop_deadline.load()));
+    }
+    Clock::duration write_timeout() const { return m_write_timeout; }
+
+  private:
+    void reactor_loop();
+    void worker_loop();
+    void serve(std::unique_ptr<Conn> c);
+    void receive(std::unique_ptr<Conn>& c);
+    void take(std::unique_ptr<Conn> c, bool fresh);
+    void dispatch(std::unique_ptr<Conn> c, Readiness r);
+    void park(std::unique_ptr<Conn> c);  // back to the reactor (any thread)
+    void refuse(std::unique_ptr<Conn> c, const Problem& p, const std::string& instance,
+                bool retry_after);
+    void half_close(std::unique_ptr<Conn> c);
+    void close_now(std::unique_ptr<Conn> c);
+    void scan_deadlines();
+    void wake();
+
+    HttpServer& m_server;
+    const std::size_t m_max_body;
+    const int m_max_connections;
+    const Clock::duration m_idle, m_header, m_request, m_write_timeout, m_grace;
+    const int m_threads, m_max_partial;
+
+    std::atomic<bool> m_stopping{false};
+    std::atomic<Clock::rep> m_stop_deadline{
+        Clock::time_point::max().time_since_epoch().count()};
+    std::atomic<int> m_open{0};
+
+    int m_epoll = -1, m_wake_fd = -1;
+    std::thread m_reactor;
+    std::map<int, std::unique_ptr<Conn>> m_parked;  // reactor thread only
+
+    std::mutex m_inbox_mutex;
+    std::vector<std::pair<std::unique_ptr<Conn>, bool>> m_inbox;  // (connection, fresh)
+
+    std::mutex m_work_mutex;
+    std::condition_variable m_work_cv;
+    std::deque<std::unique_ptr<Conn>> m_complete, m_partial;
+    int m_partial_active = 0, m_busy = 0;
+    std::vector<std::thread> m_workers;
+};
+
+// A stream over a connection's buffered bytes and its socket, with the request's
+// deadlines; reads stop at once on stop, writes get the grace.
+class ConnStream : public httplib::Stream {
+  public:
+    ConnStream(Conn& c, const Connections& owner, Clock::time_point read_deadline,
+               RequestState& state)
+        : m_conn(c), m_owner(owner), m_read_deadline(read_deadline), m_state(state) {}
+
+    std::size_t consumed() const { return m_pos; }
+
+    bool is_readable() const override { return m_pos < m_conn.in.size() || wait(POLLIN); }
+    bool is_writable() const override { return wait(POLLOUT); }
+
+    ssize_t read(char* ptr, size_t size) override {
+        if (m_pos >= m_conn.in.size()) {
+            // Everything buffered is consumed: refill from the socket.
+            m_conn.in.clear();
+            m_pos = 0;
+            char buf[16384];
+            for (;;) {
+                if (!wait(POLLIN))
+                    return -1;
+                const ssize_t n = ::recv(m_conn.fd, buf, sizeof buf, MSG_DONTWAIT);
+                if (n > 0) {
+                    m_conn.in.append(buf, static_cast<std::size_t>(n));
+                    break;
+                }
+                if (n == 0)
+                    return 0;
+                if (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR)
+                    return -1;
+            }
+        }
+        const std::size_t n = std::min(size, m_conn.in.size() - m_pos);
+        std::memcpy(ptr, m_conn.in.data() + m_pos, n);
+        m_pos += n;
+        return static_cast<ssize_t>(n);
+    }
+
+    ssize_t write(const char* ptr, size_t size) override {
+        if (!m_writing) {
+            m_writing = true;
+            m_write_deadline = Clock::now() + m_owner.write_timeout();
+        }
+        for (;;) {
+            const ssize_t n = ::send(m_conn.fd, ptr, size, MSG_DONTWAIT | MSG_NOSIGNAL);
+            if (n >= 0)
+                return n;
+            if (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR)
+                return -1;
+            if (!wait(POLLOUT))
+                return -1;
+        }
+    }
+
+    void get_remote_ip_and_port(std::string& ip, int& port) const override {
+        address(false, ip, port);
+    }
+    void get_local_ip_and_port(std::string& ip, int& port) const override {
+        address(true, ip, port);
+    }
+    socket_t socket() const override { return m_conn.fd; }
+
+  private:
+    // Waits for the socket until the deadline of the direction (reads: the request's,
+    // cut at stop; writes: the response's, cut at the end of the grace).
+    bool wait(short events) const {
+        for (;;) {
+            Clock::time_point deadline;
+            if (events == POLLIN) {
+                if (m_owner.stopping())
+                    return false;
+                deadline = m_read_deadline;
+            } else {
+                deadline = std::min(
+                    m_writing ? m_write_deadline : Clock::now() + m_owner.write_timeout(),
+                    m_owner.stop_deadline());
+            }
+            if (Clock::now() >= deadline) {
+                if (events == POLLIN)
+                    m_state.timed_out = true;
+                return false;
+            }
+            pollfd p{m_conn.fd, events, 0};
+            const int r = ::poll(&p, 1, poll_ms(deadline));
+            if (r > 0)
+                return true;  // ready, or an error the next call reports
+            if (r < 0 && errno != EINTR)
+                return false;
+        }
+    }
+
+    void address(bool local, std::string& ip, int& port) const {
+        sockaddr_storage addr{};
+        socklen_t len = sizeof addr;
+        const int r =
+            local ? ::getsockname(m_conn.fd, reinterpret_cast<sockaddr*>(&addr), &len)
+                  : ::getpeername(m_conn.fd, reinterpret_cast<sockaddr*>(&addr), &len);
+        char host[NI_MAXHOST] = "", serv[NI_MAXSERV] = "";
+        if (r == 0 &&
+            ::getnameinfo(reinterpret_cast<sockaddr*>(&addr), len, host, sizeof host,
+                          serv, sizeof serv, NI_NUMERICHOST | NI_NUMERICSERV) == 0) {
+            ip = host;
+            port = std::atoi(serv);
+        }
+    }
+
+    Conn& m_conn;
+    const Connections& m_owner;
+    const Clock::time_point m_read_deadline;
+    RequestState& m_state;
+    std::size_t m_pos = 0;
+    bool m_writing = false;
+    Clock::time_point m_write_deadline;
+};
+
+bool HttpServer::process_and_close_socket(socket_t sock) {
+    m_connections->adopt(sock);
+    return true;
+}
+
+// Several ranges are coalesced (sorted, overlapping and adjacent ones merged); a
+// request still asking for more than kMaxRanges, or for a suffix range among others,
+// gets the whole representation (RFC 9110 §14.2 lets a server ignore Range), so
+// that no Range header makes a response larger than the file and its part headers.
+void coalesce_ranges(httplib::Request& req) {
+    httplib::Ranges& ranges = req.ranges;
+    if (ranges.size() <= 1)
+        return;
+    for (const httplib::Range& r : ranges)
+        if (r.first < 0) {
+            ranges.clear();
+            return;
+        }
+    std::sort(ranges.begin(), ranges.end());
+    httplib::Ranges merged;
+    for (const httplib::Range& r : ranges) {
+        if (!merged.empty() &&
+            (merged.back().second < 0 || r.first <= merged.back().second + 1)) {
+            httplib::Range& last = merged.back();
+            last.second =
+                last.second < 0 || r.second < 0 ? -1 : std::max(last.second, r.second);
+        } else {
+            merged.push_back(r);
+        }
+    }
+    if (merged.size() > kMaxRanges)
+        merged.clear();
+    ranges = std::move(merged);
+}
+
+bool HttpServer::serve_request(httplib::Stream& strm, bool close_connection,
+                               bool& closed) {
+    return process_request(strm, close_connection, closed, coalesce_ranges);
+}
+
+Connections::Connections(HttpServer& server, const ServeOptions& o)
+    : m_server(server),
+      m_max_body(o.max_body),
+      m_max_connections(std::max(1, o.max_connections)),
+      m_idle(to_duration(o.idle_timeout)),
+      m_header(to_duration(o.header_timeout)),
+      m_request(to_duration(o.request_timeout)),
+      m_write_timeout(to_duration(o.write_timeout)),
+      m_grace(to_duration(o.stop_grace)),
+      m_threads(std::max(2, o.http_threads)),
+      m_max_partial(std::max(1, std::max(2, o.http_threads) / 2)) {
+    m_epoll = ::epoll_create1(EPOLL_CLOEXEC);
+    m_wake_fd = ::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
+    if (m_epoll < 0 || m_wake_fd < 0)
+        throw std::runtime_error(std::string("epoll: ") + std::strerror(errno));
+    epoll_event ev{};
+    ev.events = EPOLLIN;
+    ev.data.fd = m_wake_fd;
+    ::epoll_ctl(m_epoll, EPOLL_CTL_ADD, m_wake_fd, &ev);
+    m_reactor = std::thread([this] { reactor_loop(); });
+    for (int i = 0; i < m_threads; ++i)
+        m_workers.emplace_back([this] { worker_loop(); });
+}
+
+Connections::~Connections() {
+    if (!m_stopping.load())
+        stop();
+    for (std::thread& t : m_workers)
+        if (t.joinable())
+            t.detach();
+    if (m_reactor.joinable())
+        m_reactor.join();
+    ::close(m_epoll);
+    ::close(m_wake_fd);
+}
+
+void Connections::wake() {
+    const std::uint64_t one = 1;
+    [[maybe_unused]] const ssize_t n = ::write(m_wake_fd, &one, sizeof one);
+}
+
+void Connections::adopt(int fd) {
+    const int one = 1;
+    ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+    auto c = std::make_unique<Conn>();
+    c->fd = fd;
+    c->idle_since = Clock::now();
+    ++m_open;
+    {
+        std::lock_guard lock(m_inbox_mutex);
+        if (!m_stopping.load()) {
+            m_inbox.emplace_back(std::move(c), true);
+            c = nullptr;
+        }
+    }
+    if (c)
+        close_now(std::move(c));
+    else
+        wake();
+}
+
+void Connections::park(std::unique_ptr<Conn> c) {
+    {
+        std::lock_guard lock(m_inbox_mutex);
+        if (!m_stopping.load()) {
+            m_inbox.emplace_back(std::move(c), false);
+            c = nullptr;
+        }
+    }
+    if (c)
+        close_now(std::move(c));
+    else
+        wake();
+}
+
+void Connections::close_now(std::unique_ptr<Conn> c) {
+    ::close(c->fd);
+    --m_open;
+}
+
+// The response is written: FIN now, close once the client has closed too (or after
+// kLinger), so that what it still sends does not reset the connection under the
+// response it has not read yet.
+void Connections::half_close(std::unique_ptr<Conn> c) {
+    ::shutdown(c->fd, SHUT_WR);
+    c->draining = true;
+    c->in.clear();
+    c->idle_since = Clock::now();
+    park(std::move(c));
+}
+
+void Connections::refuse(std::unique_ptr<Conn> c, const Problem& p,
+                         const std::string& instance, bool retry_after) {
+    const std::string out = problem_response(p, instance, retry_after);
+    // A small response into an empty socket buffer: written whole, or not at all.
+    [[maybe_unused]] const ssize_t n =
+        ::send(c->fd, out.data(), out.size(), MSG_DONTWAIT | MSG_NOSIGNAL);
+    half_close(std::move(c));
+}
+
+void Connections::dispatch(std::unique_ptr<Conn> c, Readiness r) {
+    {
+        std::lock_guard lock(m_work_mutex);
+        (r == Readiness::kComplete ? m_complete : m_partial).push_back(std::move(c));
+    }
+    m_work_cv.notify_all();
+}
+
+// A connection arrives in the reactor: accepted, or back from a request thread.
+void Connections::take(std::unique_ptr<Conn> c, bool fresh) {
+    if (fresh && m_open.load() > m_max_connections) {
+        // Make room by closing the longest-idle connection, else refuse this one.
+        auto oldest = m_parked.end();
+        for (auto it = m_parked.begin(); it != m_parked.end(); ++it) {
+            const Conn& p = *it->second;
+            if (!p.draining && !p.in.empty())
+                continue;
+            if (oldest == m_parked.end() || p.draining > oldest->second->draining ||
+                (p.draining == oldest->second->draining &&
+                 p.idle_since < oldest->second->idle_since))
+                oldest = it;
+        }
+        if (oldest == m_parked.end()) {
+            refuse(std::move(c),
+                   Problem(503, "too-many-connections", "Too many connections",
+                           "the server has " + std::to_string(m_max_connections) +
+                               " connections with requests in progress (see "
+                               "--max-connections); retry later"),
+                   "", true);
+            return;
+        }
+        ::epoll_ctl(m_epoll, EPOLL_CTL_DEL, oldest->first, nullptr);
+        std::unique_ptr<Conn> victim = std::move(oldest->second);
+        m_parked.erase(oldest);
+        close_now(std::move(victim));
+    }
+    const int fd = c->fd;
+    epoll_event ev{};
+    ev.events = EPOLLIN | EPOLLRDHUP;
+    ev.data.fd = fd;
+    if (::epoll_ctl(m_epoll, EPOLL_CTL_ADD, fd, &ev) != 0) {
+        close_now(std::move(c));
+        return;
+    }
+    m_parked[fd] = std::move(c);
+    // Bytes that arrived before it was parked are read at the next readiness event:
+    // epoll reports a socket that is readable when it is added.
+}
+
+// Reads what a parked connection has, then decides what it is ready for.
+void Connections::receive(std::unique_ptr<Conn>& c) {
+    char buf[65536];
+    bool eof = false;
+    for (int rounds = 0; rounds < 8; ++rounds) {
+        const ssize_t n = ::recv(c->fd, buf, sizeof buf, MSG_DONTWAIT);
+        if (n > 0) {
+            if (c->draining)
+                continue;
+            if (c->in.empty())
+                c->request_start = Clock::now();
+            c->in.append(buf, static_cast<std::size_t>(n));
+            if (c->in.size() > kMaxHead + kMaxBufferedBody)
+                break;
+            continue;
+        }
+        if (n == 0 || (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR))
+            eof = true;
+        break;
+    }
+    const int fd = c->fd;
+    if (eof) {
+        ::epoll_ctl(m_epoll, EPOLL_CTL_DEL, fd, nullptr);
+        close_now(std::move(c));
+        m_parked.erase(fd);
+        return;
+    }
+    if (c->draining || c->in.empty())
+        return;
+    // Empty lines before a request line are ignored (RFC 9112 §2.2).
+    std::size_t skip = 0;
+    while (c->in.compare(skip, 2, "\r\n") == 0)
+        skip += 2;
+    if (skip)
+        c->in.erase(0, skip);
+    Evaluation e = evaluate(c->in, m_max_body);
+    if (e.readiness == Readiness::kWait)
+        return;
+    ::epoll_ctl(m_epoll, EPOLL_CTL_DEL, fd, nullptr);
+    std::unique_ptr<Conn> own = std::move(c);
+    m_parked.erase(fd);
+    if (e.readiness == Readiness::kRefuse)
+        refuse(std::move(own), *e.problem, e.instance, false);
+    else
+        dispatch(std::move(own), e.readiness);
+}
+
+void Connections::scan_deadlines() {
+    const Clock::time_point now = Clock::now();
+    std::vector<int> expired;
+    for (const auto& [fd, c] : m_parked) {
+        const bool late = c->draining     ? now >= c->idle_since + kLinger
+                          : c->in.empty() ? now >= c->idle_since + m_idle
+                          : c->in.find("\r\n\r\n") == std::string::npos
+                              ? now >= c->request_start + m_header
+                              : now >= c->request_start + m_request;
+        if (late)
+            expired.push_back(fd);
+    }
+    for (const int fd : expired) {
+        ::epoll_ctl(m_epoll, EPOLL_CTL_DEL, fd, nullptr);
+        std::unique_ptr<Conn> c = std::move(m_parked[fd]);
+        m_parked.erase(fd);
+        if (c->draining || c->in.empty())
+            close_now(std::move(c));
+        else
+            refuse(std::move(c), request_timeout_problem(), "", false);
+    }
+}
+
+void Connections::reactor_loop() {
+    std::vector<epoll_event> events(256);
+    Clock::time_point last_scan = Clock::now();
+    while (!m_stopping.load()) {
+        const int n =
+            ::epoll_wait(m_epoll, events.data(), static_cast<int>(events.size()),
+                         static_cast<int>(kPollSlice.count()));
+        std::vector<std::pair<std::unique_ptr<Conn>, bool>> inbox;
+        {
+            std::lock_guard lock(m_inbox_mutex);
+            inbox.swap(m_inbox);
+        }
+        for (int i = 0; i < n; ++i) {
+            const int fd = events[i].data.fd;
+            if (fd == m_wake_fd) {
+                std::uint64_t count;
+                [[maybe_unused]] const ssize_t r =
+                    ::read(m_wake_fd, &count, sizeof count);
+                continue;
+            }
+            auto it = m_parked.find(fd);
+            if (it != m_parked.end())
+                receive(it->second);
+        }
+        for (auto& [c, fresh] : inbox)
+            take(std::move(c), fresh);
+        if (Clock::now() - last_scan >= kPollSlice) {
+            scan_deadlines();
+            last_scan = Clock::now();
+        }
+    }
+    // Stopping: nothing parked has a request in progress on a thread; close it all.
+    std::vector<std::pair<std::unique_ptr<Conn>, bool>> inbox;
+    {
+        std::lock_guard lock(m_inbox_mutex);
+        inbox.swap(m_inbox);
+    }
+    for (auto& [c, fresh] : inbox)
+        close_now(std::move(c));
+    for (auto& [fd, c] : m_parked)
+        close_now(std::move(c));
+    m_parked.clear();
+}
+
+void Connections::worker_loop() {
+    for (;;) {
+        std::unique_ptr<Conn> c;
+        bool partial = false;
+        {
+            std::unique_lock lock(m_work_mutex);
+            m_work_cv.wait(lock, [&] {
+                return m_stopping.load() || !m_complete.empty() ||
+                       (!m_partial.empty() && m_partial_active < m_max_partial);
+            });
+            if (m_stopping.load())
+                return;
+            if (!m_complete.empty()) {
+                c = std::move(m_complete.front());
+                m_complete.pop_front();
+            } else {
+                c = std::move(m_partial.front());
+                m_partial.pop_front();
+                partial = true;
+                ++m_partial_active;
+            }
+            ++m_busy;
+        }
+        serve(std::move(c));
+        {
+            std::lock_guard lock(m_work_mutex);
+            --m_busy;
+            if (partial)
+                --m_partial_active;
+        }
+        m_work_cv.notify_all();
+    }
+}
+
+// Requests on one connection, as long as the next one is complete in its buffer
+// (pipelining: answered in order); then back to the reactor, or closed.
+void Connections::serve(std::unique_ptr<Conn> c) {
+    for (;;) {
+        if (m_stopping.load()) {
+            close_now(std::move(c));
+            return;
+        }
+        if (Clock::now() >= c->request_start + m_request) {
+            refuse(std::move(c), request_timeout_problem(), "", false);
+            return;
+        }
+        RequestState state;
+        state.owner = this;
+        t_request = &state;
+        ConnStream strm(*c, *this, c->request_start + m_request, state);
+        bool closed = false;
+        ++c->requests;
+        const bool ok = m_server.serve_request(
+            strm, c->requests >= kMaxRequestsPerConnection, closed);
+        t_request = nullptr;
+        c->in.erase(0, std::min(strm.consumed(), c->in.size()));
+        if (!ok || closed || state.close || state.timed_out ||
+            c->requests >= kMaxRequestsPerConnection || m_stopping.load()) {
+            half_close(std::move(c));
+            return;
+        }
+        const Clock::time_point now = Clock::now();
+        if (c->in.empty()) {
+            c->idle_since = now;
+            park(std::move(c));
+            return;
+        }
+        c->request_start = now;
+        Evaluation e = evaluate(c->in, m_max_body);
+        if (e.readiness == Readiness::kRefuse) {
+            refuse(std::move(c), *e.problem, e.instance, false);
+            return;
+        }
+        if (e.readiness == Readiness::kWait) {
+            park(std::move(c));  // the reactor reads the rest of it
+            return;
+        }
+    }
+}
+
+bool Connections::stop() {
+    {
+        std::lock_guard lock(m_work_mutex);
+        m_stop_deadline = (Clock::now() + m_grace).time_since_epoch().count();
+        m_stopping = true;
+    }
+    wake();
+    m_work_cv.notify_all();
+    if (m_reactor.joinable())
+        m_reactor.join();
+    std::deque<std::unique_ptr<Conn>> queued;
+    bool finished;
+    {
+        std::unique_lock lock(m_work_mutex);
+        for (auto& c : m_complete)
+            queued.push_back(std::move(c));
+        for (auto& c : m_partial)
+            queued.push_back(std::move(c));
+        m_complete.clear();
+        m_partial.clear();
+        finished = m_work_cv.wait_until(lock, stop_deadline() + kPollSlice,
+                                        [&] { return m_busy == 0; });
+    }
+    for (auto& c : queued)
+        close_now(std::move(c));
+    if (!finished)
+        return false;
+    for (std::thread& t : m_workers)
+        t.join();
+    m_workers.clear();
+    return true;
+}
+
 void configure(httplib::Server& svr, const ServeOptions& options, JobManager& jobs) {
-    const int threads = std::max(2, options.http_threads);
-    svr.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
+    // Connections are served by Connections (above), not by httplib's pool.
+    svr.new_task_queue = [] { return new InlineQueue; };
     svr.set_payload_max_length(options.max_body);
     svr.set_tcp_nodelay(true);  // small responses: no 40 ms Nagle–delayed-ACK stalls
-    svr.set_keep_alive_max_count(1000);
-    svr.set_keep_alive_timeout(5);
-    svr.set_read_timeout(10);
-    svr.set_write_timeout(30);
+    svr.set_keep_alive_max_count(kMaxRequestsPerConnection);
+    svr.set_keep_alive_timeout(
+        static_cast<time_t>(std::max(1.0, std::floor(options.idle_timeout))));
+    // httplib's default also sets SO_REUSEPORT, with which a second server binds the
+    // same port and the kernel shares connections between the two: only
+    // SO_REUSEADDR (rebinding a port whose old connections are in TIME_WAIT).
+    svr.set_socket_options([](socket_t sock) {
+        const int yes = 1;
+        ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+    });
     svr.set_pre_routing_handler([&jobs](const httplib::Request& req,
                                         httplib::Response& res) {
         // httplib answers 400 to a POST without Content-Length (as `curl -X POST` sends
@@ -510,9 +1391,23 @@ void configure(httplib::Server& svr, const ServeOptions& options, JobManager& jo
         return httplib::Server::HandlerResponse::Unhandled;
     });
     svr.set_error_handler([](const httplib::Request& req, httplib::Response& res) {
+        if (t_request && t_request->timed_out) {
+            // httplib answers 400 to a body that stopped arriving.
+            res.set_header("Connection", "close");
+            send_problem(res, request_timeout_problem(), req.path);
+            return;
+        }
         if (!res.body.empty())
             return;  // a handler's own problem body
         send_problem(res, generic_problem(res.status), req.path);
+    });
+    svr.set_post_routing_handler([](const httplib::Request&, httplib::Response& res) {
+        if (!t_request)
+            return;
+        if (t_request->owner && t_request->owner->stopping())
+            res.set_header("Connection", "close");
+        if (res.get_header_value("Connection") == "close")
+            t_request->close = true;
     });
     svr.set_exception_handler(
         [](const httplib::Request& req, httplib::Response& res, std::exception_ptr ep) {
@@ -550,7 +1445,15 @@ int serve(const ServeOptions& options) {
     }
     JobManager jobs(*store, options.manager);
 
-    httplib::Server svr;
+    // Connections beyond a few hundred need more descriptors than the usual soft
+    // limit of 1024.
+    rlimit files{};
+    if (::getrlimit(RLIMIT_NOFILE, &files) == 0 && files.rlim_cur < files.rlim_max) {
+        files.rlim_cur = files.rlim_max;
+        ::setrlimit(RLIMIT_NOFILE, &files);
+    }
+
+    HttpServer svr;
     configure(svr, options, jobs);
     add_routes(svr, jobs);
     if (!options.web.empty()) {
@@ -590,6 +1493,12 @@ int serve(const ServeOptions& options) {
         return kServeCannotBind;
     }
 
+    // A backlog that holds a burst of new connections (httplib listens with 5; a
+    // dropped SYN costs the client a 1 s retransmission).
+    ::listen(svr.listen_socket(), kListenBacklog);
+    Connections connections(svr, options);
+    svr.set_connections(&connections);
+
     std::atomic<bool> done{false};
     std::thread signals([&] {
         const timespec tick{0, 200'000'000};
@@ -610,7 +1519,15 @@ int serve(const ServeOptions& options) {
     const bool ok = svr.listen_after_bind();
     done = true;
     signals.join();
+    const bool finished = connections.stop();
     jobs.shutdown();
+    if (!finished) {
+        // A request handler still runs after the grace: the store is consistent at
+        // every step (as after kill -9), so exit without waiting for it.
+        std::fprintf(stderr, "femrad: stopped (requests still in progress abandoned)\n");
+        std::fflush(stderr);
+        std::_Exit(ok ? kServeOk : kServeInternal);
+    }
     std::fprintf(stderr, "femrad: stopped\n");
     return ok ? kServeOk : kServeInternal;
 }

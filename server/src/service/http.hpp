@@ -15,6 +15,19 @@ struct ServeOptions {
     std::string data = "var";
     int http_threads = 16;
     std::size_t max_body = std::size_t{16} << 20;
+    // Open connections; one more first closes the longest-idle one, else it is
+    // answered 503 with Retry-After and closed.
+    int max_connections = 512;
+    // Seconds: a connection with no request in progress is closed after
+    // idle_timeout; a request's headers must arrive within header_timeout of its
+    // first byte, the whole request (headers and body) within request_timeout; a
+    // response must be written within write_timeout. On SIGTERM requests in flight
+    // get stop_grace to finish, then the server exits regardless.
+    double idle_timeout = 5;
+    double header_timeout = 10;
+    double request_timeout = 30;
+    double write_timeout = 30;
+    double stop_grace = 2;
     // The browser viewer: DIR/public is served at /, and three.js from
     // DIR/node_modules/three at /vendor/three (clients/web/README.md). Empty: no viewer.
     std::string web;
