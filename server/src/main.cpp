@@ -20,6 +20,7 @@
 #include <femrad/job.hpp>
 #include <femrad/mesher.hpp>
 
+#include "io/json_util.hpp"
 #include "service/http.hpp"
 
 #include <unistd.h>
@@ -310,14 +311,17 @@ class TerminalProgress : public femrad::ProgressSink {
 };
 
 nlohmann::json read_json_file(const std::string& path) {
-    std::ifstream f(path);
-    if (!f)
-        throw femrad::InputError("job", "", "cannot read " + path);
+    const std::string text = femrad::io::detail::read_text_file(path, "job");
+    nlohmann::json j;
     try {
-        return nlohmann::json::parse(f);
+        j = nlohmann::json::parse(text);
     } catch (const nlohmann::json::parse_error& e) {
         throw femrad::InputError("job", "", path + ": not valid JSON: " + e.what());
     }
+    if (const auto pointer = femrad::io::detail::duplicate_key(text))
+        throw femrad::InputError("job", *pointer,
+                                 "the key appears twice in one object (RFC 8259 §4)");
+    return j;
 }
 
 int cmd_solve(int argc, char** argv) {

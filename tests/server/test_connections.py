@@ -408,6 +408,20 @@ class EdgeCases(ServiceTest):
         finally:
             sock.close()
 
+    def test_half_closed_client_answered(self):
+        # A client that sends its request and shuts its side (as `nc -N` does) still
+        # gets the response.
+        sock = socket.create_connection((self.server.host, self.server.port), timeout=10)
+        try:
+            sock.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n")
+            sock.shutdown(socket.SHUT_WR)
+            r = read_response(sock)
+            self.assertIsNotNone(r)
+            self.assertEqual(r[0], 200, r[:3])
+            self.assertTrue(closed_within(sock, 2.0))
+        finally:
+            sock.close()
+
     def test_header_count_capped(self):
         head = b"GET /healthz HTTP/1.1\r\nHost: x\r\n" + b"".join(
             f"X-H{i}: {i}\r\n".encode() for i in range(5000)) + b"\r\n"
@@ -475,6 +489,50 @@ class EdgeCases(ServiceTest):
                 self.assertIn(r.status, (200, 206, 416), data[:200])
                 self.assertLessEqual(len(data), len(whole) + 8 * 200,
                                      f"{len(data)} bytes for a {len(whole)}-byte result")
+
+    # ---- JSON documents ----------------------------------------------------------
+
+    def test_duplicate_keys_refused(self):
+        cases = [
+            (b'{"scene": "cornell", "basis": {"degree": 9, "degree": 1}}', "/basis/degree"),
+            (b'{"scene": "cornell", "scene": "furnace"}', "/scene"),
+            (b'{"scene": {"surfaces": [{"vertices": [[0, 0, 0], [1, 0, 0], [0, 1, 0]], '
+             b'"emission": [1, 1, 1], "emission": [0, 0, 0]}]}}',
+             "/scene/surfaces/0/emission"),
+            (b'{"scene": "cornell", "a/b~": 1, "a/b~": 2}', "/a~1b~0"),
+        ]
+        for raw, pointer in cases:
+            for path in ("/v1/jobs", "/v1/jobs:validate"):
+                with self.subTest(path=path, body=raw[:60]):
+                    r = self.server.request("POST", path, raw=raw,
+                                            headers={"Content-Type": "application/json"})
+                    self.assertProblem(r, 400, "invalid-json", pointer, where=f"{path} {raw!r}")
+        # The same key in two objects is two keys.
+        r = self.server.request("POST", "/v1/jobs:validate",
+                                raw=b'{"scene": "furnace", "mesh": {"target_elements": 12}, '
+                                    b'"hemicube": {"resolution": 16}, "basis": {"degree": 1}}',
+                                headers={"Content-Type": "application/json"})
+        self.assertEqual(r.status, 200, r)
+        self.assertEqual(list((pathlib.Path(self.server.data_dir) / "jobs").iterdir()), [])
+        # A job file on the command line.
+        job = pathlib.Path(self.server.data_dir).parent / (
+            pathlib.Path(self.server.data_dir).name + "-dup.json")
+        job.write_bytes(cases[0][0])
+        self.addCleanup(job.unlink)
+        r = service.run_cli(["solve", str(job)], timeout=30)
+        self.assertEqual(r.returncode, 2, r)
+        self.assertIn(b"/basis/degree", r.stderr)
+
+    def test_echoed_keys_truncated(self):
+        key = "k" * (10 << 20)
+        raw = json.dumps({"scene": "cornell", key: 1}).encode()
+        for path in ("/v1/jobs:validate", "/v1/jobs"):
+            with self.subTest(path=path):
+                r = self.server.request("POST", path, raw=raw,
+                                        headers={"Content-Type": "application/json"})
+                self.assertProblem(r, 422, "invalid-job", where=path)
+                self.assertLess(len(r.raw), 8192, f"a {len(r.raw)}-byte problem")
+                self.assertTrue(r.body["pointer"].startswith("/kkkk"), r.body["pointer"][:20])
 
 
 def read_response_from(sock, pending, timeout=10.0):

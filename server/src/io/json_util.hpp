@@ -3,6 +3,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <optional>
 #include <string>
 
 namespace femrad::io::detail {
@@ -11,6 +12,12 @@ using Pointer = nlohmann::json::json_pointer;
 
 // The whole file, or InputError(context, "", "cannot read <path>: <why>").
 std::string read_text_file(const std::string& path, const std::string& context);
+
+// The JSON pointer to the second occurrence of the first key that appears twice in
+// one object of a JSON text (RFC 8259 §4: names should be unique; a parser that keeps
+// the last one would read {"degree": 9, "degree": 1} as 1). nullopt when every key is
+// unique, or when the text does not parse (the parser says why).
+std::optional<std::string> duplicate_key(const std::string& text);
 
 // "string", "number", "array of 2", … for "expected …, got <what>".
 std::string json_kind(const nlohmann::json& j);

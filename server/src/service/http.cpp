@@ -48,6 +48,7 @@
 #include <utility>
 #include <vector>
 
+#include "../io/json_util.hpp"
 #include "embedded.hpp"
 
 namespace femrad::service {
@@ -222,6 +223,12 @@ json read_job_body(const httplib::Request& req) {
     try {
         json j = json::parse(req.body);
         (void)j.dump();  // throws for strings that are not UTF-8 (RFC 8259 §8.1)
+        if (const auto pointer = io::detail::duplicate_key(req.body))
+            throw Problem(400, "invalid-json", "The body is not a usable JSON document",
+                          *pointer +
+                              ": the key appears twice in one object; which "
+                              "one is meant is not defined (RFC 8259 §4)",
+                          {{"pointer", *pointer}});
         return j;
     } catch (const json::type_error& e) {
         throw Problem(400, "invalid-json", "The body is not valid JSON",
@@ -1114,14 +1121,17 @@ void Connections::receive(std::unique_ptr<Conn>& c) {
         break;
     }
     const int fd = c->fd;
-    if (eof) {
+    if (!eof && (c->draining || c->in.empty()))
+        return;
+    if (eof && (c->draining || c->in.empty() ||
+                evaluate(c->in, m_max_body).readiness != Readiness::kComplete)) {
         ::epoll_ctl(m_epoll, EPOLL_CTL_DEL, fd, nullptr);
         close_now(std::move(c));
         m_parked.erase(fd);
         return;
     }
-    if (c->draining || c->in.empty())
-        return;
+    // A complete request from a client that has half-closed its side is still
+    // answered.
     // Empty lines before a request line are ignored (RFC 9112 §2.2).
     std::size_t skip = 0;
     while (c->in.compare(skip, 2, "\r\n") == 0)
