@@ -489,6 +489,27 @@ class EdgeCases(ServiceTest):
                 self.assertIn(r.status, (200, 206, 416), data[:200])
                 self.assertLessEqual(len(data), len(whole) + 8 * 200,
                                      f"{len(data)} bytes for a {len(whole)}-byte result")
+                if r.status == 200:
+                    self.assertEqual(data, whole)
+        # A part is 206 with its Content-Range, never 200 (which says it is the whole).
+        for header, length in [("bytes=0-9", 10), ("bytes=-10", 10)]:
+            with self.subTest(range=header):
+                conn = http.client.HTTPConnection(self.server.host, self.server.port,
+                                                  timeout=10)
+                conn.request("GET", f"/v1/jobs/{job_id}/result", headers={"Range": header})
+                r = conn.getresponse()
+                data = r.read()
+                conn.close()
+                self.assertEqual(r.status, 206, data[:100])
+                self.assertEqual(len(data), length)
+                self.assertTrue(r.getheader("Content-Range", "").startswith("bytes "))
+        conn = http.client.HTTPConnection(self.server.host, self.server.port, timeout=10)
+        conn.request("GET", f"/v1/jobs/{job_id}/result", headers={"Range": "bytes=0-9,20-29"})
+        r = conn.getresponse()
+        r.read()
+        conn.close()
+        self.assertEqual(r.status, 206)
+        self.assertTrue(r.getheader("Content-Type").startswith("multipart/byteranges"))
 
     # ---- JSON documents ----------------------------------------------------------
 

@@ -1412,6 +1412,12 @@ void configure(httplib::Server& svr, const ServeOptions& options, JobManager& jo
         send_problem(res, generic_problem(res.status), req.path);
     });
     svr.set_post_routing_handler([](const httplib::Request&, httplib::Response& res) {
+        // httplib cuts the body to the requested ranges but keeps the handler's 200,
+        // which tells a client that the part is the whole file.
+        if (res.status == 200 &&
+            (res.has_header("Content-Range") ||
+             res.get_header_value("Content-Type").rfind("multipart/byteranges", 0) == 0))
+            res.status = 206;
         if (!t_request)
             return;
         if (t_request->owner && t_request->owner->stopping())
