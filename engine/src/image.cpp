@@ -331,10 +331,29 @@ double srgb_encode(double x) {
     return x <= 0.0031308 ? 12.92 * x : 1.055 * std::pow(x, 1.0 / 2.4) - 0.055;
 }
 
-}  // namespace
+// A mesh far from ordinary size (a scene of 1e200 units), and the points that look at
+// it, in the frame of its bounding box (SceneFrame): the view's cross products and
+// squared lengths stay in the double range there. Scenes of ordinary size are drawn as
+// they are.
+struct FramedMesh {
+    Mesh mesh;
+    std::vector<NodeResult> nodes;
+    SceneFrame frame;
+};
 
-Image render_camera(const Mesh& mesh, const std::vector<NodeResult>& nodes,
-                    const Camera& camera, int samples_per_pixel_axis) {
+std::optional<FramedMesh> framed(const Mesh& mesh, const std::vector<NodeResult>& nodes) {
+    const SceneFrame frame = mesh_frame(mesh);
+    if (frame.exponent == 0)
+        return std::nullopt;
+    FramedMesh f{mesh, nodes, frame};
+    to_local(f.mesh, frame);
+    for (NodeResult& node : f.nodes)
+        node.position = frame.point_to_local(node.position);
+    return f;
+}
+
+Image render_camera_as_given(const Mesh& mesh, const std::vector<NodeResult>& nodes,
+                             const Camera& camera, int samples_per_pixel_axis) {
     const int n = samples_per_pixel_axis;
     const View view = make_view(mesh, camera, n);
     FEMRAD_CHECK_EQ(nodes.size(), mesh.nodes.size());
@@ -426,9 +445,24 @@ Image render_camera(const Mesh& mesh, const std::vector<NodeResult>& nodes,
     return image;
 }
 
+}  // namespace
+
+Image render_camera(const Mesh& mesh, const std::vector<NodeResult>& nodes,
+                    const Camera& camera, int samples_per_pixel_axis) {
+    if (const auto f = framed(mesh, nodes)) {
+        Camera local = camera;
+        local.position = f->frame.point_to_local(camera.position);
+        local.look_at = f->frame.point_to_local(camera.look_at);
+        return render_camera_as_given(f->mesh, f->nodes, local, samples_per_pixel_axis);
+    }
+    return render_camera_as_given(mesh, nodes, camera, samples_per_pixel_axis);
+}
+
 Image render_surface_orthographic(const Mesh& mesh, const std::vector<NodeResult>& nodes,
                                   int surface, int width) {
     FEMRAD_CHECK_EQ(nodes.size(), mesh.nodes.size());
+    if (const auto f = framed(mesh, nodes))
+        return orthographic(f->mesh, f->nodes, surface, width, Vec3(0.0));
     // u along the first edge of the surface's first element: the locator's default.
     return orthographic(mesh, nodes, surface, width, Vec3(0.0));
 }
@@ -440,6 +474,11 @@ Image render_surface_orthographic(const Scene& scene, const Mesh& mesh,
     if (surface < 0 || surface >= static_cast<int>(scene.surfaces.size()))
         throw InputError("image", "", "no surface " + std::to_string(surface));
     const auto& v = scene.surfaces[surface].vertices;
+    // Only the direction of the first edge matters: scaled by the frame, it stays one.
+    if (const auto f = framed(mesh, nodes))
+        return orthographic(
+            f->mesh, f->nodes, surface, width,
+            f->frame.point_to_local(v[1]) - f->frame.point_to_local(v[0]));
     return orthographic(mesh, nodes, surface, width, v[1] - v[0]);
 }
 

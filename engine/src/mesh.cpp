@@ -1,8 +1,11 @@
 // femrad — mesh adjacency and statistics.
 #include <femrad/mesh.hpp>
 
+#include <femrad/discontinuity.hpp>
+
 #include "memory.hpp"
 
+#include <glm/common.hpp>
 #include <glm/geometric.hpp>
 
 #include <algorithm>
@@ -60,6 +63,59 @@ MeshStats mesh_stats(const Mesh& mesh) {
     s.min_angle_degrees =
         std::acos(std::clamp(max_cos, -1.0, 1.0)) * 180.0 / std::numbers::pi;
     return s;
+}
+
+namespace {
+
+// Moves a mesh by a similarity: points through `point`, areas times 2^area_exponent.
+template <typename F>
+void transform(Mesh& mesh, F&& point, int area_exponent) {
+    const auto area = [area_exponent](double a) { return std::ldexp(a, area_exponent); };
+    for (Element& e : mesh.elements) {
+        for (Vec3& v : e.vertices)
+            v = point(v);
+        e.area = area(e.area);
+    }
+    for (Node& n : mesh.nodes)
+        n.position = point(n.position);
+    if (mesh.discontinuity) {
+        auto info = std::make_shared<DiscontinuityInfo>(*mesh.discontinuity);
+        info->stats.area_dropped = area(info->stats.area_dropped);
+        for (DiscontinuitySegment& s : info->segments) {
+            s.a = point(s.a);
+            s.b = point(s.b);
+        }
+        for (auto& dropped : info->dropped)
+            for (Vec3& v : dropped.vertices)
+                v = point(v);
+        mesh.discontinuity = std::move(info);
+    }
+}
+
+}  // namespace
+
+void to_world(Mesh& mesh, const SceneFrame& f) {
+    transform(
+        mesh, [&](const Vec3& x) { return f.point_to_world(x); }, 2 * f.exponent);
+}
+
+void to_local(Mesh& mesh, const SceneFrame& f) {
+    transform(
+        mesh, [&](const Vec3& x) { return f.point_to_local(x); }, -2 * f.exponent);
+}
+
+SceneFrame mesh_frame(const Mesh& mesh) {
+    SceneBounds b;
+    bool any = false;
+    for (const Element& e : mesh.elements)
+        for (const Vec3& p : e.vertices) {
+            if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z))
+                return {};
+            b.lo = any ? glm::min(b.lo, p) : p;
+            b.hi = any ? glm::max(b.hi, p) : p;
+            any = true;
+        }
+    return any ? frame_of_bounds(b) : SceneFrame{};
 }
 
 }  // namespace femrad

@@ -69,6 +69,22 @@ bool inside(const std::vector<std::array<double, 2>>& poly, double x, double y) 
     return in;
 }
 
+// Within `tolerance` of an edge of the polygon.
+bool on_boundary(const std::vector<std::array<double, 2>>& poly, double x, double y,
+                 double tolerance) {
+    for (size_t i = 0, j = poly.size() - 1; i < poly.size(); j = i++) {
+        const double ex = poly[i][0] - poly[j][0], ey = poly[i][1] - poly[j][1];
+        const double px = x - poly[j][0], py = y - poly[j][1];
+        const double len2 = ex * ex + ey * ey;
+        const double t =
+            len2 > 0.0 ? std::clamp((px * ex + py * ey) / len2, 0.0, 1.0) : 0.0;
+        const double dx = px - t * ex, dy = py - t * ey;
+        if (std::hypot(dx, dy) <= tolerance)
+            return true;
+    }
+    return false;
+}
+
 double safe_ratio(double num, double den) {
     return den > 0.0 ? num / den : 0.0;
 }
@@ -111,9 +127,15 @@ std::vector<SurfaceSample> surface_samples(const Scene& scene,
                 hi[k] = std::max(hi[k], q[k]);
             }
         }
-        // Counted in double: a spacing of 1e-300 must be refused, not wrap to none.
-        const double nu_real = std::ceil((hi[0] - lo[0]) / h);
-        const double nv_real = std::ceil((hi[1] - lo[1]) / h);
+        // Counted in double: a spacing of 1e-300 must be refused, not wrap to none. A
+        // side that is a whole number of spacings up to rounding (1 / 0.1 in units that
+        // make it 10.000000000000002) gets that number of cells, not one more: the
+        // count, and with it the jittered pattern, must not depend on the units.
+        const auto cells = [h](double side) {
+            return std::max(1.0, std::ceil(side / h * (1.0 - 1e-12)));
+        };
+        const double nu_real = cells(hi[0] - lo[0]);
+        const double nv_real = cells(hi[1] - lo[1]);
         if (!(nu_real * nv_real <= 200'000'000.0))
             throw InputError(
                 "job", "/error/sample_spacing",
@@ -129,7 +151,10 @@ std::vector<SurfaceSample> surface_samples(const Scene& scene,
                 }
                 const double x = lo[0] + (static_cast<double>(i) + a) * h;
                 const double y = lo[1] + (static_cast<double>(j) + b) * h;
-                if (inside(poly, x, y))
+                // A centred grid puts samples on the edges of surfaces whose sides are
+                // whole numbers of spacings; whether rounding puts such a sample inside
+                // must not depend on the units, so the boundary counts as inside.
+                if (inside(poly, x, y) || on_boundary(poly, x, y, 1e-9 * h))
                     out.push_back({static_cast<int>(s), v[0] + x * u + y * w});
             }
     }

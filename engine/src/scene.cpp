@@ -7,7 +7,9 @@
 #include <charconv>
 #include <cmath>
 #include <cstddef>
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <glm/common.hpp>
@@ -90,7 +92,9 @@ bool segments_meet(const glm::dvec2& a, const glm::dvec2& b, const glm::dvec2& c
 
 // Geometry rules for surface i (its numbers are already known to be finite).
 void validate_polygon(const Surface& s, std::size_t i, double scene_diagonal,
-                      const ValidationTolerances& tol) {
+                      const ValidationTolerances& tol, const SceneFrame& frame_of_scene) {
+    // Lengths are printed in the scene's own units.
+    const auto length = [&](double x) { return approx(frame_of_scene.to_world(x)); };
     const std::vector<Vec3>& v = s.vertices;
     const std::size_t n = v.size();
     const std::string ptr = index_pointer(i) + "/vertices";
@@ -104,8 +108,8 @@ void validate_polygon(const Surface& s, std::size_t i, double scene_diagonal,
             if (d <= coincident)
                 fail(ptr + "/" + std::to_string(k),
                      "vertex " + std::to_string(k) + " repeats vertex " +
-                         std::to_string(j) + " (distance " + approx(d) + ", tolerance " +
-                         fmt(tol.coincident) + " x diameter " + approx(frame.diameter) +
+                         std::to_string(j) + " (distance " + length(d) + ", tolerance " +
+                         fmt(tol.coincident) + " x diameter " + length(frame.diameter) +
                          ")");
         }
 
@@ -129,7 +133,8 @@ void validate_polygon(const Surface& s, std::size_t i, double scene_diagonal,
     // Area relative to the scene's size.
     const double relative_area = frame.area / (scene_diagonal * scene_diagonal);
     if (!(relative_area >= tol.min_area))
-        fail(ptr, "the polygon's area " + approx(frame.area) +
+        fail(ptr, "the polygon's area " +
+                      approx(frame_of_scene.area_to_world(frame.area)) +
                       " is too small: area / (scene bounding-box diagonal)^2 = " +
                       approx(relative_area) + " < " + fmt(tol.min_area));
 
@@ -144,9 +149,9 @@ void validate_polygon(const Surface& s, std::size_t i, double scene_diagonal,
     }
     if (worst_distance > flat)
         fail(ptr + "/" + std::to_string(worst),
-             "vertex " + std::to_string(worst) + " lies " + approx(worst_distance) +
+             "vertex " + std::to_string(worst) + " lies " + length(worst_distance) +
                  " off the polygon's plane; the tolerance is " + fmt(tol.planarity) +
-                 " x diameter " + approx(frame.diameter) + " = " + approx(flat));
+                 " x diameter " + length(frame.diameter) + " = " + length(flat));
 
     // Self-intersection: project onto the polygon's plane and test every pair of
     // non-adjacent edges; edge k runs from vertex k to vertex k+1 (mod n).
@@ -170,7 +175,7 @@ void validate_polygon(const Surface& s, std::size_t i, double scene_diagonal,
 }
 
 void validate_camera(const Camera& cam, double scene_diagonal,
-                     const ValidationTolerances& tol) {
+                     const ValidationTolerances& tol, const SceneFrame& frame_of_scene) {
     check_finite(cam.position, "/camera/position");
     check_finite(cam.look_at, "/camera/look_at");
     check_finite(cam.up, "/camera/up");
@@ -191,7 +196,7 @@ void validate_camera(const Camera& cam, double scene_diagonal,
     const double view_length = glm::length(view);
     if (view_length <= tol.coincident * scene_diagonal)
         fail("/camera/look_at", "look_at coincides with position (distance " +
-                                    approx(view_length) +
+                                    approx(frame_of_scene.to_world(view_length)) +
                                     "): the view direction is undefined");
     const double up_length = glm::length(cam.up);
     if (up_length == 0.0)
@@ -281,22 +286,80 @@ std::vector<SceneWarning> validate(const Scene& scene, const ValidationTolerance
         }
     }
 
-    // The scene's scale.
-    const double diagonal = scene_diagonal(scene);
+    // The shapes are checked in the scene's frame (SceneFrame), so that no square of a
+    // length leaves the double range; a scene of ordinary size is checked as it is.
+    const SceneFrame frame = scene_frame(scene);
+    std::optional<Scene> moved;
+    if (scene.camera) {
+        check_finite(scene.camera->position, "/camera/position");
+        check_finite(scene.camera->look_at, "/camera/look_at");
+        check_finite(scene.camera->up, "/camera/up");
+    }
+    if (frame.exponent != 0)
+        moved = to_local(scene, frame);
+    const Scene& local = moved ? *moved : scene;
+    const double diagonal = scene_diagonal(local);
 
     // Pass 2, shapes.
-    for (std::size_t i = 0; i < scene.surfaces.size(); ++i)
-        validate_polygon(scene.surfaces[i], i, diagonal, tol);
+    for (std::size_t i = 0; i < local.surfaces.size(); ++i)
+        validate_polygon(local.surfaces[i], i, diagonal, tol, frame);
 
     // Pass 3, the camera.
-    if (scene.camera)
-        validate_camera(*scene.camera, diagonal, tol);
+    if (local.camera) {
+        for (const auto& [point, pointer] :
+             {std::pair{local.camera->position, "/camera/position"},
+              std::pair{local.camera->look_at, "/camera/look_at"}})
+            if (!std::isfinite(point.x) || !std::isfinite(point.y) ||
+                !std::isfinite(point.z))
+                fail(pointer,
+                     "is more than the double range away from the scene in "
+                     "units of the scene's size");
+        validate_camera(*local.camera, diagonal, tol, frame);
+    }
 
     std::vector<SceneWarning> warnings;
     if (!any_emitter)
         warnings.push_back(
             {"/surfaces", "no surface emits light: every radiosity is zero"});
     return warnings;
+}
+
+SceneFrame scene_frame(const Scene& scene) {
+    SceneFrame frame;
+    for (const Surface& s : scene.surfaces)
+        for (const Vec3& p : s.vertices)
+            if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z))
+                return frame;
+    return frame_of_bounds(scene_bounds(scene));
+}
+
+SceneFrame frame_of_bounds(const SceneBounds& b) {
+    SceneFrame frame;
+    frame.centre = 0.5 * b.lo + 0.5 * b.hi;
+    const Vec3 size = b.hi - b.lo;
+    const double extent = std::max({size.x, size.y, size.z});
+    if (!std::isfinite(extent))
+        fail("/surfaces",
+             "the scene's extent overflows the double range (its bounding "
+             "box spans more than 1.8e308 units)");
+    if (extent > 0.0) {
+        const int e = std::ilogb(extent);
+        if (e < -kFrameExponentLimit || e >= kFrameExponentLimit)
+            frame.exponent = e;
+    }
+    return frame;
+}
+
+Scene to_local(const Scene& scene, const SceneFrame& frame) {
+    Scene local = scene;
+    for (Surface& s : local.surfaces)
+        for (Vec3& v : s.vertices)
+            v = frame.point_to_local(v);
+    if (local.camera) {
+        local.camera->position = frame.point_to_local(local.camera->position);
+        local.camera->look_at = frame.point_to_local(local.camera->look_at);
+    }
+    return local;
 }
 
 SceneBounds scene_bounds(const Scene& scene) {

@@ -122,7 +122,7 @@ std::string negative_radiosity_warning(const JobSpec& job, const Result& result)
 }  // namespace
 
 namespace {
-// The mesh of a job in the job's own coordinates (solve() calls it on the centred scene).
+// The mesh of a job in the job's own coordinates (solve() calls it in the scene's frame).
 Mesh mesh_in_place(const JobSpec& job, std::int64_t max_elements) {
     if (job.mesh_type == MeshType::kDiscontinuity) {
         DiscontinuityOptions o;
@@ -170,7 +170,10 @@ std::string to_string(Phase phase) {
     return "unknown";
 }
 
-JobEstimate estimate(const JobSpec& job, std::int64_t mesh_limit) {
+namespace {
+
+// estimate() in the job's frame.
+JobEstimate estimate_local(const JobSpec& job, std::int64_t mesh_limit) {
     check_job(job);
     JobEstimate est;
     UniformMeshOptions mo;
@@ -189,7 +192,7 @@ JobEstimate estimate(const JobSpec& job, std::int64_t mesh_limit) {
     // Every count here is saturated at kSaturatedCount (mesher.hpp), never wrapped: a
     // mesh too large to count is estimated as that, and any limit refuses it.
     if (est.elements <= mesh_limit) {
-        const Mesh mesh = mesh_for(job);
+        const Mesh mesh = mesh_in_place(job, kMaxMeshElements);
         est.elements = static_cast<std::int64_t>(mesh.elements.size());
         est.nodes = static_cast<std::int64_t>(mesh.nodes.size());
         est.hemicubes =
@@ -223,6 +226,8 @@ JobEstimate estimate(const JobSpec& job, std::int64_t mesh_limit) {
                                   static_cast<double>(per_row) * 12.0);
     return est;
 }
+
+}  // namespace
 
 namespace {
 
@@ -308,75 +313,102 @@ Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& canc
 
 namespace {
 
-void translate(Scene& scene, const Vec3& d) {
-    for (Surface& s : scene.surfaces)
-        for (Vec3& v : s.vertices)
-            v += d;
-    if (scene.camera) {
-        scene.camera->position += d;
-        scene.camera->look_at += d;
-    }
-}
-
-// The job with its scene moved so that the centre of its bounding box is the origin;
-// `centre` is set to where that centre was.
-JobSpec centred_job(const JobSpec& job, Vec3& centre) {
-    const SceneBounds b = scene_bounds(job.scene);
-    centre = 0.5 * b.lo + 0.5 * b.hi;
+// The job in its scene's frame (SceneFrame, scene.hpp): the scene centred and, if its
+// size is far from ordinary, scaled by a power of two, with every length of the job
+// (element edge, the reference's edge, the sample spacing) in the same units.
+JobSpec local_job(const JobSpec& job, SceneFrame& frame) {
+    frame = scene_frame(job.scene);
     JobSpec local = job;
-    translate(local.scene, -centre);
+    local.scene = to_local(job.scene, frame);
+    local.max_edge = frame.to_local(job.max_edge);
+    local.error.recipe.max_edge = frame.to_local(job.error.recipe.max_edge);
+    local.error.sampling.spacing = frame.to_local(job.error.sampling.spacing);
     return local;
 }
 
-void translate(Mesh& mesh, const Vec3& d) {
-    for (Element& e : mesh.elements)
-        for (Vec3& v : e.vertices)
-            v += d;
-    for (Node& n : mesh.nodes)
-        n.position += d;
-    if (mesh.discontinuity) {
-        auto info = std::make_shared<DiscontinuityInfo>(*mesh.discontinuity);
-        for (DiscontinuitySegment& s : info->segments) {
-            s.a += d;
-            s.b += d;
+void to_world(std::vector<NodeResult>& nodes, const SceneFrame& f) {
+    for (NodeResult& n : nodes)
+        n.position = f.point_to_world(n.position);
+}
+
+void to_local(std::vector<NodeResult>& nodes, const SceneFrame& f) {
+    for (NodeResult& n : nodes)
+        n.position = f.point_to_local(n.position);
+}
+
+// Everything of a result that has a length in it, back in the scene's own units.
+void to_world(Result& result, const SceneFrame& f) {
+    to_world(result.mesh, f);
+    to_world(result.nodes, f);
+    // Power is radiosity × area: for a scene of 1e200 units it is beyond the double
+    // range in the scene's units, and then it stays in the frame's, and says so.
+    const int area_exponent = 2 * f.exponent;
+    bool fits = true;
+    for (const Rgb* terms :
+         {&result.energy.emitted, &result.energy.absorbed, &result.energy.escaped})
+        for (double x : *terms)
+            fits = fits && (x == 0.0 || std::isnormal(std::ldexp(x, area_exponent)));
+    if (fits) {
+        for (Rgb* terms :
+             {&result.energy.emitted, &result.energy.absorbed, &result.energy.escaped})
+            for (double& x : *terms)
+                x = std::ldexp(x, area_exponent);
+    } else {
+        result.warnings.push_back(
+            "/energy: the scene's power (radiosity × area) is beyond the double range in "
+            "its units; emitted, absorbed and escaped are in units of 2^" +
+            std::to_string(area_exponent) + " of them");
+    }
+    if (result.metrics) {
+        result.metrics->recipe.max_edge = f.to_world(result.metrics->recipe.max_edge);
+        if (result.metrics->error) {
+            result.metrics->error->spacing = f.to_world(result.metrics->error->spacing);
+            result.metrics->error->max_position =
+                f.point_to_world(result.metrics->error->max_position);
         }
-        for (auto& dropped : info->dropped)
-            for (Vec3& v : dropped.vertices)
-                v += d;
-        mesh.discontinuity = std::move(info);
     }
 }
 
-void translate(std::vector<NodeResult>& nodes, const Vec3& d) {
-    for (NodeResult& n : nodes)
-        n.position += d;
+// A refusal from the scaled frame: its lengths are in the frame's units, and the
+// message says so.
+[[noreturn]] void rethrow_in_frame(const InputError& e, const SceneFrame& f) {
+    if (f.exponent == 0)
+        throw e;
+    throw InputError(
+        e.context(), e.pointer(),
+        e.reason() + " (lengths in this message are in units of 2^" +
+            std::to_string(f.exponent) +
+            " of the scene's: the scene is solved scaled by a power of two)");
 }
 
-// The references of a scene that solve() moved by `shift`: asked of `outer` for the
-// scene as the user gave it (so caches keep their keys), and moved by the same shift.
-class ShiftedReferences : public ReferenceSource {
+// The references of a scene that solve() put in its frame: asked of `outer` for the
+// scene and recipe as the user gave them (so caches keep their keys), and brought into
+// the same frame.
+class FramedReferences : public ReferenceSource {
   public:
-    ShiftedReferences(ReferenceSource& outer, const Scene& world, const Vec3& shift)
-        : m_outer(outer), m_world(world), m_shift(shift) {}
+    FramedReferences(ReferenceSource& outer, const Scene& world, const SceneFrame& frame)
+        : m_outer(outer), m_world(world), m_frame(frame) {}
     std::shared_ptr<const Reference> get(const Scene&, const ReferenceRecipe& recipe,
                                          ProgressSink& progress,
                                          const CancelToken& cancel,
                                          std::string& origin) override {
+        ReferenceRecipe world = recipe;
+        world.max_edge = m_frame.to_world(recipe.max_edge);
         auto ref = std::make_shared<Reference>(
-            *m_outer.get(m_world, recipe, progress, cancel, origin));
-        translate(ref->mesh, m_shift);
-        translate(ref->mean, m_shift);
+            *m_outer.get(m_world, world, progress, cancel, origin));
+        to_local(ref->mesh, m_frame);
+        to_local(ref->mean, m_frame);
         return ref;
     }
 
   private:
     ReferenceSource& m_outer;
     const Scene& m_world;
-    Vec3 m_shift;
+    SceneFrame m_frame;
 };
 
-Result solve_centred(const JobSpec& job, ProgressSink& progress,
-                     const CancelToken& cancel, ReferenceSource& references) {
+Result solve_local(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel,
+                   ReferenceSource& references) {
     const Clock::time_point t_start = Clock::now();
     check_job(job);
     Result result;
@@ -516,30 +548,52 @@ Result solve_centred(const JobSpec& job, ProgressSink& progress,
 
 }  // namespace
 
-// The same mesh solve() builds: meshed about the scene's centre, then moved back, so
-// that it is bit for bit the mesh of a solve (a reference cache rebuilds it).
+// The same mesh solve() builds: meshed in the scene's frame, then moved back, so that
+// it is bit for bit the mesh of a solve (a reference cache rebuilds it).
 Mesh mesh_for(const JobSpec& job, std::int64_t max_elements) {
-    Vec3 centre;
-    Mesh mesh = mesh_in_place(centred_job(job, centre), max_elements);
-    translate(mesh, centre);
-    return mesh;
+    SceneFrame frame;
+    const JobSpec local = local_job(job, frame);
+    try {
+        Mesh mesh = mesh_in_place(local, max_elements);
+        to_world(mesh, frame);
+        return mesh;
+    } catch (const InputError& e) {
+        rethrow_in_frame(e, frame);
+    }
 }
 
-// Position must not change the answer: a scene far from the origin (fig1 moved by 1e8)
-// keeps only ~1e-8 of its size in each coordinate, and every relative tolerance of the
-// hemicube, the meshers and point location is far below that. So the job is solved in
-// coordinates relative to the centre of the scene's bounding box, where the precision is
-// that of the scene's own size, and the mesh and nodes are moved back at the end. The
-// subtraction is exact for coordinates within a factor of 2 of the centre (Sterbenz),
-// so the scene's geometry changes by nothing beyond the rounding of its input.
+JobEstimate estimate(const JobSpec& job, std::int64_t mesh_limit) {
+    SceneFrame frame;
+    const JobSpec local = local_job(job, frame);
+    try {
+        return estimate_local(local, mesh_limit);
+    } catch (const InputError& e) {
+        rethrow_in_frame(e, frame);
+    }
+}
+
+// Neither position nor units may change the answer. A scene far from the origin (fig1
+// moved by 1e8) keeps only ~1e-8 of its size in each coordinate, and every relative
+// tolerance of the hemicube, the meshers and point location is far below that; a scene
+// of 1e100 units has areas near the top of the double range and squared areas beyond
+// it. So the job is solved in its scene's frame (SceneFrame): coordinates relative to
+// the centre of the scene's bounding box, where the precision is that of the scene's own
+// size, scaled by a power of two when the size is far from ordinary, and the result is
+// moved back at the end. The subtraction is exact for coordinates within a factor of 2
+// of the centre (Sterbenz) and the scaling is exact, so the scene's geometry changes by
+// nothing beyond the rounding of its input.
 Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel,
              ReferenceSource& references) {
-    Vec3 centre;
-    const JobSpec local = centred_job(job, centre);
-    ShiftedReferences shifted(references, job.scene, -centre);
-    Result result = solve_centred(local, progress, cancel, shifted);
-    translate(result.mesh, centre);
-    translate(result.nodes, centre);
+    SceneFrame frame;
+    const JobSpec local = local_job(job, frame);
+    FramedReferences framed(references, job.scene, frame);
+    Result result;
+    try {
+        result = solve_local(local, progress, cancel, framed);
+    } catch (const InputError& e) {
+        rethrow_in_frame(e, frame);
+    }
+    to_world(result, frame);
     return result;
 }
 

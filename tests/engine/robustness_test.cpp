@@ -205,6 +205,166 @@ TEST(Robustness, TranslationChangesNothing) {
     }
 }
 
+Scene scaled(Scene s, double k) {
+    for (Surface& surface : s.surfaces)
+        for (Vec3& v : surface.vertices)
+            v *= k;
+    if (s.camera) {
+        s.camera->position *= k;
+        s.camera->look_at *= k;
+    }
+    return s;
+}
+
+// A change of units changes nothing: fig1 scaled by 1e-300 to 1e300 (its lengths, the
+// element edge and the sample spacing with it) gives the radiosity of fig1 node by node,
+// its nodes scaled, the same error figures, and power scaled by k².
+TEST(Robustness, ScaleChangesNothing) {
+    JobSpec job;
+    job.scene = builtin_scene("fig1");
+    job.max_edge = 0.25;
+    job.form_factors.resolution = 32;
+    job.error.reference = ErrorSpec::Reference::kRecipe;
+    job.error.recipe.mesh_type = MeshType::kUniform;
+    job.error.recipe.max_edge = 0.2;
+    job.error.recipe.resolution = 32;
+    job.error.recipe.solves = 1;
+    job.error.sampling.spacing = 0.1;
+    // The centred grid (the default) puts samples exactly on the edges of surfaces.
+    const Result base = run(job);
+    ASSERT_TRUE(base.metrics && base.metrics->error);
+    for (double k : {1e-300, 1e-200, 1e-100, 1e-20, 1e-15, 3.0, 1e15, 1e20, 1e78, 1e100,
+                     1e200, 1e300}) {
+        JobSpec big = job;
+        big.scene = scaled(job.scene, k);
+        big.max_edge = job.max_edge * k;
+        big.error.recipe.max_edge = job.error.recipe.max_edge * k;
+        big.error.sampling.spacing = job.error.sampling.spacing * k;
+        Result r;
+        try {
+            r = run(big);
+        } catch (const std::exception& e) {
+            ADD_FAILURE() << "scaled by " << k << ": " << e.what();
+            continue;
+        }
+        ASSERT_EQ(r.nodes.size(), base.nodes.size()) << k;
+        double worst = 0.0, largest = 0.0, where = 0.0;
+        for (size_t i = 0; i < r.nodes.size(); ++i) {
+            for (int c = 0; c < 3; ++c) {
+                largest = std::max(largest, base.nodes[i].radiosity[c]);
+                worst = std::max(worst, std::abs(r.nodes[i].radiosity[c] -
+                                                 base.nodes[i].radiosity[c]));
+            }
+            where = std::max(
+                where, glm::length(r.nodes[i].position / k - base.nodes[i].position));
+        }
+        std::cout << "fig1 scaled by " << k << ": largest nodal change "
+                  << worst / largest << " of the largest B\n";
+        EXPECT_LT(worst, 1e-8 * largest) << "scaled by " << k;
+        EXPECT_LT(where, 1e-12) << "scaled by " << k;
+        EXPECT_TRUE(r.solver.converged) << "scaled by " << k;
+        // Power is radiosity × area: in the scene's units while k² is a double, and in
+        // the frame's units (with a warning) beyond.
+        const bool representable = k * k > 1e-290 && k * k < 1e290;
+        for (int c = 0; c < 3; ++c) {
+            if (representable)
+                EXPECT_NEAR(r.energy.emitted[c] / (k * k), base.energy.emitted[c],
+                            1e-12 * base.energy.emitted[c])
+                    << k;
+            EXPECT_TRUE(std::isfinite(r.energy.emitted[c]) && r.energy.emitted[c] > 0.0)
+                << k;
+            EXPECT_NEAR(r.energy.imbalance[c], base.energy.imbalance[c], 1e-9) << k;
+        }
+        std::vector<std::string> expected = base.warnings;
+        if (!representable)
+            expected.push_back(r.warnings.empty() ? "<none>" : r.warnings.back());
+        EXPECT_EQ(r.warnings, expected) << "scaled by " << k;
+        if (!representable)
+            EXPECT_NE(r.warnings.back().find("/energy"), std::string::npos) << k;
+        ASSERT_TRUE(r.metrics && r.metrics->error) << k;
+        EXPECT_NEAR(r.metrics->error->rms_rel_luminance,
+                    base.metrics->error->rms_rel_luminance,
+                    1e-8 * base.metrics->error->rms_rel_luminance)
+            << k;
+        EXPECT_EQ(r.metrics->error->samples, base.metrics->error->samples) << k;
+    }
+}
+
+// The discontinuity mesher (CGAL's constrained Delaunay refinement) builds the same mesh
+// at any scale. Scaled by a power of two the frame's scene is the base's, bit for bit
+// (a factor like 3 rounds the input, and Delaunay ties among co-circular points then
+// fall another way: another triangulation of the same quality).
+TEST(Robustness, ScaleChangesNothingOnADiscontinuityMesh) {
+    JobSpec job;
+    job.scene = builtin_scene("fig1");
+    job.mesh_type = MeshType::kDiscontinuity;
+    job.max_edge = 0.3;
+    job.form_factors.resolution = 32;
+    const Result base = run(job);
+    for (double k : {std::ldexp(1.0, -800), std::ldexp(1.0, -70), std::ldexp(1.0, 70),
+                     std::ldexp(1.0, 800)}) {
+        JobSpec big = job;
+        big.scene = scaled(job.scene, k);
+        big.max_edge = job.max_edge * k;
+        const Result r = run(big);
+        ASSERT_EQ(r.mesh.elements.size(), base.mesh.elements.size()) << k;
+        ASSERT_EQ(r.nodes.size(), base.nodes.size()) << k;
+        double worst = 0.0, largest = 0.0;
+        for (size_t i = 0; i < r.nodes.size(); ++i)
+            for (int c = 0; c < 3; ++c) {
+                largest = std::max(largest, base.nodes[i].radiosity[c]);
+                worst = std::max(worst, std::abs(r.nodes[i].radiosity[c] -
+                                                 base.nodes[i].radiosity[c]));
+            }
+        EXPECT_LT(worst, 1e-8 * largest) << "scaled by " << k;
+        // The same elements, in the scene's units (areas where k² is a double).
+        for (size_t e = 0; e < r.mesh.elements.size(); ++e) {
+            for (int v = 0; v < 3; ++v)
+                ASSERT_EQ(r.mesh.elements[e].vertices[v] / k,
+                          base.mesh.elements[e].vertices[v])
+                    << k;
+            if (std::abs(std::log2(k)) < 400)
+                ASSERT_EQ(r.mesh.elements[e].area / (k * k), base.mesh.elements[e].area)
+                    << k;
+        }
+    }
+}
+
+// A scene is refused at any scale for what is wrong with it, at the same pointer, and
+// the lengths in the message are in the scene's own units.
+TEST(Robustness, RefusalsAtAnyScaleSpeakInTheScenesUnits) {
+    Scene bent = builtin_scene("fig1");
+    Surface& s = bent.surfaces[0];
+    const PolygonFrame f = polygon_frame(s.vertices);
+    s.vertices[2] += 1e-3 * f.diameter * f.normal;  // 100× the planarity tolerance
+    const auto reason = [](const Scene& scene, std::string& pointer) {
+        try {
+            validate(scene);
+        } catch (const InputError& e) {
+            pointer = e.pointer();
+            return e.reason();
+        }
+        return std::string("<none>");
+    };
+    std::string base_pointer;
+    const std::string base = reason(bent, base_pointer);
+    ASSERT_NE(base.find("off the polygon's plane"), std::string::npos) << base;
+    const double base_distance = std::stod(base.substr(base.find("lies ") + 5));
+    for (double k : {1e-300, 1e-100, 1e100, 1e300}) {
+        std::string pointer;
+        const std::string r = reason(scaled(bent, k), pointer);
+        // The fitted plane leaves all four vertices of the quad equally far off: which
+        // one is named is a tie that rounding breaks.
+        EXPECT_EQ(pointer.substr(0, 21), base_pointer.substr(0, 21)) << k << ": " << r;
+        ASSERT_NE(r.find("lies "), std::string::npos) << k << ": " << r;
+        const double distance = std::stod(r.substr(r.find("lies ") + 5));
+        EXPECT_NEAR(distance / k, base_distance, 1e-5 * base_distance) << r;
+    }
+    // The same scene without the bend is accepted at every scale.
+    for (double k : {1e-300, 1e300})
+        EXPECT_NO_THROW(validate(scaled(builtin_scene("fig1"), k))) << k;
+}
+
 // EQ 10 from no samples would report zero error: a sample spacing that gives none (or
 // too many to count) is refused at /error/sample_spacing, from 1e-300 to 1e308.
 TEST(Robustness, SampleSpacingsThatGiveNoSamplesAreRefused) {

@@ -64,6 +64,16 @@ struct Mesh {
 // Rebuilds node_element_offsets / node_elements from the elements.
 void build_adjacency(Mesh& mesh);
 
+// A mesh moved into or out of a scene's frame (SceneFrame, scene.hpp): element and node
+// points, element areas, and the discontinuity mesher's segments, dropped triangles and
+// dropped area.
+void to_local(Mesh& mesh, const SceneFrame& frame);
+void to_world(Mesh& mesh, const SceneFrame& frame);
+
+// The frame of the mesh's bounding box, by the rule of scene_frame (identity for an
+// empty mesh or one with a non-finite point).
+SceneFrame mesh_frame(const Mesh& mesh);
+
 // Statistics of a mesh, as printed by `femrad mesh`.
 struct MeshStats {
     int degree = 0;

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <optional>
 #include <string>
 #include <vector>
@@ -68,6 +69,43 @@ SceneBounds scene_bounds(const Scene& scene);
 // The length of the diagonal of the scene's bounding box (0 for an empty scene): the
 // scale that relative tolerances and default lengths refer to.
 double scene_diagonal(const Scene& scene);
+
+// The coordinates the engine works in: x' = (x − centre) · 2^−exponent. Every length
+// the engine compares is relative to the scene's size, but squares and fourth powers of
+// lengths (areas, squared distances, the cross products of the ear test) leave the double
+// range for scenes beyond about 1e±75 units, and a scene far from the origin keeps only a
+// few digits of its own size in each coordinate. So a scene is centred on its bounding
+// box, and one whose extent lies outside [2^−64, 2^64] is also scaled by a power of two,
+// which is exact: nothing about it changes but its units. Ordinary scenes keep their
+// units (exponent 0), so the lengths in messages are the user's own. docs/scenes.md.
+struct SceneFrame {
+    Vec3 centre{0.0};
+    int exponent = 0;
+
+    double to_local(double length) const { return std::ldexp(length, -exponent); }
+    double to_world(double length) const { return std::ldexp(length, exponent); }
+    double area_to_world(double area) const { return std::ldexp(area, 2 * exponent); }
+    Vec3 point_to_local(const Vec3& x) const {
+        const Vec3 d = x - centre;
+        return {to_local(d.x), to_local(d.y), to_local(d.z)};
+    }
+    Vec3 point_to_world(const Vec3& x) const {
+        return Vec3{to_world(x.x), to_world(x.y), to_world(x.z)} + centre;
+    }
+};
+constexpr int kFrameExponentLimit = 64;
+
+// The frame of a scene. An identity-scaled frame about the origin for a scene with a
+// non-finite coordinate (validate() names it); throws InputError at /surfaces when the
+// scene's extent itself overflows the double range.
+SceneFrame scene_frame(const Scene& scene);
+
+// The frame of a bounding box with finite corners (the rule of scene_frame). Throws
+// InputError at /surfaces when its extent overflows.
+SceneFrame frame_of_bounds(const SceneBounds& bounds);
+
+// The scene in a frame's coordinates (vertices, camera position and target).
+Scene to_local(const Scene& scene, const SceneFrame& frame);
 
 // Relative tolerances used by validation; documented in docs/scenes.md.
 struct ValidationTolerances {
