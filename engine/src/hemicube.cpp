@@ -48,6 +48,9 @@ constexpr double kNearRelative = 1e-14;
 // Two surfaces are coplanar when their normals agree to this and their planes are this
 // close, relative to the scene's size.
 constexpr double kCoplanarCos = 1e-12;
+// Depths within this relative difference are the same depth, where a front face wins
+// over a back face (Hemicube::rasterize).
+constexpr double kDepthTie = 1e-9;
 constexpr double kCoplanarDistance = 1e-9;
 
 std::vector<double> exact_cells(int N, int rows, double t0, bool top) {
@@ -158,12 +161,19 @@ HemicubeScene::HemicubeScene(const Mesh& mesh) {
         if (surface_plane_group[s] >= 0)
             continue;
         surface_plane_group[s] = s;
-        for (int t = s + 1; t < n_surfaces; ++t)
-            if (surface_plane_group[t] < 0 &&
-                glm::dot(mesh.surface_normals[s], mesh.surface_normals[t]) >
-                    1.0 - kCoplanarCos &&
-                std::abs(offset[s] - offset[t]) < kCoplanarDistance * scale)
+        // Either orientation: a point in a plane sees that plane edge-on, at its horizon
+        // (cos θ = 0), so nothing in it has a form factor, whichever way it faces. A
+        // two-sided wall modelled as two coincident surfaces back to back is the common
+        // case: seen from the one, rounding would put the other's front just above the
+        // eye, filling its whole hemisphere.
+        for (int t = s + 1; t < n_surfaces; ++t) {
+            const double cos_st =
+                glm::dot(mesh.surface_normals[s], mesh.surface_normals[t]);
+            if (surface_plane_group[t] < 0 && std::abs(cos_st) > 1.0 - kCoplanarCos &&
+                std::abs(offset[s] - (cos_st > 0.0 ? offset[t] : -offset[t])) <
+                    kCoplanarDistance * scale)
                 surface_plane_group[t] = s;
+        }
     }
 
     items.resize(mesh.elements.size());
@@ -352,8 +362,17 @@ void Hemicube::rasterize(int f, int element, int item, const std::array<Vec3, 3>
         }
         return true;
     };
+    // Nearer wins; between a front face and a back face (an occluder) at the same depth
+    // to kDepthTie, the front face wins. That is a two-sided wall made of two coincident
+    // surfaces back to back: its front is what a point sees, and its back, the same
+    // polygon triangulated another way, must not hide it by rounding.
     auto draw = [&](size_t cell, double inv_depth) {
-        if (inv_depth > m_depth[cell]) {
+        const bool front = item != kOccluder, was_front = m_item[cell] >= 0;
+        const double tie = kDepthTie * m_depth[cell];
+        const bool nearer = front && !was_front   ? inv_depth >= m_depth[cell] - tie
+                            : !front && was_front ? inv_depth > m_depth[cell] + tie
+                                                  : inv_depth > m_depth[cell];
+        if (nearer) {
             m_depth[cell] = inv_depth;
             m_item[cell] = item;
         }

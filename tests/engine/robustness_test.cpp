@@ -10,6 +10,7 @@
 
 #include <gtest/gtest.h>
 #include <glm/geometric.hpp>
+#include <glm/gtc/quaternion.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -363,6 +364,88 @@ TEST(Robustness, RefusalsAtAnyScaleSpeakInTheScenesUnits) {
     // The same scene without the bend is accepted at every scale.
     for (double k : {1e-300, 1e300})
         EXPECT_NO_THROW(validate(scaled(builtin_scene("fig1"), k))) << k;
+}
+
+// A closed unit cube lit from its floor (E = 1, every ρ = 0.5) with a square plate at
+// mid-height, turned by a random rotation about the cube's centre. `kind`: 0 a plate
+// facing up alone; 1 a two-sided plate, two coincident surfaces back to back; 2 the same
+// with the lower surface `gap` below the upper.
+Scene lit_cube_with_plate(int kind, double gap, std::uint64_t seed) {
+    Scene s = builtin_scene("furnace");
+    s.camera.reset();
+    for (Surface& f : s.surfaces) {
+        f.emission = {0.0, 0.0, 0.0};
+        f.reflectance = {0.5, 0.5, 0.5};
+    }
+    s.surfaces[0].emission = {1.0, 1.0, 1.0};  // "bottom", y = 0, facing +y
+    const auto plate = [](double y, bool up, const std::string& name) {
+        Surface p;
+        p.name = name;
+        p.reflectance = {0.5, 0.5, 0.5};
+        // Not a square: its ear clipping has no tie between the diagonals for rounding
+        // to break, so both plates of a pair are meshed alike.
+        p.vertices = {{0.2, y, 0.25}, {0.3, y, 0.8}, {0.75, y, 0.7}, {0.8, y, 0.3}};
+        if (!up)
+            std::reverse(p.vertices.begin(), p.vertices.end());
+        return p;
+    };
+    s.surfaces.push_back(plate(0.5, true, "plate top"));
+    if (kind >= 1)
+        s.surfaces.push_back(plate(kind == 2 ? 0.5 - gap : 0.5, false, "plate bottom"));
+    std::mt19937_64 rng(seed);
+    std::normal_distribution<double> g(0.0, 1.0);
+    const glm::dvec4 q = glm::normalize(glm::dvec4(g(rng), g(rng), g(rng), g(rng)));
+    const glm::dquat r(q.w, q.x, q.y, q.z);
+    for (Surface& f : s.surfaces)
+        for (Vec3& v : f.vertices)
+            v = Vec3(0.5) + r * (v - Vec3(0.5));
+    return s;
+}
+
+// A two-sided wall is two coincident surfaces back to back (what many exporters write).
+// Seen from a point of the one, the other lies in the point's own plane, at its horizon,
+// and has no form factor; rounding used to put its front just above the eye, where it
+// filled the hemisphere: 8.5 % of the power escaped the closed cube. Now the wall gives
+// what a wall of two surfaces 1e-7 apart gives, for random orientations, every degree and
+// both methods, and the power balances as well as with a one-sided plate.
+TEST(Robustness, TwoSidedWallsOfCoincidentSurfaces) {
+    for (std::uint64_t seed : {1u, 2u})
+        for (int degree : {0, 1, 2})
+            for (Method method : {Method::kCollocation, Method::kGalerkin}) {
+                JobSpec job;
+                job.max_edge = 0.25;
+                job.degree = degree;
+                job.method = method;
+                job.form_factors.resolution = 32;
+                job.seed = seed;
+                job.scene = lit_cube_with_plate(1, 0.0, seed);
+                const Result wall = run(job);
+                job.scene = lit_cube_with_plate(2, 1e-7, seed);
+                const Result apart = run(job);
+                const std::string what =
+                    "seed " + std::to_string(seed) + ", degree " +
+                    std::to_string(degree) + ", " +
+                    (method == Method::kGalerkin ? "galerkin" : "collocation");
+                ASSERT_EQ(wall.nodes.size(), apart.nodes.size()) << what;
+                double worst = 0.0, largest = 0.0;
+                size_t at = 0;
+                for (size_t i = 0; i < wall.nodes.size(); ++i) {
+                    largest = std::max(largest, apart.nodes[i].radiosity[0]);
+                    const double d = std::abs(wall.nodes[i].radiosity[0] -
+                                              apart.nodes[i].radiosity[0]);
+                    if (d > worst)
+                        worst = d, at = i;
+                }
+                std::cout << what << ": largest change " << worst / largest
+                          << " of the largest B, on surface " << wall.nodes[at].surface
+                          << "; power escaped " << wall.energy.escaped[0] << "\n";
+                EXPECT_LT(glm::length(wall.nodes[at].position - apart.nodes[at].position),
+                          1e-6)
+                    << what;
+                EXPECT_LT(worst, 1e-3 * largest) << what;
+                EXPECT_LT(wall.energy.escaped[0], 1e-6) << what;
+                EXPECT_LT(wall.energy.imbalance[0], 0.01) << what;
+            }
 }
 
 // EQ 10 from no samples would report zero error: a sample spacing that gives none (or

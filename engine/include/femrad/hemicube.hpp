@@ -48,7 +48,7 @@ struct HemicubeScene {
         std::array<Vec3, 3> v;  // corners
         Vec3 normal;            // unit front normal
         Vec3 dual1, dual2;      // L2 = dual1·(y − v0), L3 = dual2·(y − v0)
-        int plane_group;        // coplanar, co-oriented surfaces share a group
+        int plane_group;        // surfaces in one plane (either side) share a group
     };
     std::vector<Item> items;  // one per mesh element, same index
     std::vector<int> surface_plane_group;
