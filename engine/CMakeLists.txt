@@ -12,6 +12,7 @@ add_library(femrad_engine STATIC
   src/locate.cpp
   src/memory.cpp
   src/mesher.cpp
+  src/triangulate.cpp
   src/quadrature.cpp
   src/reconstruct.cpp
   src/scene.cpp

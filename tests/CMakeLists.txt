@@ -7,6 +7,7 @@ add_executable(engine_tests
   engine/basis_test.cpp
   engine/creases_test.cpp
   engine/discontinuity_test.cpp
+  engine/estimate_test.cpp
   engine/hemicube_test.cpp
   engine/image_test.cpp
   engine/locate_test.cpp
@@ -18,6 +19,7 @@ add_executable(engine_tests
   engine/scenes_test.cpp
   engine/solve_test.cpp
   engine/solver_test.cpp
+  engine/triangulate_test.cpp
 )
 target_link_libraries(engine_tests PRIVATE femrad::engine PNG::PNG Eigen3::Eigen GTest::gtest_main
                                            femrad_warnings)

@@ -75,19 +75,68 @@ std::vector<double> exact_cells(int N, int rows, double t0, bool top) {
     return cells;
 }
 
-std::vector<double> midpoint_cells(int N, int rows, double t0, bool top) {
+// The paper's midpoint delta form factor of cell (r, c) of a face whose rows start at
+// height t0 (EQUATIONS.md, "Hemicube"): top Δ²/(π(x²+y²+1)²), side zΔ²/(π(x²+z²+1)²).
+// One function for the table and for its total (hemicube_total), so both are the same
+// doubles.
+inline double midpoint_cell(int N, int r, int c, double t0, bool top) {
     const double delta = 2.0 / N;
+    const double x = -1.0 + (c + 0.5) * delta, y = t0 + (r + 0.5) * delta;
+    const double q = x * x + y * y + 1.0;
+    return (top ? 1.0 : y) * delta * delta / (kPi * q * q);
+}
+
+std::vector<double> midpoint_cells(int N, int rows, double t0, bool top) {
     std::vector<double> cells(static_cast<size_t>(rows) * N);
     for (int r = 0; r < rows; ++r)
-        for (int c = 0; c < N; ++c) {
-            const double x = -1.0 + (c + 0.5) * delta, y = t0 + (r + 0.5) * delta;
-            const double q = x * x + y * y + 1.0;
-            // EQUATIONS.md, "Hemicube": top Δ²/(π(x²+y²+1)²), side zΔ²/(π(x²+z²+1)²).
-            cells[static_cast<size_t>(r) * N + c] =
-                (top ? 1.0 : y) * delta * delta / (kPi * q * q);
-        }
+        for (int c = 0; c < N; ++c)
+            cells[static_cast<size_t>(r) * N + c] = midpoint_cell(N, r, c, t0, top);
     return cells;
 }
+
+// Kahan summation of a face's midpoint cells, in the table's order (sum() below): the
+// table's total without the table.
+double midpoint_sum(int N, int rows, double t0, bool top) {
+    double s = 0.0, comp = 0.0;
+    for (int r = 0; r < rows; ++r)
+        for (int c = 0; c < N; ++c) {
+            const double y = midpoint_cell(N, r, c, t0, top) - comp;
+            const double t = s + y;
+            comp = (t - s) - y;
+            s = t;
+        }
+    return s;
+}
+
+void check_resolution(int N) {
+    if (N < kMinHemicubeResolution || N > kMaxHemicubeResolution || N % 2 != 0)
+        throw InputError("job", "/hemicube/resolution",
+                         std::to_string(N) + " is not an even number in [" +
+                             std::to_string(kMinHemicubeResolution) + ", " +
+                             std::to_string(kMaxHemicubeResolution) + "]");
+}
+
+std::size_t table_bytes(const HemicubeCells& cells) {
+    return (cells.top.size() + cells.side.size()) * sizeof(double);
+}
+
+// The tables kept for reuse, least recently used first out once they hold more than
+// kHemicubeCacheBytes. A table in use by a solve lives on in its shared_ptr.
+struct CellCache {
+    struct Entry {
+        std::shared_ptr<const HemicubeCells> cells;
+        std::uint64_t last_use = 0;
+    };
+    std::mutex mutex;
+    std::map<std::pair<int, int>, Entry> entries;
+    std::uint64_t clock = 0;
+    std::size_t bytes = 0;
+
+    static CellCache& instance() {
+        static CellCache cache;
+        return cache;
+    }
+};
 
 double sum(const std::vector<double>& v) {
     // Pairwise-free Kahan summation: 3N² terms of very different sizes.
@@ -112,18 +161,15 @@ std::uint64_t splitmix64(std::uint64_t x) {
 }  // namespace
 
 std::shared_ptr<const HemicubeCells> hemicube_cells(int N, CellFormFactors mode) {
-    if (N < kMinHemicubeResolution || N > kMaxHemicubeResolution || N % 2 != 0)
-        throw InputError("job", "/hemicube/resolution",
-                         std::to_string(N) + " is not an even number in [" +
-                             std::to_string(kMinHemicubeResolution) + ", " +
-                             std::to_string(kMaxHemicubeResolution) + "]");
-    static std::mutex mutex;
-    static std::map<std::pair<int, int>, std::shared_ptr<const HemicubeCells>> cache;
+    check_resolution(N);
+    CellCache& cache = CellCache::instance();
     const std::pair<int, int> key{N, static_cast<int>(mode)};
     {
-        std::lock_guard lock(mutex);
-        if (auto it = cache.find(key); it != cache.end())
-            return it->second;
+        std::lock_guard lock(cache.mutex);
+        if (auto it = cache.entries.find(key); it != cache.entries.end()) {
+            it->second.last_use = ++cache.clock;
+            return it->second.cells;
+        }
     }
     auto cells = std::make_shared<HemicubeCells>();
     cells->resolution = N;
@@ -134,8 +180,51 @@ std::shared_ptr<const HemicubeCells> hemicube_cells(int N, CellFormFactors mode)
         exact ? exact_cells(N, N / 2, 0.0, false) : midpoint_cells(N, N / 2, 0.0, false);
     cells->top_total = sum(cells->top);
     cells->side_total = sum(cells->side);
+    std::lock_guard lock(cache.mutex);
+    auto [it, inserted] = cache.entries.try_emplace(key);
+    if (inserted) {
+        it->second.cells = std::move(cells);
+        cache.bytes += table_bytes(*it->second.cells);
+    }
+    it->second.last_use = ++cache.clock;
+    std::shared_ptr<const HemicubeCells> out = it->second.cells;
+    // Evict the least recently used tables (never the one just asked for) while the
+    // cache holds more than its budget.
+    while (cache.bytes > kHemicubeCacheBytes && cache.entries.size() > 1) {
+        auto oldest = cache.entries.end();
+        for (auto e = cache.entries.begin(); e != cache.entries.end(); ++e)
+            if (e->first != key && (oldest == cache.entries.end() ||
+                                    e->second.last_use < oldest->second.last_use))
+                oldest = e;
+        cache.bytes -= table_bytes(*oldest->second.cells);
+        cache.entries.erase(oldest);
+    }
+    return out;
+}
+
+std::size_t hemicube_cells_cached_bytes() {
+    CellCache& cache = CellCache::instance();
+    std::lock_guard lock(cache.mutex);
+    return cache.bytes;
+}
+
+double hemicube_total(int N, CellFormFactors mode) {
+    check_resolution(N);
+    if (mode == CellFormFactors::kExact)
+        return kExactHemicubeTotalBound;
+    // The midpoint sums, computed once per N (two doubles each: at most 1024 values).
+    static std::mutex mutex;
+    static std::map<int, double> totals;
+    {
+        std::lock_guard lock(mutex);
+        if (auto it = totals.find(N); it != totals.end())
+            return it->second;
+    }
+    // HemicubeCells::total(): the top face plus four sides alike.
+    const double total =
+        midpoint_sum(N, N, -1.0, true) + 4.0 * midpoint_sum(N, N / 2, 0.0, false);
     std::lock_guard lock(mutex);
-    return cache.try_emplace(key, std::move(cells)).first->second;
+    return totals.try_emplace(N, total).first->second;
 }
 
 HemicubeScene::HemicubeScene(const Mesh& mesh) {

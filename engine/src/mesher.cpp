@@ -1,12 +1,12 @@
 // femrad — the uniform mesher.
 //
-// Each surface polygon is ear-clipped into coarse triangles, and every coarse triangle
-// is split into n × n congruent sub-triangles with one n per surface, n = ⌈L_max / h⌉
-// (L_max: the surface's longest coarse edge). Coarse triangles of a surface share their
-// edges, and with one n per surface the subdivision points of a shared edge coincide,
-// so the elements of a surface conform (no hanging nodes) and every edge is ≤ h.
-// This is the paper's "uniform mesh" [TM93, §5.2]; its discontinuity mesh is a separate
-// mesher.
+// Each surface polygon is ear-clipped into coarse triangles (triangulate.cpp), and every
+// coarse triangle is split into n × n congruent sub-triangles with one n per surface, n =
+// ⌈L_max / h⌉ (L_max: the surface's longest coarse edge). Coarse triangles of a surface
+// share their edges, and with one n per surface the subdivision points of a shared edge
+// coincide, so the elements of a surface conform (no hanging nodes) and every edge is ≤
+// h. This is the paper's "uniform mesh" [TM93, §5.2]; its discontinuity mesh is a
+// separate mesher.
 //
 // Degree-p nodes are the points of the lattice of resolution R = n p on each coarse
 // triangle; lattice points on coarse vertices and coarse edges are shared through
@@ -31,32 +31,8 @@
 namespace femrad {
 namespace {
 
-// Relative tolerance for "collinear with both neighbours": |sin| of the turning angle.
-constexpr double kCollinearSine = 1e-10;
 // Relative slack so that L / h = 3 exactly does not become n = 4 by rounding.
 constexpr double kCeilSlack = 1e-12;
-
-struct Vec2 {
-    double x, y;
-};
-
-double cross2(const Vec2& o, const Vec2& a, const Vec2& b) {
-    return (a.x - o.x) * (b.y - o.y) - (a.y - o.y) * (b.x - o.x);
-}
-
-double min_angle_cos(const Vec2& a, const Vec2& b, const Vec2& c) {
-    // The largest cosine of the three angles (the smallest angle's cosine).
-    auto cosine = [](const Vec2& o, const Vec2& p, const Vec2& q) {
-        const double ux = p.x - o.x, uy = p.y - o.y, vx = q.x - o.x, vy = q.y - o.y;
-        return (ux * vx + uy * vy) / std::sqrt((ux * ux + uy * uy) * (vx * vx + vy * vy));
-    };
-    return std::max({cosine(a, b, c), cosine(b, c, a), cosine(c, a, b)});
-}
-
-// Is p inside or on the boundary of the counter-clockwise triangle (a, b, c)?
-bool in_triangle(const Vec2& p, const Vec2& a, const Vec2& b, const Vec2& c, double eps) {
-    return cross2(a, b, p) >= -eps && cross2(b, c, p) >= -eps && cross2(c, a, p) >= -eps;
-}
 
 // Subdivisions of a coarse triangle's edges for edge length h, as a real number so that
 // no h (down to the smallest subnormal) can overflow it: +inf when longest/h does.
@@ -266,76 +242,6 @@ std::string format_length(double h) {
     os.precision(6);
     os << h;
     return os.str();
-}
-
-std::vector<std::array<int, 3>> triangulate_polygon(const std::vector<Vec3>& vertices,
-                                                    const Vec3& normal) {
-    // Project onto the polygon's plane, counter-clockwise about the normal.
-    const Vec3 n = glm::normalize(normal);
-    const Vec3 helper = std::abs(n.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
-    const Vec3 u = glm::normalize(glm::cross(helper, n));
-    const Vec3 v = glm::cross(n, u);
-    std::vector<Vec2> q(vertices.size());
-    double extent = 0.0;
-    for (size_t i = 0; i < vertices.size(); ++i) {
-        const Vec3 d = vertices[i] - vertices[0];
-        q[i] = {glm::dot(d, u), glm::dot(d, v)};
-        extent = std::max({extent, std::abs(q[i].x), std::abs(q[i].y)});
-    }
-    const double area_eps = kCollinearSine * extent * extent;
-
-    std::vector<int> ring(vertices.size());
-    for (size_t i = 0; i < ring.size(); ++i)
-        ring[i] = static_cast<int>(i);
-    // Drop vertices collinear with both neighbours: they would make zero-area ears.
-    for (bool changed = true; changed && ring.size() > 3;) {
-        changed = false;
-        for (size_t k = 0; k < ring.size() && ring.size() > 3; ++k) {
-            const size_t m = ring.size();
-            const Vec2 &a = q[ring[(k + m - 1) % m]], &b = q[ring[k]],
-                       &c = q[ring[(k + 1) % m]];
-            const double len = std::hypot(c.x - a.x, c.y - a.y);
-            if (std::abs(cross2(a, b, c)) <= kCollinearSine * len * len) {
-                ring.erase(ring.begin() + static_cast<long>(k));
-                changed = true;
-            }
-        }
-    }
-
-    std::vector<std::array<int, 3>> triangles;
-    triangles.reserve(ring.size() - 2);
-    while (ring.size() > 3) {
-        const size_t m = ring.size();
-        size_t best = m;
-        double best_cos = 2.0;
-        for (size_t k = 0; k < m; ++k) {
-            const int ia = ring[(k + m - 1) % m], ib = ring[k], ic = ring[(k + 1) % m];
-            const Vec2 &a = q[ia], &b = q[ib], &c = q[ic];
-            if (cross2(a, b, c) <= area_eps)
-                continue;  // reflex or flat: not an ear
-            bool empty = true;
-            for (size_t l = 0; l < m && empty; ++l) {
-                const int il = ring[l];
-                if (il == ia || il == ib || il == ic)
-                    continue;
-                empty = !in_triangle(q[il], a, b, c, area_eps);
-            }
-            if (!empty)
-                continue;
-            const double cmin = min_angle_cos(a, b, c);
-            if (cmin < best_cos) {
-                best_cos = cmin;
-                best = k;
-            }
-        }
-        if (best == m)
-            throw InternalError(
-                "triangulate_polygon: no ear found (polygon not simple?)");
-        triangles.push_back({ring[(best + m - 1) % m], ring[best], ring[(best + 1) % m]});
-        ring.erase(ring.begin() + static_cast<long>(best));
-    }
-    triangles.push_back({ring[0], ring[1], ring[2]});
-    return triangles;
 }
 
 std::int64_t uniform_element_count(const Scene& scene, double h) {

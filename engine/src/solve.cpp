@@ -5,6 +5,7 @@
 #include <femrad/assembly.hpp>
 #include <femrad/discontinuity.hpp>
 #include <femrad/error.hpp>
+#include <femrad/hemicube.hpp>
 #include <femrad/mesher.hpp>
 #include <femrad/metrics.hpp>
 #include <femrad/quadrature.hpp>
@@ -16,6 +17,8 @@
 #include <cmath>
 #include <mutex>
 #include <sstream>
+#include <thread>
+#include <utility>
 
 namespace femrad {
 namespace {
@@ -36,27 +39,30 @@ void check_job(const JobSpec& job) {
                          std::to_string(job.precision) + " is not in [1, 20]");
     const FormFactorOptions& ff = job.form_factors;
     if (ff.kernel == FormFactorKernel::kHemicube) {
-        // Throws for a bad resolution.
-        const auto cells = hemicube_cells(ff.resolution, ff.cells);
         // A row of K sums to at most the table's total T (a point that sees surfaces in
         // every direction), so the reflected power ρ·T of a closed scene exceeds what
         // arrives once ρ·T ≥ 1: (A − K)B = E then has no non-negative solution and a
-        // solver returns negative radiosity. Exact cells have T = 1 to rounding; the
-        // paper's midpoint cells have T ≈ 1 + 0.542/N² (hemicube.hpp).
+        // solver returns negative radiosity. T comes without building the table (2 s
+        // and 50 MB at N = 2048): exact cells sum to 1 (bounded by 1 + 1e-12 for
+        // rounding), the paper's midpoint cells to about 1 + 0.542/N², computed in the
+        // table's own order (hemicube.hpp). Throws for a bad resolution.
+        const double total = hemicube_total(ff.resolution, ff.cells);
         double rho_max = 0.0;
         for (const Surface& s : job.scene.surfaces)
             for (double r : s.reflectance)
                 rho_max = std::max(rho_max, r);
-        if (rho_max * cells->total() >= 1.0) {
+        if (rho_max * total >= 1.0) {
+            const bool midpoint = ff.cells == CellFormFactors::kMidpoint;
             std::ostringstream os;
             os.precision(8);
-            os << "the "
-               << (ff.cells == CellFormFactors::kMidpoint ? "midpoint" : "exact")
-               << " cell form factors at N = " << ff.resolution << " sum to "
-               << cells->total() << ", so a surface of reflectance " << rho_max
-               << " reflects more than it receives (" << rho_max * cells->total()
-               << " ≥ 1) and the system has no physical solution; use \"exact\" cells or "
-                  "a larger resolution";
+            os << "the " << (midpoint ? "midpoint" : "exact")
+               << " cell form factors at N = " << ff.resolution
+               << (midpoint ? " sum to " : " sum to at most ") << total
+               << ", so a surface of reflectance " << rho_max
+               << " reflects more than it receives (" << rho_max * total
+               << " ≥ 1) and the system has no physical solution; "
+               << (midpoint ? "use \"exact\" cells or a larger resolution"
+                            : "lower the reflectance");
             throw InputError("job", "/hemicube/cells", os.str());
         }
     }
@@ -172,58 +178,289 @@ std::string to_string(Phase phase) {
 
 namespace {
 
-// estimate() in the job's frame.
-JobEstimate estimate_local(const JobSpec& job, std::int64_t mesh_limit) {
-    check_job(job);
+// ---- Estimates ----------------------------------------------------------------------
+// What a job will allocate and visit, from closed-form counts: nothing here is
+// proportional to the mesh (a request thread calls it). The counts of a uniform mesh are
+// exact; the rest are upper bounds, checked against measured solves in
+// tests/engine/estimate_test.cpp.
+
+// Per surface, the elements and nodes of a job's mesh.
+struct MeshCounts {
+    std::vector<double> elements, nodes;
+    bool exact = false;  // a uniform mesh's counts, or a real mesh's
+    double total_elements() const {
+        double n = 0.0;
+        for (double e : elements)
+            n += e;
+        return n;
+    }
+    double total_nodes() const {
+        double n = 0.0;
+        for (double v : nodes)
+            n += v;
+        return n;
+    }
+};
+
+// The relative slack mesher.cpp's subdivision count n = ⌈L_max / h⌉ is taken with.
+constexpr double kMesherCeilSlack = 1e-12;
+
+// The counts uniform_mesh builds for edge length h (mesher.cpp): each surface's coarse
+// triangles (T of them, on C corners with E distinct edges) split n × n with
+// n = ⌈L_max / h⌉; the degree-p lattice of resolution R = n p has its corner and edge
+// points shared, so a surface has T n² elements and C + E (R − 1) + T (R − 1)(R − 2)/2
+// nodes (T n², one centroid each, for p = 0).
+MeshCounts uniform_counts(const Scene& scene, int degree, double h) {
+    MeshCounts c;
+    c.exact = true;
+    for (const Surface& s : scene.surfaces) {
+        const auto tris =
+            triangulate_polygon(s.vertices, polygon_frame(s.vertices).normal);
+        double longest = 0.0;
+        std::vector<std::pair<int, int>> edges;
+        std::vector<int> corners;
+        for (const auto& t : tris)
+            for (int k = 0; k < 3; ++k) {
+                const int a = t[k], b = t[(k + 1) % 3];
+                longest = std::max(longest, glm::length(s.vertices[b] - s.vertices[a]));
+                edges.push_back({std::min(a, b), std::max(a, b)});
+                corners.push_back(a);
+            }
+        std::sort(edges.begin(), edges.end());
+        std::sort(corners.begin(), corners.end());
+        const double E =
+            static_cast<double>(std::unique(edges.begin(), edges.end()) - edges.begin());
+        const double C = static_cast<double>(std::unique(corners.begin(), corners.end()) -
+                                             corners.begin());
+        const double T = static_cast<double>(tris.size());
+        const double n = std::max(1.0, std::ceil(longest / h * (1.0 - kMesherCeilSlack)));
+        const double R = n * degree;
+        c.elements.push_back(T * n * n);
+        c.nodes.push_back(degree == 0
+                              ? T * n * n
+                              : C + E * (R - 1.0) + T * (R - 1.0) * (R - 2.0) / 2.0);
+    }
+    return c;
+}
+
+// The counts of a real mesh.
+MeshCounts counts_of(const Scene& scene, const Mesh& mesh) {
+    MeshCounts c;
+    c.exact = true;
+    c.elements.assign(scene.surfaces.size(), 0.0);
+    c.nodes.assign(scene.surfaces.size(), 0.0);
+    for (const Element& e : mesh.elements)
+        c.elements[static_cast<size_t>(e.surface)] += 1.0;
+    for (const Node& v : mesh.nodes)
+        c.nodes[static_cast<size_t>(v.surface)] += 1.0;
+    return c;
+}
+
+// Per surface s, the nodes of the surfaces a point of s can see: those with a vertex in
+// front of s's plane (a hemicube sees nothing behind or on its own plane). Above
+// kMaxVisibilityWork vertex tests every surface counts as seen.
+std::vector<double> visible_nodes(const Scene& scene, const MeshCounts& c) {
+    constexpr double kMaxVisibilityWork = 5e7;
+    const double total = c.total_nodes();
+    const size_t S = scene.surfaces.size();
+    double vertices = 0.0;
+    for (const Surface& t : scene.surfaces)
+        vertices += static_cast<double>(t.vertices.size());
+    std::vector<double> out(S, total);
+    if (static_cast<double>(S) * vertices > kMaxVisibilityWork)
+        return out;
+    // In front: farther than this from the plane, relative to the scene's diagonal (far
+    // above rounding, far below any gap the hemicube's near plane resolves).
+    const double tol = 1e-9 * scene_diagonal(scene);
+    for (size_t s = 0; s < S; ++s) {
+        const PolygonFrame f = polygon_frame(scene.surfaces[s].vertices);
+        const Vec3 x0 = scene.surfaces[s].vertices[0];
+        double seen = 0.0;
+        for (size_t t = 0; t < S; ++t) {
+            bool front = false;
+            for (const Vec3& v : scene.surfaces[t].vertices)
+                front = front || glm::dot(f.normal, v - x0) > tol;
+            if (front)
+                seen += c.nodes[t];
+        }
+        out[s] = seen;
+    }
+    return out;
+}
+
+// A Galerkin row of K gathers the hemicubes of the quadrature points of the elements
+// around its node: taken as at most kGalerkinValence elements (the uniform mesher's
+// valence is 6 inside a surface).
+constexpr double kGalerkinValence = 8.0;
+// Bytes of one CSR entry (a 4-byte column and an 8-byte value) and of a row start.
+constexpr double kEntryBytes = 12.0;
+constexpr double kRowStartBytes = 8.0;
+// A SparseRow's two vector headers, per stored row.
+constexpr double kRowHeaderBytes = 48.0;
+
+// The cost of solving `job` on a mesh with counts `c`: the counts, and bounds on K and
+// on the memory of the solve (mesh, hemicube buffers, the stored rows, K and A).
+JobEstimate cost(const JobSpec& job, const MeshCounts& c) {
     JobEstimate est;
+    const bool galerkin = job.method == Method::kGalerkin;
+    const int precision = galerkin ? galerkin_precision(job) : 0;
+    const double elements = c.total_elements(), nodes = c.total_nodes();
+    const double rule = galerkin ? triangle_rule_size(precision) : 1.0;
+    const double rows = galerkin ? elements * rule : nodes;
+    est.elements = saturated_count(elements);
+    est.nodes = saturated_count(nodes);
+    est.hemicubes = saturated_count(rows);
+    est.meshed = c.exact;
+    const bool hemicube = job.form_factors.kernel == FormFactorKernel::kHemicube;
+    const double N = job.form_factors.resolution;
+    const double cells = hemicube ? 3.0 * N * N : 0.0;
+    est.cells_per_hemicube = saturated_count(cells);
+    est.cell_visits = rows * cells;
+
+    // A row sees at most the nodes in front of its surface, and a hemicube at most one
+    // element per cell, each with (p + 1)(p + 2)/2 nodes. The analytic kernel's rows
+    // hold every node in front.
+    const double per_element = nodes_per_element(job.degree);
+    const std::vector<double> seen = visible_nodes(job.scene, c);
+    double k_entries = 0.0, point_entries = 0.0;
+    for (size_t s = 0; s < seen.size(); ++s) {
+        const double per_point =
+            hemicube ? std::min(seen[s], cells * per_element) : seen[s];
+        const double per_row =
+            galerkin ? std::min(seen[s], per_point * rule * kGalerkinValence) : per_point;
+        k_entries += c.nodes[s] * per_row;
+        point_entries += (galerkin ? c.elements[s] * rule : c.nodes[s]) * per_point;
+    }
+    // A: the identity for collocation (one entry a row), the mass matrix for Galerkin
+    // (the nodes of the elements around a node).
+    const double a_entries =
+        galerkin ? nodes * std::min(nodes, kGalerkinValence * per_element) : nodes;
+    const double k_bytes =
+        kEntryBytes * (k_entries + a_entries) + 2.0 * kRowStartBytes * (nodes + 1.0);
+    est.k_bytes = saturated_count(k_bytes);
+
+    // Peak memory of the form factors: the mesh and its node→element lists, the
+    // hemicube scene (an Item of 4 vectors and a group per element), the cell table,
+    // each thread's hemicube buffers (a depth and an item per cell), accumulators (a
+    // value and a mark per node and per element) and moments (per_element values per
+    // element); then every row, stored until K is assembled from them.
+    const double threads = job.form_factors.threads > 0
+                               ? job.form_factors.threads
+                               : std::max(1u, std::thread::hardware_concurrency());
+    const double mesh_bytes = elements * (sizeof(Element) + per_element * sizeof(int)) +
+                              nodes * (sizeof(Node) + 2.0 * sizeof(int));
+    const double scene_bytes = elements * sizeof(HemicubeScene::Item);
+    const double table_bytes = hemicube ? N * N * 1.5 * sizeof(double) : 0.0;
+    const double per_thread = cells * (sizeof(double) + sizeof(int)) +
+                              (nodes + elements) * (sizeof(double) + 1.0) +
+                              elements * (per_element * sizeof(double) + 1.0);
+    const double rows_bytes = kEntryBytes * point_entries + kRowHeaderBytes * rows;
+    est.memory_bytes = saturated_count(mesh_bytes + scene_bytes + table_bytes +
+                                       threads * per_thread + rows_bytes + k_bytes);
+    return est;
+}
+
+// The mesh counts of a job without meshing: exact for a uniform mesh; for a
+// discontinuity mesh a guess (its target, or twice the uniform mesh of the same h: the
+// refinement's slack, discontinuity_mesh.cpp), spread over the surfaces as the uniform
+// mesh's are, with nodes of (p + 1)(p + 2)/2 per element (none shared: an upper bound).
+MeshCounts mesh_counts(const JobSpec& job) {
+    check_mesh_options(job.scene, job.degree, job.max_edge, job.target_elements,
+                       kMaxMeshElements);
     UniformMeshOptions mo;
     mo.degree = job.degree;
     mo.max_edge = job.max_edge;
     mo.target_elements = job.target_elements;
-    const bool galerkin = job.method == Method::kGalerkin;
-    const int precision = galerkin ? galerkin_precision(job) : 0;
-    // A discontinuity mesh has about as many elements as a uniform one of the same h
-    // times the refinement's slack (discontinuity_mesh.cpp); it is meshed for exact
-    // counts when that is within the limit.
     const UniformMeshSize size = uniform_mesh_size(job.scene, mo);
-    est.elements = job.mesh_type == MeshType::kDiscontinuity && job.target_elements == 0
-                       ? saturated_count(2.0 * static_cast<double>(size.elements))
-                       : size.elements;
-    // Every count here is saturated at kSaturatedCount (mesher.hpp), never wrapped: a
-    // mesh too large to count is estimated as that, and any limit refuses it.
-    if (est.elements <= mesh_limit) {
-        const Mesh mesh = mesh_in_place(job, kMaxMeshElements);
-        est.elements = static_cast<std::int64_t>(mesh.elements.size());
-        est.nodes = static_cast<std::int64_t>(mesh.nodes.size());
-        est.hemicubes =
-            galerkin ? galerkin_points(mesh, precision) : collocation_points(mesh);
-        est.meshed = true;
-    } else {
-        // Nodes of a degree-p triangulation: about p²/2 per element (one per element
-        // for p = 0), as the shared vertices and edges are counted once.
-        const double per_element = job.degree == 0 ? 1.0 : job.degree * job.degree / 2.0;
-        est.nodes = saturated_count(static_cast<double>(est.elements) * per_element);
-        est.hemicubes = galerkin ? saturated_count(static_cast<double>(est.elements) *
-                                                   triangle_rule_size(precision))
-                                 : est.nodes;
+    MeshCounts c = uniform_counts(job.scene, job.degree, size.max_edge);
+    if (job.mesh_type == MeshType::kDiscontinuity) {
+        const double uniform = c.total_elements();
+        const double wanted = job.target_elements > 0
+                                  ? static_cast<double>(job.target_elements)
+                                  : 2.0 * uniform;
+        const double scale = uniform > 0.0 ? wanted / uniform : 0.0;
+        for (size_t s = 0; s < c.elements.size(); ++s) {
+            c.elements[s] *= scale;
+            c.nodes[s] = c.elements[s] * nodes_per_element(job.degree);
+        }
+        c.exact = false;
     }
-    const std::int64_t n = job.form_factors.resolution;
-    est.cells_per_hemicube =
-        job.form_factors.kernel == FormFactorKernel::kHemicube ? 3 * n * n : 0;
-    // K is nodes × nodes in CSR (a 4-byte column and an 8-byte value per entry). A row
-    // has at most one entry per node. A hemicube sees at most one element per cell,
-    // and each element touches (p+1)(p+2)/2 nodes; a Galerkin row gathers the
-    // hemicubes of every Gauss point of the elements around its node (taken as at most
-    // 8 elements: the uniform mesher's valence is 6 inside a surface). The analytic
-    // kernel's rows are dense.
-    const std::int64_t per_element = (job.degree + 1) * (job.degree + 2) / 2;
-    const std::int64_t points = galerkin ? triangle_rule_size(precision) * 8 : 1;
-    const std::int64_t per_row =
-        est.cells_per_hemicube > 0
-            ? std::min(est.nodes, est.cells_per_hemicube * per_element * points)
-            : est.nodes;
-    est.k_bytes = saturated_count(static_cast<double>(est.nodes) *
-                                  static_cast<double>(per_row) * 12.0);
+    return c;
+}
+
+// The job a reference recipe solves (metrics.cpp's reference solve, one of `solves`).
+JobSpec reference_job(const JobSpec& job) {
+    const ReferenceRecipe r = job.error.reference == ErrorSpec::Reference::kAuto
+                                  ? ReferenceRecipe{}
+                                  : job.error.recipe;
+    JobSpec ref;
+    ref.scene = job.scene;
+    ref.mesh_type = r.mesh_type;
+    ref.degree = r.degree;
+    ref.method = r.method;
+    ref.precision = r.precision;
+    ref.max_edge = r.max_edge;
+    ref.target_elements = r.max_edge > 0.0 || r.target_elements > 0
+                              ? r.target_elements
+                              : kDefaultReferenceElements;
+    ref.form_factors = job.form_factors;
+    ref.form_factors.kernel = FormFactorKernel::kHemicube;
+    ref.form_factors.resolution = r.resolution;
+    ref.form_factors.cells = CellFormFactors::kExact;
+    return ref;
+}
+
+// Bytes per pixel of a camera render: the float RGB image (12), the depth and element
+// buffers of the rasteriser (8 + 4), and the PNG and EXR encoders' copies (≤ 16).
+constexpr double kImageBytesPerPixel = 40.0;
+
+// estimate() in the job's frame.
+JobEstimate estimate_local(const JobSpec& job, std::int64_t mesh_limit) {
+    check_job(job);
+    MeshCounts counts = mesh_counts(job);
+    if (counts.total_elements() > static_cast<double>(mesh_limit))
+        counts.exact = false;  // the API's promise: above the limit, an extrapolation
+    JobEstimate est = cost(job, counts);
+    double memory = static_cast<double>(est.memory_bytes);
+
+    // The reference (computed, not found in a cache): `solves` solves of its recipe on
+    // one mesh, run while the job's own system is still held.
+    const ErrorSpec& err = job.error;
+    if (err.reference != ErrorSpec::Reference::kNone) {
+        const JobSpec ref = reference_job(job);
+        const int solves = err.reference == ErrorSpec::Reference::kAuto
+                               ? ReferenceRecipe{}.solves
+                               : err.recipe.solves;
+        const JobEstimate r = cost(ref, mesh_counts(ref));
+        est.reference_elements = r.elements;
+        est.reference_hemicubes = r.hemicubes;
+        est.reference_solves = solves;
+        est.reference_k_bytes = r.k_bytes;
+        est.cell_visits += solves * r.cell_visits;
+        memory += static_cast<double>(r.memory_bytes);
+    }
+    // The EQ 4 residual: one hemicube of its own resolution per point, on the job's
+    // mesh, each row stored.
+    if (err.residual_points > 0) {
+        JobSpec res = job;
+        res.method = Method::kCollocation;
+        res.form_factors.kernel = FormFactorKernel::kHemicube;
+        res.form_factors.resolution = err.residual_resolution;
+        const JobEstimate r = cost(res, counts);
+        const double points = err.residual_points;
+        const double cells = static_cast<double>(r.cells_per_hemicube);
+        est.residual_cell_visits = points * cells;
+        est.cell_visits += est.residual_cell_visits;
+        const double per_point = std::min(static_cast<double>(est.nodes),
+                                          cells * nodes_per_element(job.degree));
+        memory += points * (kEntryBytes * per_point + kRowHeaderBytes);
+    }
+    if (job.scene.camera) {
+        est.image_pixels = static_cast<std::int64_t>(job.scene.camera->width) *
+                           static_cast<std::int64_t>(job.scene.camera->height);
+        memory += kImageBytesPerPixel * static_cast<double>(est.image_pixels);
+    }
+    est.memory_bytes = saturated_count(memory);
     return est;
 }
 
@@ -424,6 +661,9 @@ Result solve_local(const JobSpec& job, ProgressSink& progress, const CancelToken
     result.mesh = mesh_in_place(job, kMaxMeshElements);
     const Mesh& mesh = result.mesh;
     result.timings.mesh_s = seconds_since(t);
+    // The job's cost on its real mesh, before anything proportional to it is allocated:
+    // a caller may refuse it here (ProgressSink::meshed).
+    progress.meshed(cost(job, counts_of(job.scene, mesh)));
     if (cancel.cancelled())
         throw Cancelled();
 

@@ -91,6 +91,8 @@ int galerkin_precision(const JobSpec& job);
 enum class Phase { kMesh, kFormFactors, kAssembly, kSolve, kReference, kMetrics, kDone };
 std::string to_string(Phase phase);
 
+struct JobEstimate;
+
 // Receives progress from solve(), possibly from several threads at once.
 class ProgressSink {
   public:
@@ -98,6 +100,11 @@ class ProgressSink {
     virtual void phase(Phase) {}
     // Hemicubes (or analytic rows) done out of total, during kFormFactors.
     virtual void hemicubes(std::size_t /*done*/, std::size_t /*total*/) {}
+    // The job's cost on its real mesh (JobEstimate, counts exact, without the reference,
+    // residual and images), once it is meshed and before the form factors allocate
+    // anything proportional to it. A sink may refuse the job here by throwing
+    // InputError; solve() lets it through.
+    virtual void meshed(const JobEstimate& /*cost*/) {}
 };
 
 class CancelToken {
@@ -197,22 +204,42 @@ Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& canc
 Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel,
              ReferenceSource& references);
 
-// What a job will cost, known before it runs: the sizes that drive its time (hemicubes
-// × cells) and its memory (the matrix K). Used to refuse a job that would exhaust the
-// machine before it is queued.
+// What a job will cost, known before it runs, from closed-form counts (nothing
+// proportional to the mesh is built): the sizes that drive its time (hemicubes × cells,
+// of the solve, its reference and its residual) and its memory (the matrix K, the peak of
+// the whole job). Used to refuse a job that would exhaust the machine before it is
+// queued. tests/engine/estimate_test.cpp holds it against measured solves.
 struct JobEstimate {
     std::int64_t elements = 0;
     std::int64_t nodes = 0;
     std::int64_t hemicubes = 0;           // form-factor rows: nodes, or Gauss points
     std::int64_t cells_per_hemicube = 0;  // 3N² (N² top, 4 × N²/2 sides); 0 if analytic
-    std::int64_t k_bytes = 0;             // an upper estimate of K's CSR storage
-    bool meshed = false;  // nodes counted on the real mesh, not extrapolated
+    // An upper bound on K's CSR storage and A's (Counts::k_bytes): per row, the nodes of
+    // the surfaces in front of it, and no more than its hemicubes' cells can see.
+    std::int64_t k_bytes = 0;
+    // The counts are those of the mesh solve() builds (a uniform mesh, counted in closed
+    // form, within the mesh limit); false: extrapolated, or a discontinuity mesh's guess.
+    bool meshed = false;
+    // Everything the job visits: its hemicubes' cells, the reference's over all its
+    // solves, and the residual's.
+    double cell_visits = 0.0;
+    // The reference a job measuring its error computes (0 without one): one solve's
+    // elements and rows, the number of solves, and one solve's K.
+    std::int64_t reference_elements = 0;
+    std::int64_t reference_hemicubes = 0;
+    std::int64_t reference_solves = 0;
+    std::int64_t reference_k_bytes = 0;
+    double residual_cell_visits = 0.0;  // EQ 4: points × 3 r²
+    std::int64_t image_pixels = 0;      // the scene camera's render
+    // An upper estimate of the job's peak memory: mesh, hemicube buffers, stored rows, K
+    // and A, the reference's solve, the residual's rows and the image.
+    std::int64_t memory_bytes = 0;
 };
 
-// Estimates a job's cost. When the mesh has at most `mesh_limit` elements it is built
-// (as solve() builds it, so the node and hemicube counts are exact); above, nothing is
-// allocated and the counts are extrapolated from the element count. Throws InputError
-// for the same bad jobs as solve().
+// Estimates a job's cost without meshing it. The counts of a uniform mesh are exact
+// (`meshed`) when it has at most `mesh_limit` elements, and marked as extrapolated
+// above. Throws InputError for the same bad jobs as solve() (except the ones only a
+// discontinuity mesher finds).
 JobEstimate estimate(const JobSpec& job, std::int64_t mesh_limit);
 
 // B̃(x) = Σ_i N_i(x) B_i at barycentric L of element e [TM93, EQ 1].

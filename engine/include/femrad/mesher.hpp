@@ -71,6 +71,8 @@ UniformMeshSize uniform_mesh_size(const Scene& scene, const UniformMeshOptions& 
 // Triangulation of one simple polygon (concave allowed) by ear clipping, choosing at
 // each step the ear with the largest minimum angle. Returns vertex index triples,
 // counter-clockwise about `normal`. Vertices collinear with both neighbours are skipped.
+// About O(n log n) (a priority queue of ears, a grid for the ear test; triangulate.cpp):
+// a 2,000-vertex polygon takes milliseconds.
 std::vector<std::array<int, 3>> triangulate_polygon(const std::vector<Vec3>& vertices,
                                                     const Vec3& normal);
 
