@@ -68,7 +68,8 @@ const char* kUsage =
     "        [--max-connections 512] [--idle-timeout 5] [--header-timeout 10]\n"
     "        [--request-timeout 30] [--write-timeout 30]\n"
     "        [--max-elements N] [--max-hemicubes N] [--max-cell-visits N]\n"
-    "        [--max-k-bytes BYTES] [--web DIR]\n"
+    "        [--max-k-bytes BYTES] [--max-image-pixels N] [--max-job-bytes BYTES]\n"
+    "        [--max-request-memory BYTES] [--web DIR]\n"
     "      run the HTTP job service (docs/service.md) until SIGTERM or SIGINT;\n"
     "      --port 0 picks a free port\n"
     "\n"
@@ -416,6 +417,11 @@ int cmd_serve(const Args& args) {
     L.max_cell_visits =
         args.number<double>("--max-cell-visits").value_or(L.max_cell_visits);
     L.max_k_bytes = args.number<std::int64_t>("--max-k-bytes").value_or(L.max_k_bytes);
+    L.max_image_pixels =
+        args.number<std::int64_t>("--max-image-pixels").value_or(L.max_image_pixels);
+    L.max_job_bytes =
+        args.number<std::int64_t>("--max-job-bytes").value_or(L.max_job_bytes);
+    const auto request_memory = args.number<long long>("--max-request-memory");
     if (o.port < 0 || o.port > 65535)
         throw UsageError("--port must be in [0, 65535]");
     if (o.host.empty())
@@ -440,8 +446,13 @@ int cmd_serve(const Args& args) {
         o.max_body = static_cast<std::size_t>(*max_body);
     }
     if (L.max_elements < 1 || L.max_hemicubes < 1 || !(L.max_cell_visits >= 1) ||
-        L.max_k_bytes < 1)
+        L.max_k_bytes < 1 || L.max_image_pixels < 1 || L.max_job_bytes < 1)
         throw UsageError("limits must be positive");
+    if (request_memory) {
+        if (*request_memory < 1)
+            throw UsageError("--max-request-memory must be positive");
+        o.max_request_memory = static_cast<std::size_t>(*request_memory);
+    }
     return femrad::service::serve(o);
 }
 
@@ -472,14 +483,28 @@ int main(int argc, char** argv) {
         if (cmd == "solve")
             return cmd_solve(argc, argv);
         if (cmd == "serve")
-            return cmd_serve(
-                Args(argc, argv, 2,
-                     {"--host", "--port", "--data", "--workers", "--max-queue",
-                      "--http-threads", "--max-body", "--max-connections",
-                      "--idle-timeout", "--header-timeout", "--request-timeout",
-                      "--write-timeout", "--max-elements", "--max-hemicubes",
-                      "--max-cell-visits", "--max-k-bytes", "--web"},
-                     {}));
+            return cmd_serve(Args(argc, argv, 2,
+                                  {"--host",
+                                   "--port",
+                                   "--data",
+                                   "--workers",
+                                   "--max-queue",
+                                   "--http-threads",
+                                   "--max-body",
+                                   "--max-connections",
+                                   "--idle-timeout",
+                                   "--header-timeout",
+                                   "--request-timeout",
+                                   "--write-timeout",
+                                   "--max-elements",
+                                   "--max-hemicubes",
+                                   "--max-cell-visits",
+                                   "--max-k-bytes",
+                                   "--max-image-pixels",
+                                   "--max-job-bytes",
+                                   "--max-request-memory",
+                                   "--web"},
+                                  {}));
         throw UsageError("unknown command '" + cmd + "'");
     } catch (const UsageError& e) {
         std::fprintf(stderr, "femrad: %s\n\n%s", e.what(), kUsage);

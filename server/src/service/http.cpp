@@ -207,6 +207,61 @@ bool is_json_media_type(const std::string& content_type) {
                                        t.compare(t.size() - 5, 5, "+json") == 0);
 }
 
+// What reading a job body may allocate: the parsed document (nlohmann::json keeps a
+// 16-byte value per number, plus vectors and maps around them) and the JobSpec made from
+// it. Measured: a 15.6 MB body of scene vertices peaks at about 35 × its size; the
+// claim is kJsonExpansion × the body, plus the body itself.
+constexpr std::size_t kJsonExpansion = 40;
+
+// The bytes that job bodies being read claim at once (ServeOptions::max_request_memory).
+// A claim that does not fit now is refused (503, the client may retry); one that could
+// never fit is 413. So concurrent large bodies cannot take the process past its memory.
+class RequestMemory {
+  public:
+    explicit RequestMemory(std::size_t budget) : m_budget(budget) {}
+
+    class Claim {
+      public:
+        Claim(RequestMemory& owner, std::size_t bytes) : m_owner(owner), m_bytes(bytes) {}
+        ~Claim() {
+            std::lock_guard lock(m_owner.m_mutex);
+            m_owner.m_used -= m_bytes;
+        }
+        Claim(const Claim&) = delete;
+        Claim& operator=(const Claim&) = delete;
+
+      private:
+        RequestMemory& m_owner;
+        std::size_t m_bytes;
+    };
+
+    // Claims what a body of `body_bytes` may allocate, or throws Problem 413 / 503.
+    std::unique_ptr<Claim> claim(std::size_t body_bytes) {
+        const std::size_t bytes = body_bytes * (kJsonExpansion + 1);
+        if (bytes > m_budget)
+            throw Problem(413, "payload-too-large", "The request body is too large",
+                          "reading a body of " + std::to_string(body_bytes) +
+                              " bytes may take " + std::to_string(bytes) +
+                              " bytes, more than this server gives requests (" +
+                              std::to_string(m_budget) + ", see --max-request-memory)");
+        std::lock_guard lock(m_mutex);
+        if (m_used + bytes > m_budget)
+            throw Problem(503, "unavailable", "The server is busy reading other requests",
+                          "the job bodies being read claim " + std::to_string(m_used) +
+                              " of " + std::to_string(m_budget) +
+                              " bytes (--max-request-memory); this one needs " +
+                              std::to_string(bytes) + "; try again shortly",
+                          {{"limit", "max-request-memory"}});
+        m_used += bytes;
+        return std::make_unique<Claim>(*this, bytes);
+    }
+
+  private:
+    std::size_t m_budget;
+    std::mutex m_mutex;
+    std::size_t m_used = 0;
+};
+
 // The job document of a POST: JSON, of a JSON media type, not absurdly nested.
 json read_job_body(const httplib::Request& req) {
     if (!is_json_media_type(req.get_header_value("Content-Type")))
@@ -327,6 +382,17 @@ httplib::Server::Handler guarded(F f) {
             f(req, res);
         } catch (const Problem& p) {
             send_problem(res, p, req.path);
+        } catch (const std::bad_alloc&) {
+            // The last resort behind RequestMemory: the request fails, the server stays.
+            res.headers.clear();
+            res.body.clear();
+            res.body.shrink_to_fit();
+            res.set_header("Retry-After", "1");
+            send_problem(res,
+                         Problem(503, "unavailable", "Out of memory",
+                                 "the server could not allocate the memory this request "
+                                 "needs; try again later"),
+                         req.path);
         } catch (const std::exception& e) {
             std::fprintf(stderr, "femrad: internal error on %s %s: %s\n",
                          req.method.c_str(), req.path.c_str(), e.what());
@@ -335,7 +401,7 @@ httplib::Server::Handler guarded(F f) {
     };
 }
 
-void add_routes(httplib::Server& svr, JobManager& jobs) {
+void add_routes(httplib::Server& svr, JobManager& jobs, RequestMemory& memory) {
     svr.Get("/", guarded([](const httplib::Request&, httplib::Response& res) {
                 send_json(res, 200,
                           {{"service", "femrad"},
@@ -384,8 +450,8 @@ void add_routes(httplib::Server& svr, JobManager& jobs) {
                                                     ? req.get_param_value("page_token")
                                                     : std::string()));
         }));
-    svr.Post("/v1/jobs",
-             guarded([&jobs](const httplib::Request& req, httplib::Response& res) {
+    svr.Post("/v1/jobs", guarded([&jobs, &memory](const httplib::Request& req,
+                                                  httplib::Response& res) {
                  check_query(req, {});
                  const std::string key = req.get_header_value("Idempotency-Key");
                  if (req.has_header("Idempotency-Key")) {
@@ -398,6 +464,7 @@ void add_routes(httplib::Server& svr, JobManager& jobs) {
                              "Idempotency-Key must be 1 to 200 visible ASCII characters",
                              {{"header", "Idempotency-Key"}});
                  }
+                 const auto claim = memory.claim(req.body.size());
                  const json body = read_job_body(req);
                  JobManager::Submitted s;
                  try {
@@ -412,9 +479,10 @@ void add_routes(httplib::Server& svr, JobManager& jobs) {
                  res.set_header("Retry-After", "1");
                  send_json(res, s.created ? 202 : 200, s.status);
              }));
-    svr.Post("/v1/jobs:validate",
-             guarded([&jobs](const httplib::Request& req, httplib::Response& res) {
+    svr.Post("/v1/jobs:validate", guarded([&jobs, &memory](const httplib::Request& req,
+                                                           httplib::Response& res) {
                  check_query(req, {});
+                 const auto claim = memory.claim(req.body.size());
                  send_json(res, 200, jobs.validate(read_job_body(req)));
              }));
     svr.Get("/v1/jobs/([^/:]+)",
@@ -1469,9 +1537,11 @@ int serve(const ServeOptions& options) {
         ::setrlimit(RLIMIT_NOFILE, &files);
     }
 
+    // Declared before the server, whose handlers use it: destroyed after it.
+    RequestMemory memory(options.max_request_memory);
     HttpServer svr;
     configure(svr, options, jobs);
-    add_routes(svr, jobs);
+    add_routes(svr, jobs, memory);
     if (!options.web.empty()) {
         // Files are looked up before the routes, so only the viewer's own directories
         // are mounted; their names never collide with an API path.

@@ -15,6 +15,10 @@ struct ServeOptions {
     std::string data = "var";
     int http_threads = 16;
     std::size_t max_body = std::size_t{16} << 20;
+    // Bytes that the job bodies being read may claim at once, each claiming its size ×
+    // kJsonExpansion (the parsed document and the job made from it); one that does not
+    // fit is answered 503 (413 when it could never fit).
+    std::size_t max_request_memory = std::size_t{1} << 30;
     // Open connections; one more first closes the longest-idle one, else it is
     // answered 503 with Retry-After and closed.
     int max_connections = 512;

@@ -182,9 +182,36 @@ struct JobManager::Admission {
 namespace {
 
 // Reports the engine's progress into the job record.
+// The limits a job is held to once it is meshed (a discontinuity mesh is only guessed at
+// admission): the same as admission's, as an InputError that fails the job.
+void check_meshed(const JobEstimate& e, const Limits& L) {
+    auto over = [](const char* limit, double value, double maximum, const char* what) {
+        std::ostringstream d;
+        d << "the job's mesh needs " << value << " " << what
+          << ", above this server's limit of " << maximum << " (" << limit << ")";
+        throw InputError("job", "/mesh", d.str());
+    };
+    if (e.elements > L.max_elements)
+        over("max-elements", static_cast<double>(e.elements),
+             static_cast<double>(L.max_elements), "elements");
+    if (e.hemicubes > L.max_hemicubes)
+        over("max-hemicubes", static_cast<double>(e.hemicubes),
+             static_cast<double>(L.max_hemicubes), "hemicubes");
+    if (e.cell_visits > L.max_cell_visits)
+        over("max-cell-visits", e.cell_visits, L.max_cell_visits, "hemicube cell visits");
+    if (e.k_bytes > L.max_k_bytes)
+        over("max-k-bytes", static_cast<double>(e.k_bytes),
+             static_cast<double>(L.max_k_bytes), "bytes for the matrix K");
+    if (e.memory_bytes > L.max_job_bytes)
+        over("max-job-bytes", static_cast<double>(e.memory_bytes),
+             static_cast<double>(L.max_job_bytes), "bytes of memory");
+}
+
 class JobProgress : public ProgressSink {
   public:
-    JobProgress(Job& job, std::mutex& mutex) : m_job(job), m_mutex(mutex) {}
+    JobProgress(Job& job, std::mutex& mutex, const Limits& limits)
+        : m_job(job), m_mutex(mutex), m_limits(limits) {}
+    void meshed(const JobEstimate& cost) override { check_meshed(cost, m_limits); }
     void phase(Phase p) override {
         std::lock_guard lock(m_mutex);
         m_job.phase = femrad::to_string(p);
@@ -207,6 +234,7 @@ class JobProgress : public ProgressSink {
   private:
     Job& m_job;
     std::mutex& m_mutex;
+    const Limits& m_limits;
 };
 
 // The fraction of a job's work that is done, from its phase: the hemicubes are nearly
@@ -378,17 +406,46 @@ JobManager::Admission JobManager::admit(const json& body) const {
     if (e.elements > L.max_elements)
         throw limit_problem("max-elements", mesh, static_cast<double>(e.elements),
                             static_cast<double>(L.max_elements), "elements");
+    if (e.reference_elements > L.max_elements)
+        throw limit_problem(
+            "max-elements", "/error/reference", static_cast<double>(e.reference_elements),
+            static_cast<double>(L.max_elements), "elements for the reference");
     if (e.hemicubes > L.max_hemicubes)
         throw limit_problem("max-hemicubes", mesh, static_cast<double>(e.hemicubes),
                             static_cast<double>(L.max_hemicubes), "hemicubes");
-    const double visits =
-        static_cast<double>(e.hemicubes) * static_cast<double>(e.cells_per_hemicube);
-    if (visits > L.max_cell_visits)
-        throw limit_problem("max-cell-visits", "/hemicube/resolution", visits,
-                            L.max_cell_visits, "hemicube cell visits");
+    if (e.reference_hemicubes > L.max_hemicubes)
+        throw limit_problem("max-hemicubes", "/error/reference",
+                            static_cast<double>(e.reference_hemicubes),
+                            static_cast<double>(L.max_hemicubes),
+                            "hemicubes for each reference solve");
+    // Every cell the job visits: its own hemicubes, the reference's over all its solves
+    // and the residual's; the pointer names the largest share.
+    if (e.cell_visits > L.max_cell_visits) {
+        const double own =
+            static_cast<double>(e.hemicubes) * static_cast<double>(e.cells_per_hemicube);
+        const double reference = e.cell_visits - own - e.residual_cell_visits;
+        const char* pointer = "/hemicube/resolution";
+        if (reference > own && reference > e.residual_cell_visits)
+            pointer = "/error/reference";
+        else if (e.residual_cell_visits > own)
+            pointer = "/error/residual/points";
+        throw limit_problem("max-cell-visits", pointer, e.cell_visits, L.max_cell_visits,
+                            "hemicube cell visits");
+    }
     if (e.k_bytes > L.max_k_bytes)
         throw limit_problem("max-k-bytes", mesh, static_cast<double>(e.k_bytes),
                             static_cast<double>(L.max_k_bytes), "bytes for the matrix K");
+    if (e.reference_k_bytes > L.max_k_bytes)
+        throw limit_problem(
+            "max-k-bytes", "/error/reference", static_cast<double>(e.reference_k_bytes),
+            static_cast<double>(L.max_k_bytes), "bytes for the reference's matrix K");
+    if (e.image_pixels > L.max_image_pixels)
+        throw limit_problem(
+            "max-image-pixels", "/scene/camera", static_cast<double>(e.image_pixels),
+            static_cast<double>(L.max_image_pixels), "pixels for the camera's image");
+    if (e.memory_bytes > L.max_job_bytes)
+        throw limit_problem("max-job-bytes", mesh, static_cast<double>(e.memory_bytes),
+                            static_cast<double>(L.max_job_bytes), "bytes of memory");
     return a;
 }
 
@@ -745,7 +802,7 @@ void JobManager::worker_loop() {
 }
 
 void JobManager::run(const std::shared_ptr<Job>& job) {
-    JobProgress progress(*job, m_mutex);
+    JobProgress progress(*job, m_mutex, m_options.limits);
     JobState outcome = JobState::kFailed;
     json error;
     bool requeue = false;

@@ -33,6 +33,10 @@ struct Limits {
     std::int64_t max_hemicubes = 2'000'000;
     double max_cell_visits = 2e11;  // hemicubes × cells per hemicube
     std::int64_t max_k_bytes = std::int64_t{8} << 30;
+    // The scene camera's image, width × height (16384² is 3 GB of floats).
+    std::int64_t max_image_pixels = std::int64_t{4096} * 4096;
+    // The estimated peak memory of a job (JobEstimate::memory_bytes).
+    std::int64_t max_job_bytes = std::int64_t{16} << 30;
 };
 
 struct ManagerOptions {
