@@ -7,6 +7,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstddef>
+#include <limits>
 #include <optional>
 #include <string>
 #include <utility>
@@ -17,6 +18,7 @@
 #include <glm/vec2.hpp>
 
 #include "femrad/error.hpp"
+#include "femrad/mesher.hpp"
 #include "femrad/scene.hpp"
 
 namespace femrad {
@@ -207,6 +209,165 @@ void validate_camera(const Camera& cam, double scene_diagonal,
                                approx(sine) + " < " + fmt(kMinUpSine) + ")");
 }
 
+// Pairs of surfaces that no solve can get right [docs/scenes.md, "Surfaces too close"].
+constexpr double kParallelCos = 1e-9;  // 1 − |cos| of the normals: parallel planes
+constexpr double kThinGap = 1e-6;      // a gap below this × the diagonal is too thin
+constexpr double kMinOverlap = 1e-6;   // overlap / the smaller area that counts
+// Surfaces facing each other closer than this (× the diagonal) are coincident up to the
+// rounding of their coordinates: a two-sided wall as an exporter writes it.
+constexpr double kCoincident = 1e-12;
+// Above this many triangle pairs the overlap is not measured but assumed.
+constexpr std::size_t kMaxClipPairs = 100'000;
+
+using Poly2 = std::vector<glm::dvec2>;
+
+double signed_area(const Poly2& p) {
+    double a = 0.0;
+    for (std::size_t k = 0, l = p.size() - 1; k < p.size(); l = k++)
+        a += cross2(p[l], p[k]);
+    return 0.5 * a;
+}
+
+// The part of convex polygon `subject` inside the counter-clockwise triangle `clip`
+// (Sutherland–Hodgman).
+Poly2 clip_to_triangle(Poly2 subject, const std::array<glm::dvec2, 3>& clip) {
+    for (int k = 0; k < 3 && !subject.empty(); ++k) {
+        const glm::dvec2 a = clip[k], b = clip[(k + 1) % 3];
+        const auto side = [&](const glm::dvec2& p) { return cross2(b - a, p - a); };
+        Poly2 out;
+        for (std::size_t i = 0; i < subject.size(); ++i) {
+            const glm::dvec2 p = subject[i], q = subject[(i + 1) % subject.size()];
+            const double sp = side(p), sq = side(q);
+            if (sp >= 0.0)
+                out.push_back(p);
+            if ((sp >= 0.0) != (sq >= 0.0))
+                out.push_back(p + (sp / (sp - sq)) * (q - p));
+        }
+        subject = std::move(out);
+    }
+    return subject.size() < 3 ? Poly2{} : subject;
+}
+
+// The counter-clockwise triangles of a polygon in 2D coordinates.
+std::vector<std::array<glm::dvec2, 3>> triangles_2d(const std::vector<Vec3>& v,
+                                                    const Vec3& normal, const Vec3& o,
+                                                    const Vec3& u, const Vec3& w) {
+    std::vector<std::array<glm::dvec2, 3>> out;
+    for (const auto& t : triangulate_polygon(v, normal)) {
+        std::array<glm::dvec2, 3> q;
+        for (int k = 0; k < 3; ++k)
+            q[k] = {glm::dot(v[t[k]] - o, u), glm::dot(v[t[k]] - o, w)};
+        if (cross2(q[1] - q[0], q[2] - q[0]) < 0.0)
+            std::swap(q[1], q[2]);
+        out.push_back(q);
+    }
+    return out;
+}
+
+// Area of the overlap of surfaces a and b projected on a's plane (frame fa), or
+// +inf when it is too costly to measure.
+double overlap_area(const Surface& a, const PolygonFrame& fa, const Surface& b,
+                    const PolygonFrame& fb) {
+    const Vec3 helper = std::abs(fa.normal.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0);
+    const Vec3 u = glm::normalize(glm::cross(helper, fa.normal));
+    const Vec3 w = glm::cross(fa.normal, u);
+    const auto ta = triangles_2d(a.vertices, fa.normal, fa.centroid, u, w);
+    const auto tb = triangles_2d(b.vertices, fb.normal, fa.centroid, u, w);
+    if (ta.size() * tb.size() > kMaxClipPairs)
+        return std::numeric_limits<double>::infinity();
+    double area = 0.0;
+    for (const auto& x : ta)
+        for (const auto& y : tb)
+            area += std::abs(signed_area(clip_to_triangle({x[0], x[1], x[2]}, y)));
+    return area;
+}
+
+// Warnings for pairs of surfaces in (nearly) one plane that overlap. Facing the same
+// way, a point of the overlap is seen on either as rounding decides, and both send light
+// from it. Facing each other across a gap below kThinGap of the scene, the hemicube
+// cannot resolve the gap, and below 1e-9 of the scene (its kCoplanarDistance) it takes
+// the two for one two-sided wall. Back to back, or coincident to rounding, is a
+// two-sided wall, which is fine. Candidate pairs come from a sweep over the surfaces'
+// bounding boxes, so a scene of many surfaces costs little more than its close pairs.
+void close_surface_warnings(const Scene& scene, double diagonal,
+                            std::vector<SceneWarning>& warnings) {
+    const std::size_t n = scene.surfaces.size();
+    const double eps = kThinGap * diagonal;
+    std::vector<PolygonFrame> frames(n);
+    std::vector<SceneBounds> boxes(n);
+    std::vector<std::size_t> order(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        frames[i] = polygon_frame(scene.surfaces[i].vertices);
+        const std::vector<Vec3>& v = scene.surfaces[i].vertices;
+        boxes[i].lo = boxes[i].hi = v[0];
+        for (const Vec3& p : v)
+            boxes[i].lo = glm::min(boxes[i].lo, p),
+            boxes[i].hi = glm::max(boxes[i].hi, p);
+        boxes[i].lo -= Vec3(eps);
+        boxes[i].hi += Vec3(eps);
+        order[i] = i;
+    }
+    std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+        return boxes[a].lo.x < boxes[b].lo.x;
+    });
+    const auto name = [&](std::size_t i) {
+        const std::string& nm = scene.surfaces[i].name;
+        return index_pointer(i) + (nm.empty() ? "" : " ('" + nm + "')");
+    };
+    std::vector<std::size_t> active;
+    std::vector<std::pair<std::size_t, std::size_t>> pairs;
+    for (std::size_t k : order) {
+        std::erase_if(active,
+                      [&](std::size_t a) { return boxes[a].hi.x < boxes[k].lo.x; });
+        for (std::size_t a : active)
+            if (boxes[a].lo.y <= boxes[k].hi.y && boxes[k].lo.y <= boxes[a].hi.y &&
+                boxes[a].lo.z <= boxes[k].hi.z && boxes[k].lo.z <= boxes[a].hi.z)
+                pairs.emplace_back(std::min(a, k), std::max(a, k));
+        active.push_back(k);
+    }
+    std::sort(pairs.begin(), pairs.end());
+    for (const auto& [i, j] : pairs) {
+        const PolygonFrame &fi = frames[i], &fj = frames[j];
+        const double c = glm::dot(fi.normal, fj.normal);
+        if (std::abs(c) < 1.0 - kParallelCos)
+            continue;
+        // j's vertices above i's plane.
+        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+        for (const Vec3& v : scene.surfaces[j].vertices) {
+            const double d = glm::dot(v - fi.centroid, fi.normal);
+            lo = std::min(lo, d);
+            hi = std::max(hi, d);
+        }
+        if (lo > eps || hi < -eps)
+            continue;
+        const bool same_way = c > 0.0;
+        const double gap = 0.5 * (lo + hi);
+        // Back to back, or coincident to rounding: a two-sided wall.
+        if (!same_way && gap <= kCoincident * diagonal)
+            continue;
+        const double overlap = overlap_area(scene.surfaces[i], fi, scene.surfaces[j], fj);
+        const double smaller = std::min(fi.area, fj.area);
+        if (!(overlap > kMinOverlap * smaller))
+            continue;
+        std::string message;
+        if (same_way)
+            message = "overlaps " + name(i) + " in one plane, facing the same way" +
+                      (std::isfinite(overlap)
+                           ? " (" + approx(100.0 * std::min(overlap / smaller, 1.0)) +
+                                 " % of the smaller)"
+                           : "") +
+                      ": a point there is seen on either surface as rounding decides, "
+                      "and light leaves both; remove one or cut them apart";
+        else
+            message = "faces " + name(i) + " across a gap of " + approx(gap / diagonal) +
+                      " of the scene's diagonal, thinner than the hemicube resolves "
+                      "(below 1e-6 the two see each other wrongly, below 1e-9 they are "
+                      "taken for one two-sided wall); close the gap (a two-sided wall "
+                      "is two surfaces in one plane) or widen it";
+        warnings.push_back({index_pointer(j), message});
+    }
+}
+
 }  // namespace
 
 PolygonFrame polygon_frame(const std::vector<Vec3>& vertices) {
@@ -318,6 +479,7 @@ std::vector<SceneWarning> validate(const Scene& scene, const ValidationTolerance
     }
 
     std::vector<SceneWarning> warnings;
+    close_surface_warnings(local, diagonal, warnings);
     if (!any_emitter)
         warnings.push_back(
             {"/surfaces", "no surface emits light: every radiosity is zero"});

@@ -268,10 +268,11 @@ TEST(Robustness, ScaleChangesNothing) {
         // the frame's units (with a warning) beyond.
         const bool representable = k * k > 1e-290 && k * k < 1e290;
         for (int c = 0; c < 3; ++c) {
-            if (representable)
+            if (representable) {
                 EXPECT_NEAR(r.energy.emitted[c] / (k * k), base.energy.emitted[c],
                             1e-12 * base.energy.emitted[c])
                     << k;
+            }
             EXPECT_TRUE(std::isfinite(r.energy.emitted[c]) && r.energy.emitted[c] > 0.0)
                 << k;
             EXPECT_NEAR(r.energy.imbalance[c], base.energy.imbalance[c], 1e-9) << k;
@@ -280,8 +281,9 @@ TEST(Robustness, ScaleChangesNothing) {
         if (!representable)
             expected.push_back(r.warnings.empty() ? "<none>" : r.warnings.back());
         EXPECT_EQ(r.warnings, expected) << "scaled by " << k;
-        if (!representable)
+        if (!representable) {
             EXPECT_NE(r.warnings.back().find("/energy"), std::string::npos) << k;
+        }
         ASSERT_TRUE(r.metrics && r.metrics->error) << k;
         EXPECT_NEAR(r.metrics->error->rms_rel_luminance,
                     base.metrics->error->rms_rel_luminance,
@@ -324,9 +326,10 @@ TEST(Robustness, ScaleChangesNothingOnADiscontinuityMesh) {
                 ASSERT_EQ(r.mesh.elements[e].vertices[v] / k,
                           base.mesh.elements[e].vertices[v])
                     << k;
-            if (std::abs(std::log2(k)) < 400)
+            if (std::abs(std::log2(k)) < 400) {
                 ASSERT_EQ(r.mesh.elements[e].area / (k * k), base.mesh.elements[e].area)
                     << k;
+            }
         }
     }
 }
@@ -366,6 +369,20 @@ TEST(Robustness, RefusalsAtAnyScaleSpeakInTheScenesUnits) {
         EXPECT_NO_THROW(validate(scaled(builtin_scene("fig1"), k))) << k;
 }
 
+// The scene turned about the unit cube's centre by a random rotation (none for seed 0).
+Scene turned(Scene s, std::uint64_t seed) {
+    if (seed == 0)
+        return s;
+    std::mt19937_64 rng(seed);
+    std::normal_distribution<double> g(0.0, 1.0);
+    const glm::dvec4 q = glm::normalize(glm::dvec4(g(rng), g(rng), g(rng), g(rng)));
+    const glm::dquat r(q.w, q.x, q.y, q.z);
+    for (Surface& f : s.surfaces)
+        for (Vec3& v : f.vertices)
+            v = Vec3(0.5) + r * (v - Vec3(0.5));
+    return s;
+}
+
 // A closed unit cube lit from its floor (E = 1, every ρ = 0.5) with a square plate at
 // mid-height, turned by a random rotation about the cube's centre. `kind`: 0 a plate
 // facing up alone; 1 a two-sided plate, two coincident surfaces back to back; 2 the same
@@ -392,14 +409,7 @@ Scene lit_cube_with_plate(int kind, double gap, std::uint64_t seed) {
     s.surfaces.push_back(plate(0.5, true, "plate top"));
     if (kind >= 1)
         s.surfaces.push_back(plate(kind == 2 ? 0.5 - gap : 0.5, false, "plate bottom"));
-    std::mt19937_64 rng(seed);
-    std::normal_distribution<double> g(0.0, 1.0);
-    const glm::dvec4 q = glm::normalize(glm::dvec4(g(rng), g(rng), g(rng), g(rng)));
-    const glm::dquat r(q.w, q.x, q.y, q.z);
-    for (Surface& f : s.surfaces)
-        for (Vec3& v : f.vertices)
-            v = Vec3(0.5) + r * (v - Vec3(0.5));
-    return s;
+    return turned(s, seed);
 }
 
 // A two-sided wall is two coincident surfaces back to back (what many exporters write).
@@ -446,6 +456,68 @@ TEST(Robustness, TwoSidedWallsOfCoincidentSurfaces) {
                 EXPECT_LT(wall.energy.escaped[0], 1e-6) << what;
                 EXPECT_LT(wall.energy.imbalance[0], 0.01) << what;
             }
+}
+
+// The warnings about surfaces too close to be solved right (docs/scenes.md), in the lit
+// cube of lit_cube_with_plate turned at random, plus a second plate: each case is warned
+// about at the later surface's pointer, naming the other; the cases that are fine are
+// not, nor is any built-in scene (the Cornell ceiling's pieces share edges around the
+// light, which hangs just below them).
+TEST(Robustness, SurfacesTooCloseToSolveAreWarnedAbout) {
+    const double diagonal = std::sqrt(3.0);
+    const auto warnings_of = [](const Scene& s) {
+        std::vector<std::string> out;
+        for (const SceneWarning& w : validate(s))
+            out.push_back(w.pointer + ": " + w.message);
+        return out;
+    };
+    // A second plate in the plane y = 0.5 + dy, facing up or down, shifted by dx.
+    const auto with_plate = [](bool up, double dy, double dx, std::uint64_t seed) {
+        Scene s = lit_cube_with_plate(0, 0.0, 0);  // plate top: /surfaces/6
+        Surface p = s.surfaces[6];
+        p.name = "second";
+        for (Vec3& v : p.vertices)
+            v += Vec3(dx, dy, 0.0);
+        if (!up)
+            std::reverse(p.vertices.begin(), p.vertices.end());
+        s.surfaces.push_back(p);
+        return turned(s, seed);
+    };
+    for (std::uint64_t seed : {1u, 2u, 3u, 4u}) {
+        const std::string what = "seed " + std::to_string(seed);
+        // Warned about: overlapping in one plane, facing the same way (also 1e-7 apart).
+        for (double dy : {0.0, 1e-7}) {
+            const auto w = warnings_of(with_plate(true, dy, 0.2, seed));
+            ASSERT_EQ(w.size(), 1u) << what << ", dy " << dy;
+            EXPECT_EQ(w[0].rfind("/surfaces/7: overlaps /surfaces/6", 0), 0u) << w[0];
+        }
+        // Warned about: face to face across a gap the hemicube cannot resolve.
+        for (double gap : {1e-10, 1e-8, 5e-7}) {
+            const auto w = warnings_of(with_plate(false, gap * diagonal, 0.1, seed));
+            ASSERT_EQ(w.size(), 1u) << what << ", gap " << gap;
+            EXPECT_EQ(w[0].rfind("/surfaces/7: faces /surfaces/6", 0), 0u) << w[0];
+        }
+        // Fine: face to face 1e-4 apart, back to back (coincident or not), side by side
+        // in one plane, sharing an edge.
+        EXPECT_TRUE(warnings_of(with_plate(false, 1e-4 * diagonal, 0.1, seed)).empty())
+            << what;
+        EXPECT_TRUE(warnings_of(with_plate(false, 0.0, 0.0, seed)).empty()) << what;
+        EXPECT_TRUE(warnings_of(with_plate(false, -1e-7, 0.0, seed)).empty()) << what;
+        EXPECT_TRUE(warnings_of(with_plate(true, 0.0, 0.6, seed)).empty()) << what;
+    }
+    for (const BuiltinSceneInfo& info : builtin_scenes())
+        EXPECT_TRUE(warnings_of(builtin_scene(info.name)).empty()) << info.name;
+    // The solve reports them too.
+    JobSpec job;
+    job.scene = with_plate(true, 0.0, 0.2, 1);
+    job.max_edge = 0.3;
+    job.form_factors.resolution = 16;
+    const Result r = run(job);
+    EXPECT_EQ(std::count_if(r.warnings.begin(), r.warnings.end(),
+                            [](const std::string& w) {
+                                return w.rfind("/surfaces/7: overlaps", 0) == 0;
+                            }),
+              1);
 }
 
 // EQ 10 from no samples would report zero error: a sample spacing that gives none (or
