@@ -5,6 +5,11 @@
 
 #include <benchmark/benchmark.h>
 
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <vector>
+
 namespace {
 
 void BM_UniformMeshDegree3(benchmark::State& state, const char* scene_name) {
@@ -33,6 +38,24 @@ BENCHMARK_CAPTURE(BM_UniformMeshDegree3, cornell, "cornell")
     ->Arg(1'000'000)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
+
+// Ear clipping of one star-shaped polygon of n vertices (radii uniform in [0.5, 1] at
+// evenly spaced angles): the time a request spends on a scene's largest polygon.
+void BM_TriangulateStar(benchmark::State& state) {
+    const int n = static_cast<int>(state.range(0));
+    std::mt19937_64 rng(7);
+    std::uniform_real_distribution<double> radius(0.5, 1.0);
+    std::vector<femrad::Vec3> v;
+    for (int i = 0; i < n; ++i) {
+        const double a = 2.0 * std::numbers::pi * i / n, r = radius(rng);
+        v.push_back({r * std::cos(a), r * std::sin(a), 0.0});
+    }
+    for (auto _ : state)
+        benchmark::DoNotOptimize(femrad::triangulate_polygon(v, {0.0, 0.0, 1.0}).data());
+    state.counters["vertices"] = n;
+}
+
+BENCHMARK(BM_TriangulateStar)->Arg(2'000)->Arg(8'000)->Unit(benchmark::kMillisecond);
 
 // The discontinuity mesher at the default edge length (0.1 × the scene's diagonal):
 // segments, triangulation and nodes (target < 2 s per scene).

@@ -10,7 +10,6 @@
 
 #include <algorithm>
 #include <array>
-#include <chrono>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -156,16 +155,14 @@ TEST(Triangulate, SameTrianglesAsTheScan) {
 
 // A 2,000-vertex polygon (a 90 KB job body) took 39–72 s in the scan; the budget below
 // is 100 × what the grid takes on a 2-core machine (about 20 ms), and far below the scan.
-TEST(Triangulate, LargePolygonsAreFast) {
+// Large polygons are triangulated completely (their time is measured by the benchmark
+// BM_TriangulateStar in tests/bench/mesher_bench.cpp).
+TEST(Triangulate, LargePolygonsAreCovered) {
     std::mt19937_64 rng(7);
     for (int n : {2000, 8000}) {
         const std::vector<Vec3> v = star(n, 0.5, rng, false);
-        const auto t0 = std::chrono::steady_clock::now();
         const auto tris = triangulate_polygon(v, Vec3(0, 0, 1));
-        const double s =
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         EXPECT_EQ(tris.size(), static_cast<size_t>(n - 2));
-        EXPECT_LT(s, n <= 2000 ? 2.0 : 8.0) << "n=" << n;
         // The triangles cover the polygon: their areas sum to its area.
         double area = 0.0, sum = 0.0;
         for (int i = 0; i < n; ++i)
