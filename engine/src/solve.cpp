@@ -490,6 +490,19 @@ void measure(const JobSpec& job, Result& result, ReferenceSource& references,
                 if (p == Phase::kMesh)
                     ++m_solve;
             }
+            // The reference's real mesh (a discontinuity mesh is only guessed at
+            // admission), passed on as the reference's share of the job: the counts of
+            // one solve in the reference_* fields, its cells over all the solves.
+            void meshed(const JobEstimate& cost) override {
+                JobEstimate share;
+                share.reference_elements = cost.elements;
+                share.reference_hemicubes = cost.hemicubes;
+                share.reference_solves = m_solves;
+                share.reference_k_bytes = cost.k_bytes;
+                share.cell_visits = m_solves * cost.cell_visits;
+                share.memory_bytes = cost.memory_bytes;
+                m_outer.meshed(share);
+            }
             void hemicubes(std::size_t done, std::size_t total) override {
                 // The reference's rows run on several threads, whose reports may arrive
                 // out of order: only a count above the last one is passed on.

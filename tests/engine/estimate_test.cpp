@@ -203,5 +203,42 @@ TEST(Estimate, MeshedCostCanRefuseTheJob) {
     EXPECT_EQ(sink.seen.k_bytes, e.k_bytes);
 }
 
+// The reference's solves report their real mesh too, as the reference's share (the
+// reference_* fields and the cells of all its solves), so that a caller can hold a
+// reference whose mesh was only guessed at admission to its limits.
+TEST(Estimate, ReferenceMeshIsReportedAsTheReferencesShare) {
+    class Record : public ProgressSink {
+      public:
+        void meshed(const JobEstimate& cost) override { seen.push_back(cost); }
+        std::vector<JobEstimate> seen;
+    };
+    JobSpec job;
+    job.scene = builtin_scene("plates");
+    job.target_elements = 20;
+    job.form_factors.resolution = 16;
+    job.error.reference = ErrorSpec::Reference::kRecipe;
+    job.error.recipe.mesh_type = MeshType::kUniform;
+    job.error.recipe.degree = 1;
+    job.error.recipe.target_elements = 200;
+    job.error.recipe.resolution = 16;
+    job.error.recipe.solves = 2;
+    Record sink;
+    CancelToken cancel;
+    solve(job, sink, cancel);
+    const JobEstimate e = estimate(job, 1'000'000);
+    ASSERT_EQ(sink.seen.size(), 3u) << "the job, then each reference solve";
+    EXPECT_EQ(sink.seen[0].reference_solves, 0);
+    EXPECT_EQ(sink.seen[0].elements, e.elements);
+    for (size_t k = 1; k < 3; ++k) {
+        const JobEstimate& r = sink.seen[k];
+        EXPECT_EQ(r.reference_solves, 2);
+        EXPECT_EQ(r.elements, 0) << "no elements of the job's own";
+        EXPECT_EQ(r.reference_elements, e.reference_elements);
+        EXPECT_EQ(r.reference_hemicubes, e.reference_hemicubes);
+        EXPECT_EQ(r.reference_k_bytes, e.reference_k_bytes);
+        EXPECT_DOUBLE_EQ(r.cell_visits, 2.0 * 3 * 16 * 16 * e.reference_hemicubes);
+    }
+}
+
 }  // namespace
 }  // namespace femrad

@@ -289,6 +289,20 @@ TEST(SceneJson, ParseErrorAtEndOfFile) {
     expect_error([&] { load_scene_file(path); }, "", "invalid JSON at line 3, column 1");
 }
 
+TEST(SceneJson, DuplicateKeysInAFileAreRefused) {
+    // nlohmann keeps the last of two equal keys: the file would be read as something its
+    // author may not have meant.
+    const std::string path = write_temp(
+        "twice.json",
+        R"({"surfaces": [{"vertices": [[0,0,0],[1,0,0],[1,1,0]], "reflectance": 0.5,
+             "reflectance": 0.9}]})");
+    expect_error([&] { load_scene_file(path); }, "/surfaces/0/reflectance",
+                 path + ": the key appears twice in one object");
+    const std::string top =
+        write_temp("twice_top.json", R"({"surfaces": [], "surfaces": []})");
+    expect_error([&] { load_scene_file(top); }, "/surfaces", "appears twice");
+}
+
 TEST(SceneJson, UnreadableFileIsAnInputError) {
     expect_error([] { load_scene_file("/nonexistent/dir/scene.json"); }, "",
                  "cannot read /nonexistent/dir/scene.json: No such file or directory");

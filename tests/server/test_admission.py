@@ -114,6 +114,62 @@ class Admission(ServiceTest):
         self.assertLess(est["k_bytes"], 12 * est["nodes"] ** 2)
 
 
+class CachedReferences(ServiceTest):
+    """A reference the store's cache holds is not charged at admission: the estimate
+    says so (estimate.reference.cached) and counts the job's own work only."""
+
+    REFERENCE = {"mesh": "uniform", "degree": 1, "target_elements": 400,
+                 "resolution": 64, "solves": 2}
+
+    def job(self, seed=1):
+        return {"scene": "cornell", "mesh": {"target_elements": 50},
+                "hemicube": {"resolution": 16},
+                "error": {"reference": dict(self.REFERENCE, seed=seed),
+                          "residual": {"points": 0}}}
+
+    def validate(self, server, job):
+        r = server.request("POST", "/v1/jobs:validate", body=job, timeout=60)
+        return r
+
+    def test_cached_reference_is_not_charged(self):
+        with Server(extra_args=["--workers", "1"]) as s:
+            r = self.validate(s, self.job())
+            self.assertEqual(r.status, 200, r)
+            before = r.body["estimate"]
+            ref = before["reference"]
+            self.assertEqual(ref["solves"], 2)
+            self.assertFalse(ref["cached"])
+            self.assertGreater(ref["elements"], 0)
+            self.assertGreater(before["memory_bytes"], 0)
+            # Without an error block there is no reference.
+            plain = self.validate(s, {k: v for k, v in self.job().items() if k != "error"})
+            self.assertIsNone(plain.body["estimate"]["reference"])
+            own = plain.body["estimate"]["cell_visits"]
+            self.assertEqual(before["residual_cell_visits"], 0)
+            self.assertGreater(before["cell_visits"], 100 * own)
+
+            job_id = s.submit(self.job()).body["id"]
+            s.wait(job_id, "succeeded", timeout=300)
+            after = self.validate(s, self.job()).body["estimate"]
+            self.assertTrue(after["reference"]["cached"])
+            self.assertEqual(after["reference"]["elements"], ref["elements"])
+            self.assertEqual(after["cell_visits"], own)
+            status = s.request("GET", f"/v1/jobs/{job_id}").body
+            self.assertFalse(status["estimate"]["reference"]["cached"],
+                             "charged when it was admitted")
+
+            # A limit between the job's own cells and the reference's: the cached
+            # reference is admitted, the same job with another reference is refused.
+            limit = (own + before["cell_visits"]) / 2
+            s.restart(extra_args=["--workers", "1", "--max-cell-visits", str(int(limit))])
+            r = self.validate(s, self.job())
+            self.assertEqual(r.status, 200, r)
+            self.assertTrue(r.body["estimate"]["reference"]["cached"])
+            r = self.validate(s, self.job(seed=7))
+            self.assertProblem(r, 422, "limit-exceeded", "/error/reference",
+                               where="max-cell-visits")
+
+
 class RequestMemory(ServiceTest):
     """8 concurrent 15.6 MB bodies under a 4 GiB address-space limit aborted the
     server (exit -6): parsing takes about 35 x the body."""

@@ -168,6 +168,54 @@ class Connections(ServiceTest):
                 large.close()
             s.healthy()
 
+    def test_clients_that_do_not_read(self):
+        # 24 clients, more than the 16 request threads, each pipelining 300 requests for
+        # the OpenAPI document (8.6 MB of responses) into a 4 KiB receive buffer and
+        # reading none of it. A response the socket does not take is written by the
+        # reactor, so no request thread waits for them: health and status stay fast.
+        # Each is cut (reset) at the write deadline.
+        with Server(extra_args=["--write-timeout", "3"]) as s:
+            job_id = s.submit(TINY_JOB).body["id"]
+            doc = len(s.request("GET", "/openapi.json").raw)
+            raw = b"GET /openapi.json HTTP/1.1\r\nHost: x\r\n\r\n" * 300
+            t0 = time.monotonic()
+            socks = []
+            try:
+                for _ in range(24):
+                    k = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+                    k.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+                    k.settimeout(5)
+                    k.connect((s.host, s.port))
+                    k.sendall(raw)
+                    socks.append(k)
+                time.sleep(0.5)
+                self.assertFast(s, "24 clients not reading")
+                self.assertFast(s, "24 clients not reading", path=f"/v1/jobs/{job_id}")
+                time.sleep(max(0.0, 3.0 + 1.0 - (time.monotonic() - t0)))
+                for k in socks:
+                    got, ended = 0, False
+                    deadline = time.monotonic() + 3.0
+                    while time.monotonic() < deadline:
+                        k.settimeout(max(0.05, deadline - time.monotonic()))
+                        try:
+                            data = k.recv(1 << 20)
+                        except socket.timeout:
+                            break
+                        except OSError:
+                            ended = True
+                            break
+                        if not data:
+                            ended = True
+                            break
+                        got += len(data)
+                    self.assertTrue(ended, f"still open 4 s after the write deadline "
+                                           f"({got} bytes read)")
+                    self.assertLess(got, 300 * doc, "every response was written")
+            finally:
+                for k in socks:
+                    k.close()
+            s.healthy()
+
     def test_idle_connections(self):
         # 200 connections that never send a byte, then the idle deadline closes them.
         with Server(extra_args=["--idle-timeout", "2"]) as s:
@@ -510,6 +558,29 @@ class EdgeCases(ServiceTest):
         conn.close()
         self.assertEqual(r.status, 206)
         self.assertTrue(r.getheader("Content-Type").startswith("multipart/byteranges"))
+
+    def test_unsatisfiable_range_is_a_problem(self):
+        # A range past the end, an empty suffix and a malformed one: 416 with the problem
+        # document (not an empty body) and, where the size is known, "bytes */size".
+        job_id = self.server.submit(TINY_JOB).body["id"]
+        self.server.wait(job_id, "succeeded")
+        size = len(self.server.request("GET", f"/v1/jobs/{job_id}/result").raw)
+        for header, sized in [(f"bytes={size + 100}-", True), ("bytes=-0", True),
+                              ("bytes=abc", False), ("bytes=9-2", False)]:
+            with self.subTest(range=header):
+                conn = http.client.HTTPConnection(self.server.host, self.server.port,
+                                                  timeout=10)
+                conn.request("GET", f"/v1/jobs/{job_id}/result", headers={"Range": header})
+                r = conn.getresponse()
+                data = r.read()
+                conn.close()
+                self.assertEqual(r.status, 416, data[:200])
+                self.assertEqual(r.getheader("Content-Type"), "application/problem+json")
+                problem = json.loads(data)
+                self.assertEqual(problem["status"], 416)
+                self.assertEqual(problem["type"], "urn:femrad:problem:range-not-satisfiable")
+                if sized:
+                    self.assertEqual(r.getheader("Content-Range"), f"bytes */{size}")
 
     # ---- JSON documents ----------------------------------------------------------
 

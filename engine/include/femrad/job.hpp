@@ -103,7 +103,9 @@ class ProgressSink {
     // The job's cost on its real mesh (JobEstimate, counts exact, without the reference,
     // residual and images), once it is meshed and before the form factors allocate
     // anything proportional to it. A sink may refuse the job here by throwing
-    // InputError; solve() lets it through.
+    // InputError; solve() lets it through. A reference's solves (job.error) report
+    // theirs as the reference's share: counts in the reference_* fields, no elements of
+    // the job's own, cell_visits over all its solves.
     virtual void meshed(const JobEstimate& /*cost*/) {}
 };
 

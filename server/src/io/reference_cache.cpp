@@ -202,6 +202,11 @@ void ReferenceCache::store(const std::string& key, const Scene& scene,
     write_atomic(path(key), j.dump());
 }
 
+bool ReferenceCache::has(const Scene& scene, const ReferenceRecipe& recipe) const {
+    std::error_code ec;
+    return std::filesystem::is_regular_file(path(key(scene, recipe)), ec);
+}
+
 std::shared_ptr<const Reference> ReferenceCache::get(const Scene& scene,
                                                      const ReferenceRecipe& recipe,
                                                      ProgressSink& progress,

@@ -147,7 +147,15 @@ std::string read_text_file(const std::string& path) {
 
 json parse_json_text(const std::string& text, const std::string& path) {
     try {
-        return json::parse(text);
+        json j = json::parse(text);
+        // A key given twice has no defined meaning (nlohmann keeps the last): refused,
+        // as in job bodies and job files.
+        if (const auto pointer = detail::duplicate_key(text))
+            throw InputError("scene", *pointer,
+                             path +
+                                 ": the key appears twice in one object; which one is "
+                                 "meant is not defined (RFC 8259 §4)");
+        return j;
     } catch (const json::parse_error& e) {
         // e.byte counts the characters read, the offending one included; line and
         // column are 1-based.

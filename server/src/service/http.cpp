@@ -571,6 +571,9 @@ constexpr std::size_t kMaxRequestsPerConnection = 1000;
 constexpr std::size_t kMaxRanges = 8;  // after coalescing; more: the whole file
 constexpr auto kPollSlice = std::chrono::milliseconds(100);  // how soon a wait sees stop
 constexpr auto kLinger = std::chrono::seconds(1);  // reading what a closed client sends
+// Response bytes the connections may hold for clients that do not take them at once
+// (the reactor writes them); beyond it a request thread waits for its client.
+constexpr std::size_t kMaxBufferedOutput = std::size_t{256} << 20;
 
 Clock::duration to_duration(double seconds) {
     return std::chrono::duration_cast<Clock::duration>(
@@ -596,6 +599,14 @@ struct Conn {
     Clock::time_point request_start;  // the first byte of the request in `in`
     bool draining = false;  // answered and half-closed: discard until EOF or kLinger
     std::size_t requests = 0;
+    // A response the socket did not take at once: the reactor writes out[out_pos..]
+    // by write_deadline, then closes (close_after_write) or reads the next request.
+    std::string out;
+    std::size_t out_pos = 0;
+    std::size_t out_claim = 0;  // bytes of Connections' output budget `out` holds
+    Clock::time_point write_deadline;
+    bool close_after_write = false;
+    bool writing() const { return out_pos < out.size(); }
 };
 
 // What a connection's buffered bytes allow.
@@ -823,6 +834,11 @@ class Connections {
     }
     Clock::duration write_timeout() const { return m_write_timeout; }
 
+    // Claims `bytes` of the output budget (kMaxBufferedOutput) for `c.out`; false when
+    // it is spent.
+    bool claim_output(Conn& c, std::size_t bytes);
+    void release_output(Conn& c);
+
   private:
     void reactor_loop();
     void worker_loop();
@@ -835,6 +851,8 @@ class Connections {
                 bool retry_after);
     void half_close(std::unique_ptr<Conn> c);
     void close_now(std::unique_ptr<Conn> c);
+    void reset(std::unique_ptr<Conn> c);  // close with RST: a client that did not read
+    void flush(int fd);                   // writes a parked connection's output
     void scan_deadlines();
     void wake();
 
@@ -848,6 +866,7 @@ class Connections {
     std::atomic<Clock::rep> m_stop_deadline{
         Clock::time_point::max().time_since_epoch().count()};
     std::atomic<int> m_open{0};
+    std::atomic<std::size_t> m_output{0};  // bytes claimed by connections' `out`
 
     int m_epoll = -1, m_wake_fd = -1;
     std::thread m_reactor;
@@ -855,6 +874,7 @@ class Connections {
 
     std::mutex m_inbox_mutex;
     std::vector<std::pair<std::unique_ptr<Conn>, bool>> m_inbox;  // (connection, fresh)
+    bool m_reactor_done = false;  // guarded by m_inbox_mutex
 
     std::mutex m_work_mutex;
     std::condition_variable m_work_cv;
@@ -867,14 +887,14 @@ class Connections {
 // deadlines; reads stop at once on stop, writes get the grace.
 class ConnStream : public httplib::Stream {
   public:
-    ConnStream(Conn& c, const Connections& owner, Clock::time_point read_deadline,
+    ConnStream(Conn& c, Connections& owner, Clock::time_point read_deadline,
                RequestState& state)
         : m_conn(c), m_owner(owner), m_read_deadline(read_deadline), m_state(state) {}
 
     std::size_t consumed() const { return m_pos; }
 
     bool is_readable() const override { return m_pos < m_conn.in.size() || wait(POLLIN); }
-    bool is_writable() const override { return wait(POLLOUT); }
+    bool is_writable() const override { return true; }  // write() buffers or waits
 
     ssize_t read(char* ptr, size_t size) override {
         if (m_pos >= m_conn.in.size()) {
@@ -902,10 +922,23 @@ class ConnStream : public httplib::Stream {
         return static_cast<ssize_t>(n);
     }
 
+    // Never waits for a client that does not read while the output budget lasts: what
+    // the socket does not take at once goes to the connection's `out`, which the reactor
+    // writes once the request thread is free (Connections::flush).
     ssize_t write(const char* ptr, size_t size) override {
         if (!m_writing) {
             m_writing = true;
             m_write_deadline = Clock::now() + m_owner.write_timeout();
+            m_conn.write_deadline = m_write_deadline;
+        }
+        if (m_conn.writing()) {
+            // Earlier bytes are waiting: these go after them.
+            if (m_owner.claim_output(m_conn, size)) {
+                m_conn.out.append(ptr, size);
+                return static_cast<ssize_t>(size);
+            }
+            if (!drain_output())
+                return -1;
         }
         for (;;) {
             const ssize_t n = ::send(m_conn.fd, ptr, size, MSG_DONTWAIT | MSG_NOSIGNAL);
@@ -913,7 +946,12 @@ class ConnStream : public httplib::Stream {
                 return n;
             if (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR)
                 return -1;
-            if (!wait(POLLOUT))
+            if (m_owner.claim_output(m_conn, size)) {
+                m_conn.out.assign(ptr, size);
+                m_conn.out_pos = 0;
+                return static_cast<ssize_t>(size);
+            }
+            if (!wait(POLLOUT))  // the budget is spent: wait for this client
                 return -1;
         }
     }
@@ -927,6 +965,24 @@ class ConnStream : public httplib::Stream {
     socket_t socket() const override { return m_conn.fd; }
 
   private:
+    // Writes the connection's `out` on this thread (the output budget is spent).
+    bool drain_output() {
+        while (m_conn.writing()) {
+            const ssize_t n =
+                ::send(m_conn.fd, m_conn.out.data() + m_conn.out_pos,
+                       m_conn.out.size() - m_conn.out_pos, MSG_DONTWAIT | MSG_NOSIGNAL);
+            if (n > 0) {
+                m_conn.out_pos += static_cast<std::size_t>(n);
+                continue;
+            }
+            if (n < 0 && errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR)
+                return false;
+            if (!wait(POLLOUT))
+                return false;
+        }
+        return true;
+    }
+
     // Waits for the socket until the deadline of the direction (reads: the request's,
     // cut at stop; writes: the response's, cut at the end of the grace).
     bool wait(short events) const {
@@ -971,7 +1027,7 @@ class ConnStream : public httplib::Stream {
     }
 
     Conn& m_conn;
-    const Connections& m_owner;
+    Connections& m_owner;
     const Clock::time_point m_read_deadline;
     RequestState& m_state;
     std::size_t m_pos = 0;
@@ -1080,10 +1136,31 @@ void Connections::adopt(int fd) {
         wake();
 }
 
+bool Connections::claim_output(Conn& c, std::size_t bytes) {
+    if (!c.writing())
+        release_output(c);
+    std::size_t used = m_output.load();
+    do {
+        if (used + bytes > kMaxBufferedOutput)
+            return false;
+    } while (!m_output.compare_exchange_weak(used, used + bytes));
+    c.out_claim += bytes;
+    return true;
+}
+
+void Connections::release_output(Conn& c) {
+    m_output -= c.out_claim;
+    c.out_claim = 0;
+    c.out.clear();
+    c.out.shrink_to_fit();
+    c.out_pos = 0;
+}
+
 void Connections::park(std::unique_ptr<Conn> c) {
     {
         std::lock_guard lock(m_inbox_mutex);
-        if (!m_stopping.load()) {
+        // While stopping, a response still being written gets the grace.
+        if (!m_reactor_done && (!m_stopping.load() || c->writing())) {
             m_inbox.emplace_back(std::move(c), false);
             c = nullptr;
         }
@@ -1095,8 +1172,17 @@ void Connections::park(std::unique_ptr<Conn> c) {
 }
 
 void Connections::close_now(std::unique_ptr<Conn> c) {
+    release_output(*c);
     ::close(c->fd);
     --m_open;
+}
+
+// A reset frees the socket's unsent bytes at once (a plain close would keep them queued
+// for a client that reads nothing) and tells the client its response was cut.
+void Connections::reset(std::unique_ptr<Conn> c) {
+    const linger abort{1, 0};
+    ::setsockopt(c->fd, SOL_SOCKET, SO_LINGER, &abort, sizeof abort);
+    close_now(std::move(c));
 }
 
 // The response is written: FIN now, close once the client has closed too (or after
@@ -1134,7 +1220,7 @@ void Connections::take(std::unique_ptr<Conn> c, bool fresh) {
         auto oldest = m_parked.end();
         for (auto it = m_parked.begin(); it != m_parked.end(); ++it) {
             const Conn& p = *it->second;
-            if (!p.draining && !p.in.empty())
+            if ((!p.draining && !p.in.empty()) || p.writing())
                 continue;
             if (oldest == m_parked.end() || p.draining > oldest->second->draining ||
                 (p.draining == oldest->second->draining &&
@@ -1157,7 +1243,9 @@ void Connections::take(std::unique_ptr<Conn> c, bool fresh) {
     }
     const int fd = c->fd;
     epoll_event ev{};
-    ev.events = EPOLLIN | EPOLLRDHUP;
+    // A connection with a response to write is not read until it is written (what the
+    // client sends meanwhile waits in the socket).
+    ev.events = c->writing() ? EPOLLOUT : EPOLLIN | EPOLLRDHUP;
     ev.data.fd = fd;
     if (::epoll_ctl(m_epoll, EPOLL_CTL_ADD, fd, &ev) != 0) {
         close_now(std::move(c));
@@ -1165,7 +1253,52 @@ void Connections::take(std::unique_ptr<Conn> c, bool fresh) {
     }
     m_parked[fd] = std::move(c);
     // Bytes that arrived before it was parked are read at the next readiness event:
-    // epoll reports a socket that is readable when it is added.
+    // epoll reports a socket that is readable (or writable) when it is added.
+}
+
+// Writes what a parked connection's client takes now; once the response is out, the
+// connection is closed (half-close) or goes on with its next request.
+void Connections::flush(int fd) {
+    std::unique_ptr<Conn>& c = m_parked[fd];
+    while (c->writing()) {
+        const std::size_t left = c->out.size() - c->out_pos;
+        const ssize_t n =
+            ::send(fd, c->out.data() + c->out_pos, left, MSG_DONTWAIT | MSG_NOSIGNAL);
+        if (n > 0) {
+            c->out_pos += static_cast<std::size_t>(n);
+            continue;
+        }
+        if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR))
+            return;
+        ::epoll_ctl(m_epoll, EPOLL_CTL_DEL, fd, nullptr);
+        std::unique_ptr<Conn> gone = std::move(c);
+        m_parked.erase(fd);
+        close_now(std::move(gone));
+        return;
+    }
+    release_output(*c);
+    ::epoll_ctl(m_epoll, EPOLL_CTL_DEL, fd, nullptr);
+    std::unique_ptr<Conn> own = std::move(c);
+    m_parked.erase(fd);
+    if (own->close_after_write || m_stopping.load()) {
+        half_close(std::move(own));
+        return;
+    }
+    const Clock::time_point now = Clock::now();
+    if (own->in.empty()) {
+        own->idle_since = now;
+        take(std::move(own), false);
+        return;
+    }
+    // A pipelined request waited behind the response.
+    own->request_start = now;
+    Evaluation e = evaluate(own->in, m_max_body);
+    if (e.readiness == Readiness::kRefuse)
+        refuse(std::move(own), *e.problem, e.instance, false);
+    else if (e.readiness == Readiness::kWait)
+        take(std::move(own), false);
+    else
+        dispatch(std::move(own), e.readiness);
 }
 
 // Reads what a parked connection has, then decides what it is ready for.
@@ -1222,7 +1355,8 @@ void Connections::scan_deadlines() {
     const Clock::time_point now = Clock::now();
     std::vector<int> expired;
     for (const auto& [fd, c] : m_parked) {
-        const bool late = c->draining     ? now >= c->idle_since + kLinger
+        const bool late = c->writing()    ? now >= c->write_deadline
+                          : c->draining   ? now >= c->idle_since + kLinger
                           : c->in.empty() ? now >= c->idle_since + m_idle
                           : c->in.find("\r\n\r\n") == std::string::npos
                               ? now >= c->request_start + m_header
@@ -1234,7 +1368,9 @@ void Connections::scan_deadlines() {
         ::epoll_ctl(m_epoll, EPOLL_CTL_DEL, fd, nullptr);
         std::unique_ptr<Conn> c = std::move(m_parked[fd]);
         m_parked.erase(fd);
-        if (c->draining || c->in.empty())
+        if (c->writing())
+            reset(std::move(c));  // the response was not taken by --write-timeout
+        else if (c->draining || c->in.empty())
             close_now(std::move(c));
         else
             refuse(std::move(c), request_timeout_problem(), "", false);
@@ -1262,7 +1398,11 @@ void Connections::reactor_loop() {
                 continue;
             }
             auto it = m_parked.find(fd);
-            if (it != m_parked.end())
+            if (it == m_parked.end())
+                continue;
+            if (it->second->writing())
+                flush(fd);
+            else
                 receive(it->second);
         }
         for (auto& [c, fresh] : inbox)
@@ -1272,11 +1412,49 @@ void Connections::reactor_loop() {
             last_scan = Clock::now();
         }
     }
-    // Stopping: nothing parked has a request in progress on a thread; close it all.
+    // Stopping: nothing parked has a request in progress on a thread. Responses still
+    // being written (and those the request threads finish meanwhile) get the grace;
+    // everything else is closed.
+    for (;;) {
+        std::vector<std::pair<std::unique_ptr<Conn>, bool>> inbox;
+        {
+            std::lock_guard lock(m_inbox_mutex);
+            inbox.swap(m_inbox);
+        }
+        for (auto& [c, fresh] : inbox) {
+            if (c->writing())
+                take(std::move(c), false);
+            else
+                close_now(std::move(c));
+        }
+        std::vector<int> idle;
+        for (const auto& [fd, c] : m_parked)
+            if (!c->writing())
+                idle.push_back(fd);
+        for (const int fd : idle) {
+            ::epoll_ctl(m_epoll, EPOLL_CTL_DEL, fd, nullptr);
+            close_now(std::move(m_parked[fd]));
+            m_parked.erase(fd);
+        }
+        bool busy;
+        {
+            std::lock_guard lock(m_work_mutex);
+            busy = m_busy > 0;
+        }
+        if ((m_parked.empty() && !busy) || Clock::now() >= stop_deadline())
+            break;
+        const int n =
+            ::epoll_wait(m_epoll, events.data(), static_cast<int>(events.size()),
+                         poll_ms(stop_deadline()));
+        for (int i = 0; i < n; ++i)
+            if (m_parked.count(events[i].data.fd))
+                flush(events[i].data.fd);
+    }
     std::vector<std::pair<std::unique_ptr<Conn>, bool>> inbox;
     {
         std::lock_guard lock(m_inbox_mutex);
         inbox.swap(m_inbox);
+        m_reactor_done = true;
     }
     for (auto& [c, fresh] : inbox)
         close_now(std::move(c));
@@ -1341,8 +1519,16 @@ void Connections::serve(std::unique_ptr<Conn> c) {
             strm, c->requests >= kMaxRequestsPerConnection, closed);
         t_request = nullptr;
         c->in.erase(0, std::min(strm.consumed(), c->in.size()));
-        if (!ok || closed || state.close || state.timed_out ||
-            c->requests >= kMaxRequestsPerConnection || m_stopping.load()) {
+        const bool last = !ok || closed || state.close || state.timed_out ||
+                          c->requests >= kMaxRequestsPerConnection || m_stopping.load();
+        if (ok && c->writing()) {
+            // The client has not taken the whole response: the reactor writes the rest
+            // and this thread is free for other requests.
+            c->close_after_write = last;
+            park(std::move(c));
+            return;
+        }
+        if (last) {
             half_close(std::move(c));
             return;
         }
@@ -1479,13 +1665,28 @@ void configure(httplib::Server& svr, const ServeOptions& options, JobManager& jo
             return;  // a handler's own problem body
         send_problem(res, generic_problem(res.status), req.path);
     });
-    svr.set_post_routing_handler([](const httplib::Request&, httplib::Response& res) {
+    svr.set_post_routing_handler([](const httplib::Request& req, httplib::Response& res) {
         // httplib cuts the body to the requested ranges but keeps the handler's 200,
         // which tells a client that the part is the whole file.
         if (res.status == 200 &&
             (res.has_header("Content-Range") ||
              res.get_header_value("Content-Type").rfind("multipart/byteranges", 0) == 0))
             res.status = 206;
+        if (res.status == 416 && res.body.empty()) {
+            // A range beyond the file: httplib empties the body and sends "bytes
+            // first-last/size"; RFC 9110 §14.4 wants "bytes */size", and the client gets
+            // the problem document every other refusal has.
+            const std::string range = res.get_header_value("Content-Range");
+            const std::size_t slash = range.rfind('/');
+            const std::string size =
+                slash == std::string::npos ? "" : range.substr(slash + 1);
+            for (const char* h : {"Content-Range", "Content-Length", "Content-Type"})
+                res.headers.erase(h);
+            send_problem(res, generic_problem(416), req.path);
+            res.set_header("Content-Length", std::to_string(res.body.size()));
+            if (!size.empty())
+                res.set_header("Content-Range", "bytes */" + size);
+        }
         if (!t_request)
             return;
         if (t_request->owner && t_request->owner->stopping())

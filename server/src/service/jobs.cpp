@@ -87,21 +87,52 @@ std::string new_job_id() {
     return buf;
 }
 
-json estimate_to_json(const JobEstimate& e) {
+// The status document's estimate (schema/status.schema.json#/$defs/estimate).
+// reference_cached: the reference cache has the job's reference, which admission did not
+// charge (its counts are shown, its solves' cells and memory are not in the totals).
+json estimate_to_json(const JobEstimate& e, bool reference_cached) {
+    json reference = nullptr;
+    if (e.reference_solves > 0)
+        reference = {{"elements", e.reference_elements},
+                     {"hemicubes", e.reference_hemicubes},
+                     {"solves", e.reference_solves},
+                     {"k_bytes", e.reference_k_bytes},
+                     {"cached", reference_cached}};
     return {{"elements", e.elements},
             {"nodes", e.nodes},
             {"hemicubes", e.hemicubes},
             {"cells_per_hemicube", e.cells_per_hemicube},
-            {"k_bytes", e.k_bytes}};
+            {"k_bytes", e.k_bytes},
+            {"meshed", e.meshed},
+            {"cell_visits", e.cell_visits},
+            {"reference", reference},
+            {"residual_cell_visits", e.residual_cell_visits},
+            {"image_pixels", e.image_pixels},
+            {"memory_bytes", e.memory_bytes}};
 }
 
-JobEstimate estimate_from_json(const json& j) {
+// Reads what estimate_to_json wrote (a job stored before a field existed reads 0).
+JobEstimate estimate_from_json(const json& j, bool& reference_cached) {
     JobEstimate e;
     e.elements = j.value("elements", std::int64_t{0});
     e.nodes = j.value("nodes", std::int64_t{0});
     e.hemicubes = j.value("hemicubes", std::int64_t{0});
     e.cells_per_hemicube = j.value("cells_per_hemicube", std::int64_t{0});
     e.k_bytes = j.value("k_bytes", std::int64_t{0});
+    e.meshed = j.value("meshed", false);
+    e.cell_visits = j.value("cell_visits", 0.0);
+    e.residual_cell_visits = j.value("residual_cell_visits", 0.0);
+    e.image_pixels = j.value("image_pixels", std::int64_t{0});
+    e.memory_bytes = j.value("memory_bytes", std::int64_t{0});
+    reference_cached = false;
+    if (j.contains("reference") && j["reference"].is_object()) {
+        const json& r = j["reference"];
+        e.reference_elements = r.value("elements", std::int64_t{0});
+        e.reference_hemicubes = r.value("hemicubes", std::int64_t{0});
+        e.reference_solves = r.value("solves", std::int64_t{0});
+        e.reference_k_bytes = r.value("k_bytes", std::int64_t{0});
+        reference_cached = r.value("cached", false);
+    }
     return e;
 }
 
@@ -150,7 +181,8 @@ struct Job {
     std::string created, started, finished;
     bool cancel_requested = false;
     JobEstimate estimate;
-    json error;  // null, or the problem a failed job ended with
+    bool reference_cached = false;  // admission found the reference in the cache
+    json error;                     // null, or the problem a failed job ended with
     std::string idempotency_key;
     std::string body_canonical;
     std::optional<JobSpec> spec;  // kept while the job is queued or running
@@ -175,6 +207,7 @@ struct Job {
 struct JobManager::Admission {
     JobSpec spec;
     JobEstimate estimate;
+    bool reference_cached = false;
     json normalized;
     std::vector<std::string> warnings;
 };
@@ -184,7 +217,34 @@ namespace {
 // Reports the engine's progress into the job record.
 // The limits a job is held to once it is meshed (a discontinuity mesh is only guessed at
 // admission): the same as admission's, as an InputError that fails the job.
+// The reference's solves report their mesh as the reference's share (the reference_*
+// fields, no elements of the job's own): held to the same limits at /error/reference.
 void check_meshed(const JobEstimate& e, const Limits& L) {
+    if (e.reference_solves > 0) {
+        auto over = [](const char* limit, double value, double maximum,
+                       const char* what) {
+            std::ostringstream d;
+            d << "the reference's mesh needs " << value << " " << what
+              << ", above this server's limit of " << maximum << " (" << limit << ")";
+            throw InputError("job", "/error/reference", d.str());
+        };
+        if (e.reference_elements > L.max_elements)
+            over("max-elements", static_cast<double>(e.reference_elements),
+                 static_cast<double>(L.max_elements), "elements");
+        if (e.reference_hemicubes > L.max_hemicubes)
+            over("max-hemicubes", static_cast<double>(e.reference_hemicubes),
+                 static_cast<double>(L.max_hemicubes), "hemicubes for each solve");
+        if (e.cell_visits > L.max_cell_visits)
+            over("max-cell-visits", e.cell_visits, L.max_cell_visits,
+                 "hemicube cell visits over its solves");
+        if (e.reference_k_bytes > L.max_k_bytes)
+            over("max-k-bytes", static_cast<double>(e.reference_k_bytes),
+                 static_cast<double>(L.max_k_bytes), "bytes for its matrix K");
+        if (e.memory_bytes > L.max_job_bytes)
+            over("max-job-bytes", static_cast<double>(e.memory_bytes),
+                 static_cast<double>(L.max_job_bytes), "bytes of memory");
+        return;
+    }
     auto over = [](const char* limit, double value, double maximum, const char* what) {
         std::ostringstream d;
         d << "the job's mesh needs " << value << " " << what
@@ -297,7 +357,7 @@ void JobManager::load() {
         if (meta.contains("body"))
             job->body_canonical = meta["body"].dump();
         if (meta.contains("estimate") && meta["estimate"].is_object())
-            job->estimate = estimate_from_json(meta["estimate"]);
+            job->estimate = estimate_from_json(meta["estimate"], job->reference_cached);
 
         // The last status written; a missing or unreadable one counts as interrupted.
         std::optional<JobState> state;
@@ -397,23 +457,41 @@ JobManager::Admission JobManager::admit(const json& body) const {
         a.spec = io::job_from_json(body, &a.warnings);
         a.estimate = femrad::estimate(a.spec, m_options.limits.max_elements);
         a.normalized = io::job_to_json(a.spec);
+        const ErrorSpec& err = a.spec.error;
+        if (err.reference != ErrorSpec::Reference::kNone &&
+            m_references.has(a.spec.scene, err.reference == ErrorSpec::Reference::kAuto
+                                               ? ReferenceRecipe{}
+                                               : err.recipe)) {
+            // The worker reads the reference from the cache instead of computing it:
+            // the job is charged its own work only. (Should the file turn out not to be
+            // trusted, it is computed again, and its real mesh is still held to the
+            // limits in the worker, check_meshed.)
+            JobSpec own = a.spec;
+            own.error.reference = ErrorSpec::Reference::kNone;
+            const JobEstimate without =
+                femrad::estimate(own, m_options.limits.max_elements);
+            a.estimate.cell_visits = without.cell_visits;
+            a.estimate.memory_bytes = without.memory_bytes;
+            a.reference_cached = true;
+        }
     } catch (const InputError& e) {
         throw problem_from(e);
     }
     const Limits& L = m_options.limits;
     const JobEstimate& e = a.estimate;
+    const bool charge_reference = !a.reference_cached;
     const std::string mesh = mesh_pointer(body);
     if (e.elements > L.max_elements)
         throw limit_problem("max-elements", mesh, static_cast<double>(e.elements),
                             static_cast<double>(L.max_elements), "elements");
-    if (e.reference_elements > L.max_elements)
+    if (charge_reference && e.reference_elements > L.max_elements)
         throw limit_problem(
             "max-elements", "/error/reference", static_cast<double>(e.reference_elements),
             static_cast<double>(L.max_elements), "elements for the reference");
     if (e.hemicubes > L.max_hemicubes)
         throw limit_problem("max-hemicubes", mesh, static_cast<double>(e.hemicubes),
                             static_cast<double>(L.max_hemicubes), "hemicubes");
-    if (e.reference_hemicubes > L.max_hemicubes)
+    if (charge_reference && e.reference_hemicubes > L.max_hemicubes)
         throw limit_problem("max-hemicubes", "/error/reference",
                             static_cast<double>(e.reference_hemicubes),
                             static_cast<double>(L.max_hemicubes),
@@ -435,7 +513,7 @@ JobManager::Admission JobManager::admit(const json& body) const {
     if (e.k_bytes > L.max_k_bytes)
         throw limit_problem("max-k-bytes", mesh, static_cast<double>(e.k_bytes),
                             static_cast<double>(L.max_k_bytes), "bytes for the matrix K");
-    if (e.reference_k_bytes > L.max_k_bytes)
+    if (charge_reference && e.reference_k_bytes > L.max_k_bytes)
         throw limit_problem(
             "max-k-bytes", "/error/reference", static_cast<double>(e.reference_k_bytes),
             static_cast<double>(L.max_k_bytes), "bytes for the reference's matrix K");
@@ -453,7 +531,7 @@ json JobManager::validate(const json& body) const {
     Admission a = admit(body);
     return {{"valid", true},
             {"job", a.normalized},
-            {"estimate", estimate_to_json(a.estimate)},
+            {"estimate", estimate_to_json(a.estimate, a.reference_cached)},
             {"warnings", a.warnings}};
 }
 
@@ -501,6 +579,7 @@ JobManager::Submitted JobManager::submit(const json& body, const std::string& ke
     job->idempotency_key = key;
     job->body_canonical = canonical;
     job->estimate = a.estimate;
+    job->reference_cached = a.reference_cached;
     job->spec = std::move(a.spec);
 
     json meta = {{"id", job->id},
@@ -509,7 +588,7 @@ JobManager::Submitted JobManager::submit(const json& body, const std::string& ke
                  {"job", a.normalized},
                  {"body", body},
                  {"idempotency_key", key.empty() ? json() : json(key)},
-                 {"estimate", estimate_to_json(job->estimate)},
+                 {"estimate", estimate_to_json(job->estimate, job->reference_cached)},
                  {"warnings", a.warnings}};
     json status;
     {
@@ -587,7 +666,7 @@ json JobManager::status_locked(const Job& job) const {
               {"hemicubes_done", job.hemicubes_done.load()},
               {"hemicubes_total", job.hemicubes_total.load()},
               {"eta_seconds", eta}}},
-            {"estimate", estimate_to_json(job.estimate)},
+            {"estimate", estimate_to_json(job.estimate, job.reference_cached)},
             {"error", job.error},
             {"links", links}};
 }

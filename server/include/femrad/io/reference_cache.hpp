@@ -30,6 +30,10 @@ class ReferenceCache : public ReferenceSource {
                                          const CancelToken& cancel,
                                          std::string& origin) override;
 
+    // Whether the cache holds a file for (scene, recipe), as get() would look it up (not
+    // whether it will be trusted: that is decided when it is read).
+    bool has(const Scene& scene, const ReferenceRecipe& recipe) const;
+
     // The entry's name: 16 hex digits of FNV-1a over the scene and the recipe.
     static std::string key(const Scene& scene, const ReferenceRecipe& recipe);
     std::filesystem::path path(const std::string& key) const;
