@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 
 namespace femrad {
@@ -405,8 +406,8 @@ ResidualEstimate residual_estimate(const Scene& scene, const Mesh& mesh,
     const FormFactorRows rows = form_factor_rows(mesh, pts, ff, false, hooks);
     if (cancel.cancelled())
         throw Cancelled();
-    Rgb r2{};
-    double y2 = 0.0, b2 = 0.0;
+    Rgb r2{}, r1{};
+    double y2 = 0.0, b2 = 0.0, y1 = 0.0, b1 = 0.0;
     for (int i = 0; i < points; ++i) {
         const int e = pts[i].element;
         const Surface& s = scene.surfaces[mesh.elements[e].surface];
@@ -422,16 +423,55 @@ ResidualEstimate residual_estimate(const Scene& scene, const Mesh& mesh,
             r[c] =
                 bt[c] - s.emission[c] - s.reflectance[c] * gathered[c];  // [TM93, EQ 4]
             r2[c] += r[c] * r[c];
+            r1[c] += r[c];
         }
         y2 += luminance(r) * luminance(r);
         b2 += luminance(bt) * luminance(bt);
+        y1 += luminance(r);
+        Rgb reflected;
+        for (int c = 0; c < 3; ++c)
+            reflected[c] = bt[c] - s.emission[c];
+        b1 += luminance(reflected);
     }
     const double inv = 1.0 / points;
-    for (int c = 0; c < 3; ++c)
+    for (int c = 0; c < 3; ++c) {
         est.rms_abs[c] = std::sqrt(r2[c] * inv);
+        est.mean_abs[c] = r1[c] * inv;
+    }
     est.rms_abs_luminance = std::sqrt(y2 * inv);
     est.rms_rel_luminance = safe_ratio(est.rms_abs_luminance, std::sqrt(b2 * inv));
+    // Area-uniform points: the sample mean estimates the area mean, with the standard
+    // error of a mean of independent samples. Relative to the reflected part B̃ − E,
+    // which is all the bias concerns (a light's own emission would hide it).
+    est.mean_abs_luminance = y1 * inv;
+    est.mean_rel_luminance = safe_ratio(est.mean_abs_luminance, b1 * inv);
+    const double variance =
+        points > 1 ? std::max(0.0, (y2 - y1 * y1 * inv) / (points - 1)) : 0.0;
+    est.mean_rel_stderr = safe_ratio(std::sqrt(variance * inv), std::abs(b1 * inv));
     return est;
+}
+
+std::string residual_bias_warning(const ResidualEstimate& r) {
+    const double m = r.mean_rel_luminance;
+    if (!(std::abs(m) > 0.01 && std::abs(m) > 4.0 * r.mean_rel_stderr))
+        return "";
+    // The usual causes, by sign (docs/metrics.md, "Bias").
+    const char* cause =
+        m < 0 ? "degree-1 collocation integrates the light a surface gathers by the "
+                "trapezoidal rule of its nodes, which falls below a peaked light"
+              : "one value per element (degree 0, or Galerkin at precision 1) integrates "
+                "the light a surface gathers by the midpoint rule, which lies above a "
+                "peaked light";
+    char buf[640];
+    std::snprintf(
+        buf, sizeof buf,
+        "/method: the EQ 4 residual's mean over %d points is %+.3g %% (standard "
+        "error %.2g %%) of the reflected radiosity: the reflected light is "
+        "biased %s by about that much or more (typically: %s; Galerkin at precision 2 or "
+        "more, a higher degree or a finer mesh reduce it; "
+        "docs/metrics.md, \"Bias\")",
+        r.points, 100.0 * m, 100.0 * r.mean_rel_stderr, m < 0 ? "low" : "high", cause);
+    return buf;
 }
 
 }  // namespace femrad

@@ -548,6 +548,8 @@ void measure(const JobSpec& job, Result& result, ReferenceSource& references,
         m.residual = std::make_unique<ResidualEstimate>(residual_estimate(
             job.scene, result.mesh, result.nodes, spec.residual_points,
             spec.residual_resolution, job.seed, job.form_factors.threads, cancel));
+        if (std::string w = residual_bias_warning(*m.residual); !w.empty())
+            result.warnings.push_back(std::move(w));
         seconds += seconds_since(t);
     }
     m.seconds = seconds;

@@ -143,13 +143,28 @@ class ComputeReferences : public ReferenceSource {
 // The residual r(x) = B̃(x) − E(x) − ρ(x) ∫_S G(x,y) B̃(y) dA_y [TM93, EQ 4] at random
 // points, area-uniform over the mesh, with a hemicube of its own resolution: an
 // error estimate that needs no reference.
+//
+// Its signed mean is the area mean of B̃ minus that of the light it gathers, so it
+// measures a bias that the RMS cannot tell from scatter: collocation at degree 1 makes
+// B̃ the interpolant of nodal values, whose surface integral is the nodal (trapezoidal)
+// rule of the gathered light, below it wherever that light is peaked (a light in the
+// ceiling of a room: docs/metrics.md, "Bias"). The reflected light B̃ − E is then low
+// by at least −mean_rel (interreflection amplifies it).
 struct ResidualEstimate {
     int points = 0;
     int resolution = 0;
     Rgb rms_abs{};
     double rms_abs_luminance = 0.0;
     double rms_rel_luminance = 0.0;  // relative to the RMS of B̃ at the points
+    Rgb mean_abs{};                  // signed mean of r per channel
+    double mean_abs_luminance = 0.0;
+    double mean_rel_luminance = 0.0;  // relative to the mean of B̃ − E at the points
+    double mean_rel_stderr = 0.0;     // standard error of mean_rel_luminance
 };
+
+// A warning when the residual's mean says the solution is biased: |mean_rel| above 1 %
+// and above 4 standard errors (pointer /method); "" otherwise.
+std::string residual_bias_warning(const ResidualEstimate& r);
 ResidualEstimate residual_estimate(const Scene& scene, const Mesh& mesh,
                                    const std::vector<NodeResult>& nodes, int points,
                                    int resolution, std::uint64_t seed, int threads,

@@ -559,7 +559,11 @@ json metrics_to_json(const Metrics& m) {
                          {"rms_abs", rgb(r.rms_abs)},
                          {"rms_abs_luminance", num(r.rms_abs_luminance)},
                          {"rms_rel_luminance", num(r.rms_rel_luminance)},
-                         {"log10_rel_luminance", log10_or_null(r.rms_rel_luminance)}};
+                         {"log10_rel_luminance", log10_or_null(r.rms_rel_luminance)},
+                         {"mean_abs", rgb(r.mean_abs)},
+                         {"mean_abs_luminance", num(r.mean_abs_luminance)},
+                         {"mean_rel_luminance", num(r.mean_rel_luminance)},
+                         {"mean_rel_stderr", num(r.mean_rel_stderr)}};
     }
     return j;
 }
