@@ -1,8 +1,9 @@
 // femrad — analytic (unoccluded) form factors.
 //
 // Point to polygon: Lambert's contour formula, as used for radiosity by Baum, Rushmeier
-// and Winget [BRW89] and restated in EQUATIONS.md ("Exact oracles for tests"), after
-// Sutherland–Hodgman clipping [SH74] of the polygon to the receiver's front half-space.
+// and Winget [BRW89] and restated in docs/equations.md, "Lambert's point-to-polygon
+// formula", after Sutherland–Hodgman clipping [SH74] of the polygon to the receiver's
+// front half-space.
 // Point to basis function: [TM93, EQ 7], F_j(x) = ∫_e G(x, y) N_j(y) dA_y with the kernel
 // G of [TM93, EQ 3] and V ≡ 1, by adaptive quadrature with the rules of quadrature.hpp.
 //
@@ -99,7 +100,8 @@ class LambertSum {
     }
 
     // (1/2π) Σ_i γ_i n · unit(R_{i+1} × R_i) over the closed polygon [BRW89]
-    // (EQUATIONS.md's Lambert formula, signed so that a polygon facing x gives F ≥ 0).
+    // (docs/equations.md, "Lambert's point-to-polygon formula", signed so that a
+    // polygon facing x gives F ≥ 0).
     double form_factor() {
         if (m_count < 3)
             return 0.0;

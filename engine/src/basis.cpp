@@ -1,11 +1,12 @@
 // femrad — Lagrange triangle elements of degree 0..3.
 // Troutman & Max 1993, §2 (basis functions) and §4.2 (reference constants V and M);
-// the element constants are restated in EQUATIONS.md ("Lagrange triangle elements").
+// the element constants are restated in
+// docs/equations.md, "Lagrange triangle elements".
 //
 // Every shape function is written in the product form
 //   N_(i,j,l)(L) = P_i(L1) · P_j(L2) · P_l(L3),   P_m(t) = Π_{a<m} (p t − a) / (a + 1),
 // which is the classic Lagrange polynomial of node (i, j, l)/p: it is 1 there and 0 at
-// every other lattice node (EQUATIONS.md lists the same functions written out).
+// every other lattice node (docs/equations.md, "Shape functions", writes them out).
 #include <femrad/basis.hpp>
 
 #include <femrad/error.hpp>
@@ -20,7 +21,7 @@ namespace {
 
 using Index = std::array<int, 3>;
 
-// Local node order: vertices, edge nodes, interior, as in EQUATIONS.md's mass matrices.
+// Local node order: vertices, edge nodes, interior (docs/equations.md, "Mass matrices").
 constexpr std::array<Index, 1> kLattice0{{{0, 0, 0}}};
 constexpr std::array<Index, 3> kLattice1{{{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}};
 constexpr std::array<Index, 6> kLattice2{
@@ -113,7 +114,8 @@ std::int64_t factorial(int n) {
     return f;
 }
 
-// (1/A) ∫_T L1^a L2^b L3^c dA = 2 a! b! c! / (a+b+c+2)!   [EQUATIONS.md, exact rule]
+// (1/A) ∫_T L1^a L2^b L3^c dA = 2 a! b! c! / (a+b+c+2)!
+// [docs/equations.md, "Exact integration rule"]
 Rational monomial_integral(int a, int b, int c) {
     return Rational::make(2 * factorial(a) * factorial(b) * factorial(c),
                           factorial(a + b + c + 2));

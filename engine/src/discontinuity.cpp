@@ -1,6 +1,7 @@
 // femrad — the discontinuity segments of a scene: contact lines (D0) and the shadow
-// boundaries of area emitters (D1, D2) on every receiver [TM93, §3.2; EQUATIONS.md,
-// Convergence: without them the error falls only as h^1.5 (D1) or h^0.5 (D0)].
+// boundaries of area emitters (D1, D2) on every receiver [TM93, §3.2;
+// docs/equations.md, "Convergence to expect": without them the error falls only as
+// h^1.5 (D1) or h^0.5 (D0)].
 //
 // Shadow boundaries. A vertex–edge event of emitter e and occluder o is the critical
 // surface swept by the rays from a point X(t) through a point Y(t), continued beyond Y:

@@ -170,7 +170,7 @@ Scene fig1() {
 }
 
 // A closed unit cube, every face E = 1 and ρ = 0.5: the exact radiosity is
-// B = E / (1 − ρ) = 2 everywhere (EQUATIONS.md, exact oracles).
+// B = E / (1 − ρ) = 2 everywhere (docs/equations.md, "Closed scenes").
 Scene furnace() {
     const Rgb rho{0.5, 0.5, 0.5}, E{1, 1, 1};
     Scene s;

@@ -1,5 +1,5 @@
 // femrad — the engine's entry point: mesh, form factors, assembly, solve
-// [TM93, §4; the pipeline of DESIGN.md].
+// [TM93, §4; the pipeline of docs/architecture.md].
 #include <femrad/job.hpp>
 
 #include <femrad/assembly.hpp>

@@ -15,7 +15,7 @@
 //   It converges when the spectral radius of A⁻¹K is below 1, which holds physically
 //   (ρ < 1, form-factor rows summing to at most 1) even where Gauss–Seidel on the mass
 //   matrix does not: the quadratic and cubic mass matrices are not diagonally dominant
-//   (EQUATIONS.md, "Mass matrices").
+//   (docs/equations.md, "Mass matrices").
 // - BiCGSTAB [vdV92] (Eigen's) on S with a diagonal (Jacobi) preconditioner.
 //
 // Departures from the paper: the paper runs Gauss–Seidel alone; here its convergence is

@@ -1,6 +1,6 @@
 // Tests of the analytic form factors (engine/src/analytic.cpp).
 //
-// Oracles, from EQUATIONS.md ("Exact oracles for tests") unless said otherwise:
+// Oracles, from docs/equations.md ("Exact oracles for tests") unless said otherwise:
 // - a point on the normal through a corner of an a × b rectangle, closed form;
 // - Howell's C-11 (parallel opposed rectangles) and C-14 (perpendicular rectangles on a
 //   common edge) area-averaged values, and their closed forms [How];
@@ -29,7 +29,8 @@ namespace {
 
 constexpr double kPi = std::numbers::pi;
 
-// EQUATIONS.md: point on the normal through a corner of an a × b rectangle at distance c.
+// docs/equations.md, "Point on the normal through a rectangle corner": a point on the
+// normal through a corner of an a × b rectangle at distance c.
 double corner_closed_form(double a, double b, double c) {
     const double X = a / c, Y = b / c;
     const double sx = std::sqrt(1 + X * X), sy = std::sqrt(1 + Y * Y);

@@ -1,4 +1,5 @@
-// Tests of the Lagrange elements against the exact rationals of EQUATIONS.md.
+// Tests of the Lagrange elements against the exact rationals of docs/equations.md,
+// "Lagrange triangle elements".
 #include <femrad/basis.hpp>
 #include <femrad/error.hpp>
 
@@ -106,7 +107,7 @@ TEST(Basis, GradientsMatchFiniteDifferences) {
 }
 
 TEST(Basis, ReferenceVectorMatchesExactRationals) {
-    // EQUATIONS.md: V = ∫N_i dA / A.
+    // docs/equations.md, "Reference vectors V": V = ∫N_i dA / A.
     const std::vector<std::vector<double>> expected = {
         {1.0},
         {1.0 / 3, 1.0 / 3, 1.0 / 3},
@@ -174,7 +175,8 @@ TEST(Basis, MassRowsSumToVAndTotalIsOne) {
 }
 
 TEST(Basis, HigherMassMatricesAreNotDiagonallyDominant) {
-    // EQUATIONS.md: Gauss–Seidel convergence must be monitored for p = 2, 3.
+    // docs/equations.md, "Element properties the tests check": Gauss–Seidel
+    // convergence must be monitored for p = 2, 3.
     for (int p = 2; p <= 3; ++p) {
         const auto M = reference_M(p);
         const size_t n = nodes_per_element(p);

@@ -1,11 +1,11 @@
 // Property tests over families of closed solids and open wedges: creases of every
 // dihedral angle must not change the answer (docs/formfactors.md, "Where the eye sits").
 //
-// Furnace identity [EQUATIONS.md, "Exact oracles"]: inside any closed solid whose faces
-// all point inward, with uniform E and ρ, B = E/(1 − ρ) exactly, whatever the shape, for
-// every degree and method whose form-factor rows sum to 1. Each family is drawn from a
-// fixed seed; FEMRAD_PROPERTY_SCALE (default 1) multiplies the number of members (the
-// `slow` CTest variant runs 8×).
+// Furnace identity [docs/equations.md, "Closed scenes"]: inside any closed solid whose
+// faces all point inward, with uniform E and ρ, B = E/(1 − ρ) exactly, whatever the
+// shape, for every degree and method whose form-factor rows sum to 1. Each family is
+// drawn from a fixed seed; FEMRAD_PROPERTY_SCALE (default 1) multiplies the number of
+// members (the `slow` CTest variant runs 8×).
 #include <femrad/analytic.hpp>
 #include <femrad/job.hpp>
 

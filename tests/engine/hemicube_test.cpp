@@ -1,5 +1,5 @@
 // Tests of the hemicube and the differential-area-to-basis form factors
-// [TM93, EQ 7, §4.1] against the exact values of EQUATIONS.md.
+// [TM93, EQ 7, §4.1] against the exact values of docs/equations.md, "Hemicube".
 #include <femrad/analytic.hpp>
 #include <femrad/error.hpp>
 #include <femrad/formfactor.hpp>
@@ -53,7 +53,8 @@ TEST(Hemicube, ExactCellFormFactorsSumToOne) {
 }
 
 TEST(Hemicube, MidpointCellFormFactorsMatchThePaper) {
-    // EQUATIONS.md: midpoint values sum to about 1 + 0.542/N².
+    // docs/equations.md, "Hemicube delta form factors": midpoint values sum to about
+    // 1 + 0.542/N².
     const std::vector<std::pair<int, double>> expected = {
         {2, 1.1317684842}, {10, 1.0054603503}, {100, 1.0000542003}, {314, 1.0000054968}};
     for (auto [N, total] : expected)
@@ -62,7 +63,8 @@ TEST(Hemicube, MidpointCellFormFactorsMatchThePaper) {
 }
 
 TEST(Hemicube, FaceTotalsAreResolutionIndependent) {
-    // EQUATIONS.md gives 10 digits: top 0.5541264240, each side 0.1114683940.
+    // docs/equations.md, "Hemicube delta form factors", gives 10 digits: top
+    // 0.5541264240, each side 0.1114683940.
     const auto ref = hemicube_cells(314, CellFormFactors::kExact);
     EXPECT_NEAR(ref->top_total, 0.5541264240, 1e-10);
     EXPECT_NEAR(ref->side_total, 0.1114683940, 1e-10);

@@ -1,5 +1,5 @@
 // EQ 10 error metric, reference solutions and the EQ 4 residual estimate
-// [TM93, §5.1; EQUATIONS.md].
+// [TM93, §5.1; docs/equations.md, "EQ 10: error metric", "EQ 4: residual"].
 #include <femrad/analytic.hpp>
 #include <femrad/error.hpp>
 #include <femrad/job.hpp>

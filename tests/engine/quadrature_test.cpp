@@ -156,7 +156,7 @@ TEST(Quadrature, DunavantPointCounts) {
 }
 
 TEST(Quadrature, Degree4HasPaperPoints) {
-    // paper/EQUATIONS.md, "Triangle quadrature": permutations of two generators.
+    // docs/equations.md, "Triangle quadrature": permutations of two generators.
     struct Expected {
         std::array<double, 3> bary;
         double weight;

@@ -1,5 +1,5 @@
 // Tests of assembly, the solvers and solve() against exact radiosity values
-// (EQUATIONS.md, "Exact oracles" and "Convergence to expect").
+// (docs/equations.md, "Exact oracles for tests" and "Convergence to expect").
 #include <femrad/analytic.hpp>
 #include <femrad/assembly.hpp>
 #include <femrad/error.hpp>
@@ -31,8 +31,8 @@ double max_relative_error(const Result& r, double exact) {
     return worst;
 }
 
-// [EQUATIONS.md] Closed scene, uniform E and ρ: B = E/(1 − ρ) exactly, for every
-// degree and method whose form-factor rows sum to 1.
+// [docs/equations.md, "Closed scenes"] Uniform E and ρ: B = E/(1 − ρ) exactly, for
+// every degree and method whose form-factor rows sum to 1.
 TEST(Solve, FurnaceIsExactForEveryDegreeAndMethod) {
     for (double rho : {0.0, 0.5, 0.99, 0.999})
         for (int p = 0; p <= 3; ++p)
@@ -130,7 +130,8 @@ TEST(Solve, PlatesCollocationNodesMatchTheOracle) {
     }
 }
 
-// Smooth data: the RMS error falls as h^(p+1) (EQUATIONS.md, "Convergence to expect").
+// Smooth data: the RMS error falls as h^(p+1)
+// (docs/equations.md, "Convergence to expect").
 TEST(Solve, AnalyticKernelConvergesWithOrderPPlusOne) {
     const Scene s = builtin_scene("plates");
     for (Method method : {Method::kCollocation, Method::kGalerkin})
@@ -159,7 +160,8 @@ TEST(Solve, AnalyticKernelConvergesWithOrderPPlusOne) {
         }
 }
 
-// EQUATIONS.md: unit cube, one constant element per face, top E = 1, all ρ = 0.5.
+// docs/equations.md, "One element per face": unit cube, one constant element per
+// face, top E = 1, all ρ = 0.5.
 // femrad's meshes have triangles, so the one-element-per-face system is built here
 // from the analytic form factors and solved by the engine's solver.
 TEST(Solve, OneElementPerFaceCube) {

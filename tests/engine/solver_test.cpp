@@ -1,7 +1,7 @@
 // Tests of the solvers for (A − diag(ρ) F) x = b [TM93, EQ 5] on small hand-built
 // systems: closed "furnaces" (form-factor rows summing to 1, so x = b / (1 − ρ) exactly
-// for uniform b and ρ, EQUATIONS.md "Exact oracles"), the quadratic Galerkin mass matrix
-// of EQUATIONS.md, and systems that cannot converge.
+// for uniform b and ρ, docs/equations.md, "Closed scenes"), the quadratic Galerkin mass
+// matrix of docs/equations.md, "Mass matrices", and systems that cannot converge.
 #include <femrad/error.hpp>
 #include <femrad/solver.hpp>
 
@@ -114,8 +114,8 @@ CsrMatrix ring_furnace(int n, int band, std::uint64_t seed) {
     return F;
 }
 
-// The quadratic element mass matrix of EQUATIONS.md (order v1 v2 v3 e12 e13 e23), in
-// units of A/180.
+// The quadratic element mass matrix of docs/equations.md, "Mass matrices" (order v1 v2
+// v3 e12 e13 e23), in units of A/180.
 const double kQuadraticMass[6][6] = {
     {6, -1, -1, 0, 0, -4},  {-1, 6, -1, 0, -4, 0},  {-1, -1, 6, -4, 0, 0},
     {0, 0, -4, 32, 16, 16}, {0, -4, 0, 16, 32, 16}, {-4, 0, 0, 16, 16, 32},
@@ -259,7 +259,7 @@ TEST(Solver, ToString) {
     EXPECT_EQ(to_string(SolverKind::kBiCGStab), "bicgstab");
 }
 
-// Closed scene, uniform E and ρ: B = E / (1 − ρ) (EQUATIONS.md, "Exact oracles").
+// Closed scene, uniform E and ρ: B = E / (1 − ρ) (docs/equations.md, "Closed scenes").
 TEST(Solver, FurnaceHalfReflectanceGivesTwo) {
     const Problem p = collocation(csr_from_dense(dense_furnace(50, 1)), 0.5);
     for (SolverKind kind : kAllKinds) {
@@ -410,7 +410,7 @@ TEST(Solver, GalerkinQuadraticMassMatrixAgreesWithDenseSolve) {
 
 // One quadratic element, K = ρ A P with a heavy-tailed stochastic P: A⁻¹K = ρP has
 // spectral radius ρ < 1, yet Gauss–Seidel on A − K diverges — the warning of
-// EQUATIONS.md ("Mass matrices"). kAuto falls back to the mass iteration.
+// docs/equations.md ("Mass matrices"). kAuto falls back to the mass iteration.
 TEST(Solver, GaussSeidelDivergesOnMassMatrixAutoFallsBack) {
     Eigen::MatrixXd A(6, 6);
     for (int i = 0; i < 6; ++i)

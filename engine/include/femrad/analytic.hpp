@@ -5,7 +5,8 @@
 // F_j(x) of [TM93, EQ 7] by adaptive quadrature; and the area-averaged polygon-to-polygon
 // form factor. None of them tests visibility: they are exact only for scenes without
 // occlusion (V ≡ 1 in [TM93, EQ 3]), where they serve as the `analytic` form-factor
-// option, and everywhere as test oracles (EQUATIONS.md, "Exact oracles for tests").
+// option, and everywhere as test oracles
+// (docs/equations.md, "Exact oracles for tests").
 // They keep no state, so they may be called from several threads at once.
 //
 // Polygons are one-sided, as scene surfaces are (scene.hpp): the front normal follows the
@@ -25,9 +26,10 @@ namespace femrad {
 //   F = (1/2π) Σ_i γ_i n · unit(R_{i+1} × R_i),   R_i = v_i − x,
 //   γ_i = atan2(|R_i × R_{i+1}|, R_i · R_{i+1}),
 // taken over the polygon clipped to x's front half-space {y : n · (y − x) > 0}
-// (Sutherland–Hodgman). This is EQUATIONS.md's Lambert formula with g_i = unit(R_i ×
-// R_{i+1}) and the sign chosen so that a polygon facing x gives F ≥ 0; a polygon whose
-// back faces x gives 0 (one-sided), not −F. The result is clamped at 0 against rounding.
+// (Sutherland–Hodgman). This is Lambert's formula (docs/equations.md, "Lambert's
+// point-to-polygon formula"), with the sign chosen so that a polygon facing x gives
+// F ≥ 0; a polygon whose back faces x gives 0 (one-sided), not −F. The result is
+// clamped at 0 against rounding.
 double point_polygon_form_factor(const Vec3& x, const Vec3& n,
                                  std::span<const Vec3> polygon);
 

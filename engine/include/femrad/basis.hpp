@@ -1,8 +1,9 @@
-// femrad — Lagrange shape functions on triangles, degree 0..3 [TM93, §2; EQUATIONS.md].
+// femrad — Lagrange shape functions on triangles, degree 0..3 [TM93, §2;
+// docs/equations.md, "Lagrange triangle elements"].
 //
 // Local node k of a degree-p element sits at barycentric (i, j, l)/p with i + j + l = p
-// (degree 0: the centroid). Local order, as in EQUATIONS.md's mass matrices: the three
-// vertices, then the edge nodes, then the interior node; see `lattice`.
+// (degree 0: the centroid). Local order, as in docs/equations.md, "Mass matrices": the
+// three vertices, then the edge nodes, then the interior node; see `lattice`.
 // Reference coordinates: x = v1 + ξ (v2 − v1) + η (v3 − v1), so L1 = 1 − ξ − η, L2 = ξ,
 // L3 = η.
 #pragma once

@@ -1,5 +1,5 @@
 // femrad — discontinuity meshing: mesh edges along the lines where the radiosity or its
-// derivatives jump [TM93, §3.2 and §5.2; EQUATIONS.md, Convergence].
+// derivatives jump [TM93, §3.2 and §5.2; docs/equations.md, "Convergence to expect"].
 //
 // On each receiver surface three kinds of line are found:
 //   D0  where another surface touches or pierces the receiver (a block standing on the

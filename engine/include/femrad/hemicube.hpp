@@ -1,9 +1,9 @@
 // femrad — the hemicube: a software z-buffer over five faces around a point
 // [Cohen & Greenberg 1985; TM93, §4.1].
 //
-// Geometry (EQUATIONS.md, "Hemicube"): half-width 1 along the normal; the top face is
-// N × N cells at height 1, each of the four side faces N × N/2 cells between heights 0
-// and 1; cell side Δ = 2/N, 3N² cells in all.
+// Geometry (docs/equations.md, "Hemicube geometry"): half-width 1 along the normal;
+// the top face is N × N cells at height 1, each of the four side faces N × N/2 cells
+// between heights 0 and 1; cell side Δ = 2/N, 3N² cells in all.
 #pragma once
 
 #include <femrad/mesh.hpp>
