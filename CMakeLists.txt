@@ -13,7 +13,7 @@ option(FEMRAD_WERROR "Treat compiler warnings as errors" OFF)
 option(FEMRAD_BUILD_TESTS "Build the test suite" ON)
 option(FEMRAD_BUILD_BENCHMARKS "Build the benchmarks" ON)
 
-# One place for warnings (STYLE.md): every femrad target links this.
+# One place for warnings: every femrad target links this.
 add_library(femrad_warnings INTERFACE)
 target_compile_options(femrad_warnings INTERFACE -Wall -Wextra -Wdouble-promotion
                                                  $<$<BOOL:${FEMRAD_WERROR}>:-Werror>)

@@ -43,6 +43,9 @@ target_include_directories(femrad_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src
 target_link_libraries(femrad_service
   PUBLIC femrad::io femrad::engine
   PRIVATE PkgConfig::HTTPLIB femrad_warnings)
+# One version: the project's (CMakeLists.txt), also in schema/openapi.json's info
+# (service.lifecycle checks that they agree).
+target_compile_definitions(femrad_service PRIVATE FEMRAD_VERSION="${PROJECT_VERSION}")
 
 # The `femrad` executable: subcommands scenes, mesh, solve and serve.
 add_executable(femrad src/main.cpp)

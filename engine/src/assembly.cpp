@@ -10,6 +10,8 @@
 #include <femrad/error.hpp>
 #include <femrad/quadrature.hpp>
 
+#include "sparse_accumulator.hpp"
+
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
@@ -139,21 +141,13 @@ RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int prec
     // [TM93, EQ 9] F_ij = Σ_{e ∋ i} Σ_g a_e w_g N_i(x_g) F_j(x_g), one row at a time
     // through the node's elements, in parallel over nodes.
     std::vector<SparseRow> F_rows(n_nodes);
-    struct Scratch {
-        std::vector<double> value;
-        std::vector<unsigned char> marked;
-        std::vector<int> touched;
-    };
-    tbb::enumerable_thread_specific<Scratch> scratch([&] {
-        return Scratch{std::vector<double>(n_nodes, 0.0),
-                       std::vector<unsigned char>(n_nodes, 0),
-                       {}};
-    });
+    tbb::enumerable_thread_specific<detail::SparseAccumulator> scratch(
+        [&] { return detail::SparseAccumulator(static_cast<size_t>(n_nodes)); });
     tbb::task_arena arena(hardware_threads(options));
     arena.execute([&] {
         tbb::parallel_for(
             tbb::blocked_range<int>(0, n_nodes, 16), [&](const auto& range) {
-                Scratch& s = scratch.local();
+                detail::SparseAccumulator& s = scratch.local();
                 for (int i = range.begin(); i != range.end(); ++i) {
                     for (int e : mesh.elements_of(i)) {
                         const auto ids = mesh.element_nodes(e);
@@ -167,26 +161,11 @@ RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int prec
                                 continue;
                             const SparseRow& row =
                                 rows.basis[static_cast<size_t>(e) * n_g + g];
-                            for (size_t t = 0; t < row.index.size(); ++t) {
-                                const int j = row.index[t];
-                                if (!s.marked[j]) {
-                                    s.marked[j] = 1;
-                                    s.touched.push_back(j);
-                                }
-                                s.value[j] += scale * row.value[t];
-                            }
+                            for (size_t t = 0; t < row.index.size(); ++t)
+                                s.add(row.index[t], scale * row.value[t]);
                         }
                     }
-                    std::sort(s.touched.begin(), s.touched.end());
-                    SparseRow& out = F_rows[i];
-                    out.index = s.touched;
-                    out.value.resize(s.touched.size());
-                    for (size_t t = 0; t < s.touched.size(); ++t) {
-                        out.value[t] = s.value[s.touched[t]];
-                        s.value[s.touched[t]] = 0.0;
-                        s.marked[s.touched[t]] = 0;
-                    }
-                    s.touched.clear();
+                    s.take(F_rows[i]);
                 }
             });
     });

@@ -10,6 +10,8 @@
 #include <femrad/basis.hpp>
 #include <femrad/error.hpp>
 
+#include "sparse_accumulator.hpp"
+
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
@@ -21,48 +23,9 @@
 namespace femrad {
 namespace {
 
-// Dense accumulator with a list of touched entries, turned into a sorted sparse row.
-struct Accumulator {
-    std::vector<double> value;
-    std::vector<unsigned char> marked;
-    std::vector<int> touched;
-
-    void resize(size_t n) {
-        value.assign(n, 0.0);
-        marked.assign(n, 0);
-    }
-    void add(int i, double v) {
-        if (!marked[i]) {
-            marked[i] = 1;
-            touched.push_back(i);
-        }
-        value[i] += v;
-    }
-    void take(SparseRow& row) {
-        // Ascending indices: for a dense row a scan of the marks is cheaper than a sort
-        // (the crossover, one touched entry in 16, is a measured rule of thumb).
-        if (touched.size() * 16 > marked.size()) {
-            size_t k = 0;
-            for (size_t i = 0; i < marked.size(); ++i)
-                if (marked[i])
-                    touched[k++] = static_cast<int>(i);
-        } else {
-            std::sort(touched.begin(), touched.end());
-        }
-        row.index.assign(touched.begin(), touched.end());
-        row.value.resize(touched.size());
-        for (size_t k = 0; k < touched.size(); ++k) {
-            row.value[k] = value[touched[k]];
-            value[touched[k]] = 0.0;
-            marked[touched[k]] = 0;
-        }
-        touched.clear();
-    }
-};
-
 struct Worker {
     std::unique_ptr<Hemicube> cube;
-    Accumulator nodes, elements;
+    detail::SparseAccumulator nodes, elements;
     std::vector<double> local_F;
     // Per element, Σ_p ΔF_p ξ^a η^b over the cells that see it (basis.hpp monomials).
     std::vector<double> moments;

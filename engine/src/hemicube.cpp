@@ -3,7 +3,7 @@
 //
 // Departures from the paper's hemicube, and why:
 // - Cell form factors are exact by default (each cell's form factor as a polygon, by
-//   the point-to-polygon formula of EQUATIONS.md), so a full hemicube sums to 1 to
+//   the point-to-polygon formula of docs/equations.md), so a full hemicube sums to 1 to
 //   rounding; the paper's midpoint values sum to 1 + 0.542/N² and can make a closed
 //   scene with ρ near 1 diverge. The midpoint values stay available for comparison.
 // - The point seen through a cell is the exact intersection of the cell-centre ray with
@@ -22,6 +22,8 @@
 
 #include <femrad/analytic.hpp>
 #include <femrad/error.hpp>
+
+#include "random.hpp"
 
 #include <glm/geometric.hpp>
 
@@ -76,7 +78,8 @@ std::vector<double> exact_cells(int N, int rows, double t0, bool top) {
 }
 
 // The paper's midpoint delta form factor of cell (r, c) of a face whose rows start at
-// height t0 (EQUATIONS.md, "Hemicube"): top Δ²/(π(x²+y²+1)²), side zΔ²/(π(x²+z²+1)²).
+// height t0 (docs/equations.md, "Hemicube delta form factors"): top Δ²/(π(x²+y²+1)²),
+// side zΔ²/(π(x²+z²+1)²).
 // One function for the table and for its total (hemicube_total), so both are the same
 // doubles.
 inline double midpoint_cell(int N, int r, int c, double t0, bool top) {
@@ -148,14 +151,6 @@ double sum(const std::vector<double>& v) {
         s = t;
     }
     return s;
-}
-
-std::uint64_t splitmix64(std::uint64_t x) {
-    // SplitMix64 (Steele, Lea & Flood 2014), the standard constants.
-    x += 0x9E3779B97F4A7C15ull;
-    x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-    x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-    return x ^ (x >> 31);
 }
 
 }  // namespace
@@ -291,7 +286,8 @@ Hemicube::Hemicube(const HemicubeScene& scene, std::shared_ptr<const HemicubeCel
 }
 
 double hemicube_rotation(std::uint64_t seed, std::uint64_t index) {
-    const std::uint64_t bits = splitmix64(splitmix64(seed) ^ index);
+    const std::uint64_t bits =
+        detail::SplitMix64::hash(detail::SplitMix64::hash(seed) ^ index);
     // 53 random bits → [0, 1).
     return 2.0 * kPi * static_cast<double>(bits >> 11) * 0x1.0p-53;
 }

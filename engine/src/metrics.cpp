@@ -1,10 +1,12 @@
 // femrad — EQ 10 error metric, reference solutions and the EQ 4 residual estimate
-// [TM93, §5.1; EQUATIONS.md, "EQ 10", "EQ 4"].
+// [TM93, §5.1; docs/equations.md, "EQ 10: error metric", "EQ 4: residual"].
 #include <femrad/error.hpp>
 #include <femrad/formfactor.hpp>
 #include <femrad/locate.hpp>
 #include <femrad/mesher.hpp>
 #include <femrad/metrics.hpp>
+
+#include "random.hpp"
 
 #include <glm/geometric.hpp>
 
@@ -39,23 +41,7 @@ Metrics& Metrics::operator=(const Metrics& o) {
 
 namespace {
 
-// SplitMix64 [Steele, Lea & Flood 2014]: a small, fast, well-mixed generator whose
-// output depends only on the seed, on every platform.
-class SplitMix64 {
-  public:
-    explicit SplitMix64(std::uint64_t seed) : m_state(seed) {}
-    std::uint64_t next() {
-        std::uint64_t z = (m_state += 0x9e3779b97f4a7c15ULL);
-        z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-        z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-        return z ^ (z >> 31);
-    }
-    // Uniform in [0, 1).
-    double uniform() { return static_cast<double>(next() >> 11) * 0x1.0p-53; }
-
-  private:
-    std::uint64_t m_state;
-};
+using detail::SplitMix64;
 
 // Even–odd point-in-polygon test in the plane.
 bool inside(const std::vector<std::array<double, 2>>& poly, double x, double y) {

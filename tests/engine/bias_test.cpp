@@ -104,8 +104,8 @@ bool on_wall_boundary(const Vec3& x) {
 // Nodes on the wall's edges and corners do not lose energy: their radiosity is the
 // closed form's, as every other node's is (to the kernel's accuracy), with no sign
 // bias between edge and interior nodes. (The analytic kernel's 1e-7 relative error is
-// the collocation point's move of 1e-7 toward its element's centroid, formfactors.md,
-// where the light's form factor is steepest: at the top edge.)
+// the collocation point's move of 1e-7 toward its element's centroid, as
+// docs/formfactors.md says, where the light's form factor is steepest: the top edge.)
 TEST(Bias, EdgeAndCornerNodesGetTheExactRadiosity) {
     for (const FormFactorKernel kernel :
          {FormFactorKernel::kAnalytic, FormFactorKernel::kHemicube}) {

@@ -6,6 +6,7 @@ Usage: test_lifecycle.py BINARY SCHEMA_DIR (see service.py).
 """
 import json
 import pathlib
+import subprocess
 import sys
 import time
 import uuid
@@ -58,6 +59,14 @@ class Lifecycle(ServiceTest):
         self.assertEqual(h["status"], "ok")
         self.assertEqual(h["workers"], 2)
         self.assertGreaterEqual(h["uptime_seconds"], 0)
+
+    def test_one_version(self):
+        # The binary, the health document and the OpenAPI document agree.
+        binary = subprocess.run([self.server.binary, "--version"], capture_output=True,
+                                text=True, check=True).stdout.split()[-1]
+        self.assertEqual(self.server.healthy()["version"], binary)
+        self.assertEqual(self.server.request("GET", "/openapi.json").body["info"]["version"],
+                         binary)
 
     def test_scenes(self):
         r = self.server.request("GET", "/v1/scenes")

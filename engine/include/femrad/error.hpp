@@ -5,7 +5,8 @@
 //      a long-lived server must never abort on a failed check.
 //   2. bad input: InputError carries the JSON pointer of the offending value and a
 //      reason, e.g. "scene: /surfaces/3/reflectance/1: 1.2 is not in [0, 1)".
-//   3. boundary: no exception leaves engine::solve or a route handler (later issues).
+//   3. boundary: solve() lets only InputError, Cancelled and InternalError out, and a
+//      route handler turns every exception into a problem document.
 #pragma once
 
 #include <sstream>
@@ -16,7 +17,7 @@ namespace femrad {
 
 // An input value the engine cannot accept. `pointer` is an RFC 6901 JSON pointer
 // into the document the input came from ("" for the whole document); `context` names
-// the document ("scene", "job", "mesh options").
+// the document ("scene", "job", "mesh", "basis", "quadrature", "image").
 class InputError : public std::runtime_error {
   public:
     InputError(std::string context, std::string pointer, std::string reason)

@@ -48,10 +48,6 @@ struct ChannelReport {
     std::vector<std::string> attempts;  // solvers tried, in order, with their outcome
 };
 
-struct SolveReport {
-    std::vector<ChannelReport> channels;  // one per colour channel
-};
-
 // Solves (A − diag(rho) F) x = b: K = diag(rho) F, so that one F serves the three
 // colour channels (rho is the reflectance of each row's surface in this channel).
 // `A` is the identity when `A_is_identity` (collocation; A is then ignored), else the

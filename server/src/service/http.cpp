@@ -1,5 +1,5 @@
-// femrad service — HTTP routes (docs/service.md), on cpp-httplib 0.11.4. Its traps
-// (DESIGN.md) and how this file avoids them:
+// femrad service — HTTP routes (docs/service.md), on cpp-httplib 0.11.4. Its traps,
+// and how this file avoids them:
 // - routes are full-match regexes: ids are captured with [^/:]+ and checked again;
 // - a chunked body bypasses the payload limit: any Transfer-Encoding is refused with
 //   411 in the pre-routing handler, which runs before the body is read;
@@ -405,7 +405,7 @@ void add_routes(httplib::Server& svr, JobManager& jobs, RequestMemory& memory) {
     svr.Get("/", guarded([](const httplib::Request&, httplib::Response& res) {
                 send_json(res, 200,
                           {{"service", "femrad"},
-                           {"version", "0.1.0"},
+                           {"version", FEMRAD_VERSION},
                            {"links",
                             {{"jobs", "/v1/jobs"},
                              {"scenes", "/v1/scenes"},

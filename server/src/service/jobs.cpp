@@ -805,7 +805,7 @@ JobFile JobManager::file(const std::string& id, const std::string& name) const {
 json JobManager::health() const {
     std::lock_guard lock(m_mutex);
     return {{"status", m_stopping ? "stopping" : "ok"},
-            {"version", "0.1.0"},
+            {"version", FEMRAD_VERSION},
             {"workers", m_options.workers},
             {"queued", m_queue.size()},
             {"running", m_running},
