@@ -252,7 +252,8 @@ ErrorMetrics compare(const Scene& scene, const std::vector<SurfaceSample>& sampl
     return m;
 }
 
-JobSpec reference_job(const Scene& scene, const ReferenceRecipe& recipe, int solve) {
+JobSpec reference_job(const Scene& scene, const ReferenceRecipe& recipe, int solve,
+                      int threads) {
     JobSpec job;
     job.scene = scene;
     job.mesh_type = recipe.mesh_type;
@@ -265,6 +266,7 @@ JobSpec reference_job(const Scene& scene, const ReferenceRecipe& recipe, int sol
         job.target_elements = kDefaultReferenceElements;
     job.form_factors.resolution = recipe.resolution;
     job.form_factors.rotation = HemicubeRotation::kRandom;
+    job.form_factors.threads = threads;
     job.solver.tolerance = 1e-9;
     job.solver.max_iterations = 100'000;
     job.seed = recipe.seed + static_cast<std::uint64_t>(solve);
@@ -272,14 +274,15 @@ JobSpec reference_job(const Scene& scene, const ReferenceRecipe& recipe, int sol
 }
 
 Reference compute_reference(const Scene& scene, const ReferenceRecipe& recipe,
-                            ProgressSink& progress, const CancelToken& cancel) {
+                            ProgressSink& progress, const CancelToken& cancel,
+                            int threads) {
     if (recipe.solves < 1 || recipe.solves > 64)
         throw InputError("job", "/error/reference/solves", "must be in [1, 64]");
     const auto t0 = std::chrono::steady_clock::now();
     Reference ref;
     ref.recipe = recipe;
     for (int k = 0; k < recipe.solves; ++k) {
-        Result r = solve(reference_job(scene, recipe, k), progress, cancel);
+        Result r = solve(reference_job(scene, recipe, k, threads), progress, cancel);
         if (!r.solver.converged)
             throw InternalError("reference solve " + std::to_string(k) +
                                 " did not converge (residual " +
@@ -342,14 +345,12 @@ ReferenceUncertainty reference_uncertainty(const Scene& scene, const Reference& 
     return u;
 }
 
-std::shared_ptr<const Reference> ComputeReferences::get(const Scene& scene,
-                                                        const ReferenceRecipe& recipe,
-                                                        ProgressSink& progress,
-                                                        const CancelToken& cancel,
-                                                        std::string& origin) {
+std::shared_ptr<const Reference> ComputeReferences::get(
+    const Scene& scene, const ReferenceRecipe& recipe, ProgressSink& progress,
+    const CancelToken& cancel, std::string& origin, int threads) {
     origin = "computed";
     return std::make_shared<Reference>(
-        compute_reference(scene, recipe, progress, cancel));
+        compute_reference(scene, recipe, progress, cancel, threads));
 }
 
 ResidualEstimate residual_estimate(const Scene& scene, const Mesh& mesh,

@@ -388,26 +388,13 @@ MeshCounts mesh_counts(const JobSpec& job) {
     return c;
 }
 
-// The job a reference recipe solves (metrics.cpp's reference solve, one of `solves`).
+// The job a reference recipe solves: metrics.cpp's reference solve (the first of
+// `solves`; the others differ only in their seed), on the job's threads.
 JobSpec reference_job(const JobSpec& job) {
     const ReferenceRecipe r = job.error.reference == ErrorSpec::Reference::kAuto
                                   ? ReferenceRecipe{}
                                   : job.error.recipe;
-    JobSpec ref;
-    ref.scene = job.scene;
-    ref.mesh_type = r.mesh_type;
-    ref.degree = r.degree;
-    ref.method = r.method;
-    ref.precision = r.precision;
-    ref.max_edge = r.max_edge;
-    ref.target_elements = r.max_edge > 0.0 || r.target_elements > 0
-                              ? r.target_elements
-                              : kDefaultReferenceElements;
-    ref.form_factors = job.form_factors;
-    ref.form_factors.kernel = FormFactorKernel::kHemicube;
-    ref.form_factors.resolution = r.resolution;
-    ref.form_factors.cells = CellFormFactors::kExact;
-    return ref;
+    return femrad::reference_job(job.scene, r, 0, job.form_factors.threads);
 }
 
 // Bytes per pixel of a camera render: the float RGB image (12), the depth and element
@@ -523,8 +510,9 @@ void measure(const JobSpec& job, Result& result, ReferenceSource& references,
             std::size_t m_last = 0;
         };
         ReferenceProgress reference_progress(progress, m.recipe.solves);
-        const std::shared_ptr<const Reference> ref = references.get(
-            job.scene, m.recipe, reference_progress, cancel, m.reference_origin);
+        const std::shared_ptr<const Reference> ref =
+            references.get(job.scene, m.recipe, reference_progress, cancel,
+                           m.reference_origin, job.form_factors.threads);
         m.reference_mesh_type = ref->mesh_type;
         m.reference_nodes = static_cast<std::int64_t>(ref->mean.size());
         m.reference_seconds = ref->seconds;
@@ -642,12 +630,12 @@ class FramedReferences : public ReferenceSource {
         : m_outer(outer), m_world(world), m_frame(frame) {}
     std::shared_ptr<const Reference> get(const Scene&, const ReferenceRecipe& recipe,
                                          ProgressSink& progress,
-                                         const CancelToken& cancel,
-                                         std::string& origin) override {
+                                         const CancelToken& cancel, std::string& origin,
+                                         int threads) override {
         ReferenceRecipe world = recipe;
         world.max_edge = m_frame.to_world(recipe.max_edge);
         auto ref = std::make_shared<Reference>(
-            *m_outer.get(m_world, world, progress, cancel, origin));
+            *m_outer.get(m_world, world, progress, cancel, origin, threads));
         to_local(ref->mesh, m_frame);
         to_local(ref->mean, m_frame);
         return ref;

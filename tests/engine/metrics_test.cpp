@@ -294,6 +294,47 @@ TEST(Metrics, ReferenceProgressCountsEverySolve) {
     EXPECT_EQ(std::count(rec.phases.begin(), rec.phases.end(), Phase::kMesh), 1);
 }
 
+// A reference runs on the asking job's threads (the reference does not depend on them):
+// solve() hands them to the reference source, and reference_job puts them in each
+// solve's form-factor options.
+TEST(Metrics, ReferenceRunsOnTheJobsThreads) {
+    class Recording : public ReferenceSource {
+      public:
+        std::shared_ptr<const Reference> get(const Scene& scene,
+                                             const ReferenceRecipe& recipe,
+                                             ProgressSink& progress,
+                                             const CancelToken& cancel,
+                                             std::string& origin, int threads) override {
+            asked.push_back(threads);
+            return m_compute.get(scene, recipe, progress, cancel, origin, threads);
+        }
+        std::vector<int> asked;
+
+      private:
+        ComputeReferences m_compute;
+    };
+    JobSpec job;
+    job.scene = builtin_scene("plates");
+    job.target_elements = 16;
+    job.form_factors.resolution = 16;
+    job.form_factors.threads = 1;
+    job.error.reference = ErrorSpec::Reference::kRecipe;
+    job.error.recipe.degree = 1;
+    job.error.recipe.target_elements = 32;
+    job.error.recipe.resolution = 16;
+    job.error.recipe.solves = 2;
+    Recording source;
+    CancelToken cancel;
+    const Result r = solve(job, test::no_progress(), cancel, source);
+    ASSERT_TRUE(r.metrics && r.metrics->error);
+    EXPECT_EQ(source.asked, std::vector<int>{1});
+    for (int k = 0; k < 2; ++k) {
+        const JobSpec ref = reference_job(job.scene, job.error.recipe, k, 3);
+        EXPECT_EQ(ref.form_factors.threads, 3);
+        EXPECT_EQ(ref.seed, job.error.recipe.seed + static_cast<std::uint64_t>(k));
+    }
+}
+
 TEST(Metrics, ReferenceIsTheMeanOfItsSolves) {
     ReferenceRecipe recipe;
     recipe.degree = 1;

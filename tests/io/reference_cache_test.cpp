@@ -34,7 +34,7 @@ class ReferenceCacheTest : public ::testing::Test {
     std::shared_ptr<const Reference> get(ReferenceCache& cache, std::string& origin) {
         ProgressSink sink;
         CancelToken cancel;
-        return cache.get(m_scene, m_recipe, sink, cancel, origin);
+        return cache.get(m_scene, m_recipe, sink, cancel, origin, 0);
     }
     std::string read(const fs::path& p) {
         std::ifstream f(p);

@@ -97,12 +97,17 @@ struct Reference {
 };
 
 // Solves the recipe's jobs on `scene` and averages them. Progress reports each solve's
-// phases; cancellation stops it.
+// phases; cancellation stops it. `threads` is the form-factor thread count of the job
+// that asks (0: every hardware thread); the reference does not depend on it.
 Reference compute_reference(const Scene& scene, const ReferenceRecipe& recipe,
-                            ProgressSink& progress, const CancelToken& cancel);
+                            ProgressSink& progress, const CancelToken& cancel,
+                            int threads = 0);
 
-// The jobs a recipe stands for (solve k uses seed recipe.seed + k).
-JobSpec reference_job(const Scene& scene, const ReferenceRecipe& recipe, int solve);
+// The jobs a recipe stands for (solve k uses seed recipe.seed + k), on `threads`
+// form-factor threads: the one definition of a reference solve, for computing it and
+// for estimating its cost (femrad::estimate).
+JobSpec reference_job(const Scene& scene, const ReferenceRecipe& recipe, int solve,
+                      int threads = 0);
 
 // The reference's own uncertainty at the samples: spread = the RMS over solves k of
 // e(B_k, B_mean), and the standard error of the mean, spread / sqrt(K − 1) (null for
@@ -122,12 +127,13 @@ class ReferenceSource {
   public:
     virtual ~ReferenceSource() = default;
     // The reference for (scene, recipe); `origin` is set to how it was obtained
-    // ("computed", "hit").
+    // ("computed", "hit"). A reference that is computed runs on `threads` form-factor
+    // threads (the asking job's; 0: every hardware thread).
     virtual std::shared_ptr<const Reference> get(const Scene& scene,
                                                  const ReferenceRecipe& recipe,
                                                  ProgressSink& progress,
                                                  const CancelToken& cancel,
-                                                 std::string& origin) = 0;
+                                                 std::string& origin, int threads) = 0;
 };
 
 // Computes every reference (no cache).
@@ -136,8 +142,8 @@ class ComputeReferences : public ReferenceSource {
     std::shared_ptr<const Reference> get(const Scene& scene,
                                          const ReferenceRecipe& recipe,
                                          ProgressSink& progress,
-                                         const CancelToken& cancel,
-                                         std::string& origin) override;
+                                         const CancelToken& cancel, std::string& origin,
+                                         int threads) override;
 };
 
 // The residual r(x) = B̃(x) − E(x) − ρ(x) ∫_S G(x,y) B̃(y) dA_y [TM93, EQ 4] at random

@@ -211,7 +211,7 @@ std::shared_ptr<const Reference> ReferenceCache::get(const Scene& scene,
                                                      const ReferenceRecipe& recipe,
                                                      ProgressSink& progress,
                                                      const CancelToken& cancel,
-                                                     std::string& origin) {
+                                                     std::string& origin, int threads) {
     const std::string k = key(scene, recipe);
     std::shared_ptr<std::mutex> key_mutex;
     {
@@ -231,8 +231,8 @@ std::shared_ptr<const Reference> ReferenceCache::get(const Scene& scene,
         ++m_stats.hits;
         return ref;
     }
-    auto ref =
-        std::make_shared<Reference>(compute_reference(scene, recipe, progress, cancel));
+    auto ref = std::make_shared<Reference>(
+        compute_reference(scene, recipe, progress, cancel, threads));
     store(k, scene, *ref);
     origin = "computed";
     std::lock_guard lock(m_mutex);

@@ -27,8 +27,8 @@ class ReferenceCache : public ReferenceSource {
     std::shared_ptr<const Reference> get(const Scene& scene,
                                          const ReferenceRecipe& recipe,
                                          ProgressSink& progress,
-                                         const CancelToken& cancel,
-                                         std::string& origin) override;
+                                         const CancelToken& cancel, std::string& origin,
+                                         int threads) override;
 
     // Whether the cache holds a file for (scene, recipe), as get() would look it up (not
     // whether it will be trusted: that is decided when it is read).
