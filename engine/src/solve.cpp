@@ -397,6 +397,57 @@ JobSpec reference_job(const JobSpec& job) {
     return femrad::reference_job(job.scene, r, 0, job.form_factors.threads);
 }
 
+// A reference's solve is a job built from the recipe (reference_job), so what its checks
+// refuse points at a job's field: this is where each lives in the recipe, at
+// /error/reference in the job document (docs/metrics.md). Scene errors are the scene's.
+[[noreturn]] void rethrow_for_reference(const InputError& e) {
+    if (e.context() != "job")
+        throw e;
+    static const std::pair<const char*, const char*> kRecipeField[] = {
+        {"/mesh/max_edge", "/error/reference/max_edge"},
+        {"/mesh/target_elements", "/error/reference/target_elements"},
+        {"/mesh/type", "/error/reference/mesh"},
+        {"/basis/degree", "/error/reference/degree"},
+        {"/method", "/error/reference/method"},
+        {"/precision", "/error/reference/precision"},
+        {"/hemicube/resolution", "/error/reference/resolution"},
+    };
+    std::string pointer = "/error/reference";
+    if (e.pointer().rfind("/error/reference", 0) == 0)
+        pointer = e.pointer();
+    for (const auto& [job_field, recipe_field] : kRecipeField)
+        if (e.pointer() == job_field)
+            pointer = recipe_field;
+    throw InputError("job", pointer, "the reference: " + e.reason());
+}
+
+// Refuses, before the job is solved, a reference that could not be: its recipe's checks
+// and its mesh's size against the mesher's limit, at the recipe's fields.
+void check_reference(const JobSpec& job) {
+    if (job.error.reference == ErrorSpec::Reference::kNone)
+        return;
+    try {
+        const JobSpec ref = reference_job(job);
+        check_job(ref);
+        const MeshCounts c = mesh_counts(ref);
+        if (c.total_elements() > static_cast<double>(kMaxMeshElements)) {
+            std::string what =
+                "an element target of " + format_count(ref.target_elements);
+            if (ref.target_elements <= 0)
+                what = "an edge length of " + format_length(ref.max_edge);
+            const std::int64_t n = saturated_count(c.total_elements());
+            throw InputError(
+                "job",
+                ref.target_elements > 0 ? "/mesh/target_elements" : "/mesh/max_edge",
+                what + " gives " + (c.exact || n == kSaturatedCount ? "" : "about ") +
+                    format_count(n) + " elements, above the limit of " +
+                    format_count(kMaxMeshElements));
+        }
+    } catch (const InputError& e) {
+        rethrow_for_reference(e);
+    }
+}
+
 // Bytes per pixel of a camera render: the float RGB image (12), the depth and element
 // buffers of the rasteriser (8 + 4), and the PNG and EXR encoders' copies (≤ 16).
 constexpr double kImageBytesPerPixel = 40.0;
@@ -414,6 +465,7 @@ JobEstimate estimate_local(const JobSpec& job, std::int64_t mesh_limit) {
     // one mesh, run while the job's own system is still held.
     const ErrorSpec& err = job.error;
     if (err.reference != ErrorSpec::Reference::kNone) {
+        check_reference(job);
         const JobSpec ref = reference_job(job);
         const int solves = err.reference == ErrorSpec::Reference::kAuto
                                ? ReferenceRecipe{}.solves
@@ -510,9 +562,13 @@ void measure(const JobSpec& job, Result& result, ReferenceSource& references,
             std::size_t m_last = 0;
         };
         ReferenceProgress reference_progress(progress, m.recipe.solves);
-        const std::shared_ptr<const Reference> ref =
-            references.get(job.scene, m.recipe, reference_progress, cancel,
-                           m.reference_origin, job.form_factors.threads);
+        std::shared_ptr<const Reference> ref;
+        try {
+            ref = references.get(job.scene, m.recipe, reference_progress, cancel,
+                                 m.reference_origin, job.form_factors.threads);
+        } catch (const InputError& e) {
+            rethrow_for_reference(e);
+        }
         m.reference_mesh_type = ref->mesh_type;
         m.reference_nodes = static_cast<std::int64_t>(ref->mean.size());
         m.reference_seconds = ref->seconds;
@@ -651,6 +707,7 @@ Result solve_local(const JobSpec& job, ProgressSink& progress, const CancelToken
                    ReferenceSource& references) {
     const Clock::time_point t_start = Clock::now();
     check_job(job);
+    check_reference(job);
     Result result;
     result.scene_name = job.scene.name;
     result.method = job.method;

@@ -3,6 +3,7 @@
 #include <femrad/analytic.hpp>
 #include <femrad/error.hpp>
 #include <femrad/job.hpp>
+#include <femrad/mesher.hpp>
 #include <femrad/metrics.hpp>
 
 #include "support.hpp"
@@ -332,6 +333,52 @@ TEST(Metrics, ReferenceRunsOnTheJobsThreads) {
         const JobSpec ref = reference_job(job.scene, job.error.recipe, k, 3);
         EXPECT_EQ(ref.form_factors.threads, 3);
         EXPECT_EQ(ref.seed, job.error.recipe.seed + static_cast<std::uint64_t>(k));
+    }
+}
+
+// A reference that cannot be solved is refused before the job is, at the recipe's own
+// field (its solve is a job whose checks name a job's fields: /mesh/max_edge was
+// reported for a job that had set only /mesh/target_elements).
+TEST(Metrics, ReferenceRefusalsPointAtTheRecipe) {
+    struct Phases : ProgressSink {
+        std::vector<Phase> seen;
+        void phase(Phase p) override { seen.push_back(p); }
+    };
+    JobSpec job;
+    job.scene = builtin_scene("plates");
+    job.target_elements = 20;
+    job.form_factors.resolution = 16;
+    job.error.reference = ErrorSpec::Reference::kRecipe;
+    struct Case {
+        MeshType type;
+        double max_edge;
+        std::int64_t target;
+        const char* pointer;
+    };
+    for (const Case& c :
+         {Case{MeshType::kUniform, 1e-9, 0, "/error/reference/max_edge"},
+          Case{MeshType::kDiscontinuity, 1e-9, 0, "/error/reference/max_edge"},
+          Case{MeshType::kUniform, 0.0, 60'000'000,
+               "/error/reference/target_elements"}}) {
+        job.error.recipe.mesh_type = c.type;
+        job.error.recipe.max_edge = c.max_edge;
+        job.error.recipe.target_elements = c.target;
+        Phases sink;
+        CancelToken cancel;
+        try {
+            solve(job, sink, cancel);
+            ADD_FAILURE() << "accepted " << c.pointer;
+        } catch (const InputError& e) {
+            EXPECT_EQ(e.pointer(), c.pointer) << e.what();
+            EXPECT_NE(e.reason().find("the reference: "), std::string::npos) << e.what();
+        }
+        EXPECT_TRUE(sink.seen.empty()) << "refused before the job is meshed";
+        try {
+            estimate(job, kMaxMeshElements);
+            ADD_FAILURE() << "estimated " << c.pointer;
+        } catch (const InputError& e) {
+            EXPECT_EQ(e.pointer(), c.pointer) << e.what();
+        }
     }
 }
 
