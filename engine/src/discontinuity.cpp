@@ -27,7 +27,6 @@
 
 #include <femrad/analytic.hpp>
 #include <femrad/error.hpp>
-#include <femrad/metrics.hpp>
 
 #include <glm/geometric.hpp>
 

@@ -520,9 +520,9 @@ void add_uniform(const Scene& scene, size_t r, double h, Mesh& mesh) {
 Mesh discontinuity_mesh(const Scene& scene, const DiscontinuityOptions& options) {
     check_mesh_options(scene, options.degree, options.max_edge, options.target_elements,
                        options.max_elements);
-    if (!(options.min_angle_degrees > 0.0 && options.min_angle_degrees <= 20.7))
-        throw InputError("job", "/mesh/min_angle",
-                         "must be in (0, 20.7] degrees, where refinement terminates");
+    // Not a job field: the mesher's own setting, in (0, 20.7] degrees, where Delaunay
+    // refinement terminates. A value outside is a caller's bug, not bad input.
+    FEMRAD_CHECK(options.min_angle_degrees > 0.0 && options.min_angle_degrees <= 20.7);
 
     const auto t0 = std::chrono::steady_clock::now();
     Prepared prep{detail::SceneRays(scene), {}, {}};

@@ -78,10 +78,6 @@ double safe_ratio(double num, double den) {
 
 }  // namespace
 
-double luminance(const Rgb& c) {
-    return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
-}
-
 double sample_spacing(const Scene& scene, const SampleOptions& options) {
     if (options.spacing == 0.0)
         return 0.01 * scene_diagonal(scene);

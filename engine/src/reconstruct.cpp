@@ -1,7 +1,7 @@
 // femrad — reconstruction of the radiosity from the element basis [TM93, EQ 1].
 #include <femrad/basis.hpp>
 #include <femrad/error.hpp>
-#include <femrad/job.hpp>
+#include <femrad/radiosity.hpp>
 
 namespace femrad {
 

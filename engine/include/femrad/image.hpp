@@ -4,8 +4,8 @@
 // docs/images.md describes the images, their units and the tone mapping.
 #pragma once
 
-#include <femrad/job.hpp>
 #include <femrad/mesh.hpp>
+#include <femrad/radiosity.hpp>
 #include <femrad/scene.hpp>
 
 #include <string>

@@ -8,6 +8,7 @@
 #include <femrad/formfactor.hpp>
 #include <femrad/mesh.hpp>
 #include <femrad/mesher.hpp>
+#include <femrad/radiosity.hpp>
 #include <femrad/scene.hpp>
 #include <femrad/solver.hpp>
 
@@ -117,12 +118,6 @@ class CancelToken {
 
   private:
     std::atomic<bool> m_flag{false};
-};
-
-struct NodeResult {
-    Vec3 position;
-    int surface;
-    Rgb radiosity;
 };
 
 struct Counts {
@@ -243,9 +238,5 @@ struct JobEstimate {
 // above. Throws InputError for the same bad jobs as solve() (except the ones only a
 // discontinuity mesher finds).
 JobEstimate estimate(const JobSpec& job, std::int64_t mesh_limit);
-
-// B̃(x) = Σ_i N_i(x) B_i at barycentric L of element e [TM93, EQ 1].
-Rgb reconstruct(const Mesh& mesh, const std::vector<NodeResult>& nodes, int element,
-                const std::array<double, 3>& L);
 
 }  // namespace femrad

@@ -12,8 +12,8 @@
 // state: one locator may serve any number of threads at once.
 #pragma once
 
-#include <femrad/job.hpp>
 #include <femrad/mesh.hpp>
+#include <femrad/radiosity.hpp>
 #include <femrad/scene.hpp>
 
 #include <array>

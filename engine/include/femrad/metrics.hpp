@@ -23,9 +23,6 @@
 
 namespace femrad {
 
-// Rec. 709 luminance Y = 0.2126 R + 0.7152 G + 0.0722 B.
-double luminance(const Rgb& c);
-
 struct SurfaceSample {
     int surface = -1;
     Vec3 position{0.0};

@@ -15,6 +15,12 @@ namespace femrad {
 using Vec3 = glm::dvec3;
 using Rgb = std::array<double, 3>;
 
+// Rec. 709 luminance Y = 0.2126 R + 0.7152 G + 0.0722 B: the one number per colour the
+// metrics, the warnings and the discontinuity mesher's emitter test use.
+inline double luminance(const Rgb& c) {
+    return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
+}
+
 // One input surface s: a simple planar polygon (convex or concave, no holes). Its front
 // side, the only side that emits, reflects and receives, is given by the right-hand rule
 // on the vertex order.
