@@ -5,9 +5,11 @@ add_library(femrad_engine STATIC
   src/basis.cpp
   src/discontinuity.cpp
   src/discontinuity_mesh.cpp
+  src/energy.cpp
   src/formfactor.cpp
   src/hemicube.cpp
   src/image.cpp
+  src/job.cpp
   src/mesh.cpp
   src/locate.cpp
   src/memory.cpp
@@ -18,7 +20,6 @@ add_library(femrad_engine STATIC
   src/scene.cpp
   src/scenes.cpp
   src/metrics.cpp
-  src/solve.cpp
   src/solver.cpp
 )
 add_library(femrad::engine ALIAS femrad_engine)

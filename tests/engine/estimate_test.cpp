@@ -1,4 +1,4 @@
-// femrad::estimate (solve.cpp), the admission estimate, against what solve() measures:
+// femrad::estimate (job.cpp), the admission estimate, against what solve() measures:
 // exact counts for uniform meshes, and an upper bound on K within a stated factor; and
 // what it must not do (build hemicube tables, mesh) on the thread that admits a job.
 #include <femrad/error.hpp>

@@ -143,7 +143,7 @@ struct SolverResult {
 // Power balance, per channel, in the scene's units of power (radiosity × area).
 struct Energy {
     Rgb emitted{};    // Σ_s E_s A_s
-    Rgb absorbed{};   // Σ_s (1 − ρ_s) ∫_s H dA, H the irradiance (solve.cpp)
+    Rgb absorbed{};   // Σ_s (1 − ρ_s) ∫_s H dA, H the irradiance (energy.cpp)
     Rgb escaped{};    // ∫ B̃ (1 − Σ_j F_j) dA: what leaves through openings
     Rgb imbalance{};  // |emitted − absorbed − escaped| / emitted
 };

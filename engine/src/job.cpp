@@ -10,6 +10,8 @@
 #include <femrad/metrics.hpp>
 #include <femrad/quadrature.hpp>
 
+#include "energy.hpp"
+
 #include <glm/geometric.hpp>
 
 #include <algorithm>
@@ -796,49 +798,7 @@ Result solve_local(const JobSpec& job, ProgressSink& progress, const CancelToken
     if (std::string w = negative_radiosity_warning(job, result); !w.empty())
         result.warnings.push_back(std::move(w));
 
-    // Power balance: emitted = absorbed + escaped.
-    //   emitted  = Σ_s E_s A_s (exact);
-    //   absorbed = Σ_s (1 − ρ_s) ∫_s H dA, H the irradiance;
-    //   escaped  = ∫ B̃ (1 − Σ_j F_j) dA, what leaves without reaching a surface.
-    // ∫_s H dA is Σ_{i ∈ s} (F B)_i for Galerkin (Σ_i N_i = 1 [TM93, EQ 9]) and the
-    // node quadrature Σ a_e V_k (F B)_k for collocation.
-    std::vector<double> surface_area(job.scene.surfaces.size());
-    for (size_t s = 0; s < surface_area.size(); ++s)
-        surface_area[s] = polygon_frame(job.scene.surfaces[s].vertices).area;
-    std::vector<Rgb> B_at_points(sys.energy_points.size());
-    for (size_t k = 0; k < B_at_points.size(); ++k)
-        B_at_points[k] = reconstruct(mesh, result.nodes, sys.energy_points[k].element,
-                                     sys.energy_points[k].bary);
-    for (int c = 0; c < 3; ++c) {
-        std::vector<double> FB(n, 0.0);
-        for (size_t i = 0; i < n; ++i)
-            for (std::int64_t k = sys.F.row_start[i]; k < sys.F.row_start[i + 1]; ++k)
-                FB[i] += sys.F.val[k] * B[c][sys.F.col[k]];
-        double emitted = 0.0, absorbed = 0.0, escaped = 0.0;
-        for (size_t s = 0; s < job.scene.surfaces.size(); ++s)
-            emitted += job.scene.surfaces[s].emission[c] * surface_area[s];
-        if (galerkin) {
-            for (size_t i = 0; i < n; ++i)
-                absorbed +=
-                    (1.0 - job.scene.surfaces[mesh.nodes[i].surface].reflectance[c]) *
-                    FB[i];
-        } else {
-            for (size_t k = 0; k < sys.energy_points.size(); ++k) {
-                const EnergyPoint& p = sys.energy_points[k];
-                const double rho =
-                    job.scene.surfaces[mesh.elements[p.element].surface].reflectance[c];
-                absorbed += p.weight * (1.0 - rho) * FB[sys.energy_node[k]];
-            }
-        }
-        for (size_t k = 0; k < sys.energy_points.size(); ++k)
-            escaped += sys.energy_points[k].weight * B_at_points[k][c] *
-                       (1.0 - sys.energy_points[k].row_sum);
-        result.energy.emitted[c] = emitted;
-        result.energy.absorbed[c] = absorbed;
-        result.energy.escaped[c] = escaped;
-        result.energy.imbalance[c] =
-            emitted > 0.0 ? std::abs(emitted - absorbed - escaped) / emitted : 0.0;
-    }
+    result.energy = detail::power_balance(job.scene, mesh, sys, B, result.nodes);
     // The solve's time; measuring it is timed apart (Metrics::seconds).
     result.timings.total_s = seconds_since(t_start);
     measure(job, result, references, progress, cancel);
