@@ -13,6 +13,15 @@
 // tie rule for samples on shared edges, and a z-buffer of 1/λ, which is affine in the
 // screen coordinates. Unlike the hemicube it renders the image in bands of rows, in
 // parallel, each band holding only its own z-buffer.
+//
+// The two share the method, not the code, on purpose. The hemicube is the form-factor
+// kernel: five faces per point, back faces kept as occluders with a front-wins depth
+// tie (two-sided walls), a near plane fixed relative to the scene, and results that
+// must stay the same to the bit for a seed (tests and cached references depend on it);
+// its inner loop is specialised for that and runs millions of times per job. The
+// camera draws one view of the mesh for people: it culls back faces, clips at a near
+// plane relative to the mesh, bands the image over threads, and may change (anti-
+// aliasing, tone) without touching a single form factor.
 #include <femrad/image.hpp>
 
 #include <femrad/basis.hpp>
