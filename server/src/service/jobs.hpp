@@ -1,6 +1,11 @@
 // femrad service — the job manager: admission (validation, cost estimate, limits,
 // idempotency, the bounded queue), the worker pool that runs femrad::solve, progress,
 // cancellation, and the job records in the store (docs/service.md).
+// Its definition, by part: jobs.cpp (the queue, the workers and the lifecycle: submit,
+// list, cancel, remove, shutdown), admission.cpp (admit, validate and the limits, also
+// those a meshed job is held to), recovery.cpp (load: the store read back at start) and
+// job_documents.cpp (the status document and its links, the estimate's JSON, the files
+// a finished job serves, health); jobs_internal.hpp holds what they share.
 #pragma once
 
 #include <femrad/io/reference_cache.hpp>
