@@ -3,6 +3,7 @@ documented problem, and the server stays healthy after each.
 
 Usage: test_hardening.py BINARY SCHEMA_DIR (see service.py).
 """
+import http.client
 import json
 import os
 import pathlib
@@ -305,6 +306,22 @@ class Hardening(ServiceTest):
                 self.assertProblem(r, 405, "method-not-allowed", where=f"{method} {path}")
                 got = self.assertAllow(r, allowed)
                 self.assertNotIn(method, got, f"{method} {path}: Allow {got}")
+        # Without Content-Length a request has no body: PUT and PATCH are answered at
+        # once (they waited for a body until the 30 s request deadline: 408).
+        for method, path, status in [("PUT", "/v1/jobs", 405),
+                                     ("PATCH", "/v1/jobs/" + GOOD_ID, 405),
+                                     ("PUT", "/nowhere", 404)]:
+            with self.subTest(method=method, path=path, body=None):
+                t0 = time.monotonic()
+                conn = http.client.HTTPConnection(self.server.host, self.server.port,
+                                                  timeout=10)
+                conn.putrequest(method, path)
+                conn.endheaders()
+                r = conn.getresponse()
+                data = r.read()
+                conn.close()
+                self.assertEqual(r.status, status, data[:200])
+                self.assertLess(time.monotonic() - t0, 2.0)
         r = self.server.request("OPTIONS", "/v1/jobs")
         self.assertEqual(r.status, 204, r)
         self.assertAllow(r, {"GET", "POST"})

@@ -344,27 +344,54 @@ std::string job_id(const httplib::Request& req) {
     return id;
 }
 
-// The paths the service knows and the methods each allows, for 405 and OPTIONS.
+// The service's routes: one table (add_routes) registers the handlers with httplib and
+// gives, per path, the methods it allows (405 and OPTIONS, the 411 of a body-less POST).
+// Its patterns are httplib's (std::regex, matched against the whole path).
+constexpr const char* kRootPath = "/";
+constexpr const char* kHealthPath = "/healthz";
+constexpr const char* kOpenApiPath = "/openapi.json";
+constexpr const char* kSchemaPath = "/schemas/([^/]+)";
+constexpr const char* kScenesPath = "/v1/scenes";
+constexpr const char* kJobsPath = "/v1/jobs";
+constexpr const char* kValidatePath = "/v1/jobs:validate";
+constexpr const char* kJobPath = "/v1/jobs/([^/:]+)";
+constexpr const char* kCancelPath = "/v1/jobs/([^/:]+):cancel";
+constexpr const char* kJobFilePath =
+    "/v1/jobs/([^/:]+)/(job|result|render\\.exr|render\\.png|floor\\.exr)";
+
+struct Route {
+    const char* method;  // "GET" (HEAD comes with it), "POST" or "DELETE"
+    const char* pattern;
+    httplib::Server::Handler handler;
+};
+
+// A path the service knows and the methods it allows ("GET, HEAD, POST").
 struct KnownPath {
     std::regex pattern;
     std::string allow;
 };
 
-const std::vector<KnownPath>& known_paths() {
-    static const std::vector<KnownPath> paths = {
-        {std::regex("/"), "GET, HEAD"},
-        {std::regex("/healthz"), "GET, HEAD"},
-        {std::regex("/openapi.json"), "GET, HEAD"},
-        {std::regex("/schemas/[^/]+"), "GET, HEAD"},
-        {std::regex("/v1/scenes"), "GET, HEAD"},
-        {std::regex("/v1/jobs"), "GET, HEAD, POST"},
-        {std::regex("/v1/jobs:validate"), "POST"},
-        {std::regex("/v1/jobs/[^/:]+:cancel"), "POST"},
-        {std::regex("/v1/jobs/[^/:]+/(job|result|render\\.exr|render\\.png|floor\\.exr)"),
-         "GET, HEAD"},
-        {std::regex("/v1/jobs/[^/:]+"), "GET, HEAD, DELETE"},
-    };
+// Filled once by add_routes, before the server accepts a connection; read-only after.
+std::vector<KnownPath>& known_paths() {
+    static std::vector<KnownPath> paths;
     return paths;
+}
+
+void set_known_paths(const std::vector<Route>& routes) {
+    std::vector<KnownPath>& paths = known_paths();
+    paths.clear();
+    std::vector<std::string> patterns;
+    for (const Route& r : routes) {
+        const std::string method =
+            std::strcmp(r.method, "GET") == 0 ? "GET, HEAD" : r.method;
+        const auto it = std::find(patterns.begin(), patterns.end(), r.pattern);
+        if (it == patterns.end()) {
+            patterns.emplace_back(r.pattern);
+            paths.push_back({std::regex(r.pattern), method});
+        } else {
+            paths[static_cast<size_t>(it - patterns.begin())].allow += ", " + method;
+        }
+    }
 }
 
 const KnownPath* find_known(const std::string& path) {
@@ -401,141 +428,155 @@ httplib::Server::Handler guarded(F f) {
     };
 }
 
+// Everything no route takes: a known path with another method is 405, OPTIONS on it is
+// 204, any other path is 404.
+void unrouted(const httplib::Request& req, httplib::Response& res) {
+    const KnownPath* known = find_known(req.path);
+    if (!known)
+        throw not_found("no route for " + req.path);
+    res.set_header("Allow", known->allow + ", OPTIONS");
+    if (req.method == "OPTIONS") {
+        res.status = 204;
+        return;
+    }
+    throw Problem(
+        405, "method-not-allowed", "Method not allowed",
+        req.method + " is not allowed on " + req.path + "; allowed: " + known->allow);
+}
+
 void add_routes(httplib::Server& svr, JobManager& jobs, RequestMemory& memory) {
-    svr.Get("/", guarded([](const httplib::Request&, httplib::Response& res) {
-                send_json(res, 200,
-                          {{"service", "femrad"},
-                           {"version", FEMRAD_VERSION},
-                           {"links",
-                            {{"jobs", "/v1/jobs"},
-                             {"scenes", "/v1/scenes"},
-                             {"openapi", "/openapi.json"},
-                             {"health", "/healthz"}}}});
-            }));
-    svr.Get("/healthz", guarded([&jobs](const httplib::Request&, httplib::Response& res) {
-                send_json(res, 200, jobs.health());
-            }));
-    svr.Get("/openapi.json", guarded([](const httplib::Request&, httplib::Response& res) {
-                const std::string* doc = embedded_schema("openapi.json");
-                if (!doc)
-                    throw not_found("this build has no OpenAPI document");
-                res.status = 200;
-                res.set_content(*doc, "application/json");
-            }));
-    svr.Get("/schemas/([^/]+)",
-            guarded([](const httplib::Request& req, httplib::Response& res) {
-                const std::string name = req.matches[1];
-                const std::string* doc =
-                    name == "openapi.json" ? nullptr : embedded_schema(name);
-                if (!doc)
-                    throw not_found("no schema named \"" + name + "\"");
-                res.status = 200;
-                res.set_content(*doc, "application/schema+json");
-            }));
-    svr.Get("/v1/scenes", guarded([](const httplib::Request&, httplib::Response& res) {
-                json list = json::array();
-                for (const BuiltinSceneInfo& s : builtin_scenes())
-                    list.push_back({{"name", s.name},
-                                    {"units", s.units},
-                                    {"description", s.description},
-                                    {"surfaces", builtin_scene(s.name).surfaces.size()}});
-                send_json(res, 200, {{"scenes", list}});
-            }));
+    const std::vector<Route> routes = {
+        {"GET", kRootPath, guarded([](const httplib::Request&, httplib::Response& res) {
+             send_json(res, 200,
+                       {{"service", "femrad"},
+                        {"version", FEMRAD_VERSION},
+                        {"links",
+                         {{"jobs", "/v1/jobs"},
+                          {"scenes", "/v1/scenes"},
+                          {"openapi", "/openapi.json"},
+                          {"health", "/healthz"}}}});
+         })},
+        {"GET", kHealthPath,
+         guarded([&jobs](const httplib::Request&, httplib::Response& res) {
+             send_json(res, 200, jobs.health());
+         })},
+        {"GET", kOpenApiPath,
+         guarded([](const httplib::Request&, httplib::Response& res) {
+             const std::string* doc = embedded_schema("openapi.json");
+             if (!doc)
+                 throw not_found("this build has no OpenAPI document");
+             res.status = 200;
+             res.set_content(*doc, "application/json");
+         })},
+        {"GET", kSchemaPath,
+         guarded([](const httplib::Request& req, httplib::Response& res) {
+             const std::string name = req.matches[1];
+             const std::string* doc =
+                 name == "openapi.json" ? nullptr : embedded_schema(name);
+             if (!doc)
+                 throw not_found("no schema named \"" + name + "\"");
+             res.status = 200;
+             res.set_content(*doc, "application/schema+json");
+         })},
+        {"GET", kScenesPath, guarded([](const httplib::Request&, httplib::Response& res) {
+             json list = json::array();
+             for (const BuiltinSceneInfo& s : builtin_scenes())
+                 list.push_back({{"name", s.name},
+                                 {"units", s.units},
+                                 {"description", s.description},
+                                 {"surfaces", builtin_scene(s.name).surfaces.size()}});
+             send_json(res, 200, {{"scenes", list}});
+         })},
 
-    svr.Get(
-        "/v1/jobs", guarded([&jobs](const httplib::Request& req, httplib::Response& res) {
-            check_query(req, {"page_size", "page_token"});
-            send_json(res, 200,
-                      jobs.list(page_size(req), req.has_param("page_token")
-                                                    ? req.get_param_value("page_token")
-                                                    : std::string()));
-        }));
-    svr.Post("/v1/jobs", guarded([&jobs, &memory](const httplib::Request& req,
-                                                  httplib::Response& res) {
+        {"GET", kJobsPath,
+         guarded([&jobs](const httplib::Request& req, httplib::Response& res) {
+             check_query(req, {"page_size", "page_token"});
+             send_json(res, 200,
+                       jobs.list(page_size(req), req.has_param("page_token")
+                                                     ? req.get_param_value("page_token")
+                                                     : std::string()));
+         })},
+        {"POST", kJobsPath,
+         guarded([&jobs, &memory](const httplib::Request& req, httplib::Response& res) {
+             check_query(req, {});
+             const std::string key = req.get_header_value("Idempotency-Key");
+             if (req.has_header("Idempotency-Key")) {
+                 bool visible = !key.empty() && key.size() <= kMaxIdempotencyKey;
+                 for (const char c : key)
+                     visible = visible && c > 0x20 && c < 0x7f;
+                 if (!visible)
+                     throw Problem(
+                         400, "invalid-header", "Bad Idempotency-Key",
+                         "Idempotency-Key must be 1 to 200 visible ASCII characters",
+                         {{"header", "Idempotency-Key"}});
+             }
+             const auto claim = memory.claim(req.body.size());
+             const json body = read_job_body(req);
+             JobManager::Submitted s;
+             try {
+                 s = jobs.submit(body, key);
+             } catch (const Problem& p) {
+                 if (p.status() == 429)
+                     res.set_header("Retry-After",
+                                    std::to_string(jobs.retry_after_seconds()));
+                 throw;
+             }
+             res.set_header("Location", "/v1/jobs/" + s.id);
+             res.set_header("Retry-After", "1");
+             send_json(res, s.created ? 202 : 200, s.status);
+         })},
+        {"POST", kValidatePath,
+         guarded([&jobs, &memory](const httplib::Request& req, httplib::Response& res) {
+             check_query(req, {});
+             const auto claim = memory.claim(req.body.size());
+             send_json(res, 200, jobs.validate(read_job_body(req)));
+         })},
+        {"GET", kJobPath,
+         guarded([&jobs](const httplib::Request& req, httplib::Response& res) {
+             check_query(req, {});
+             send_json(res, 200, jobs.status(job_id(req)));
+         })},
+        {"DELETE", kJobPath,
+         guarded([&jobs](const httplib::Request& req, httplib::Response& res) {
+             jobs.remove(job_id(req));
+             res.status = 204;
+         })},
+        {"POST", kCancelPath,
+         guarded([&jobs](const httplib::Request& req, httplib::Response& res) {
+             send_json(res, 200, jobs.cancel(job_id(req)));
+         })},
+        {"GET", kJobFilePath,
+         guarded([&jobs](const httplib::Request& req, httplib::Response& res) {
+             const std::string id = job_id(req);
+             std::string name = req.matches[2];
+             if (name == "result") {
+                 check_query(req, {"mesh"});
+                 const std::string mesh =
+                     req.has_param("mesh") ? req.get_param_value("mesh") : "true";
+                 if (mesh != "true" && mesh != "false")
+                     throw Problem(400, "invalid-parameter", "Bad query parameter",
+                                   "mesh: \"" + mesh + "\" is not true or false",
+                                   {{"parameter", "mesh"}});
+                 name = mesh == "true" ? "result.json" : "result.nomesh.json";
+             } else {
                  check_query(req, {});
-                 const std::string key = req.get_header_value("Idempotency-Key");
-                 if (req.has_header("Idempotency-Key")) {
-                     bool visible = !key.empty() && key.size() <= kMaxIdempotencyKey;
-                     for (const char c : key)
-                         visible = visible && c > 0x20 && c < 0x7f;
-                     if (!visible)
-                         throw Problem(
-                             400, "invalid-header", "Bad Idempotency-Key",
-                             "Idempotency-Key must be 1 to 200 visible ASCII characters",
-                             {{"header", "Idempotency-Key"}});
-                 }
-                 const auto claim = memory.claim(req.body.size());
-                 const json body = read_job_body(req);
-                 JobManager::Submitted s;
-                 try {
-                     s = jobs.submit(body, key);
-                 } catch (const Problem& p) {
-                     if (p.status() == 429)
-                         res.set_header("Retry-After",
-                                        std::to_string(jobs.retry_after_seconds()));
-                     throw;
-                 }
-                 res.set_header("Location", "/v1/jobs/" + s.id);
-                 res.set_header("Retry-After", "1");
-                 send_json(res, s.created ? 202 : 200, s.status);
-             }));
-    svr.Post("/v1/jobs:validate", guarded([&jobs, &memory](const httplib::Request& req,
-                                                           httplib::Response& res) {
-                 check_query(req, {});
-                 const auto claim = memory.claim(req.body.size());
-                 send_json(res, 200, jobs.validate(read_job_body(req)));
-             }));
-    svr.Get("/v1/jobs/([^/:]+)",
-            guarded([&jobs](const httplib::Request& req, httplib::Response& res) {
-                check_query(req, {});
-                send_json(res, 200, jobs.status(job_id(req)));
-            }));
-    svr.Delete("/v1/jobs/([^/:]+)",
-               guarded([&jobs](const httplib::Request& req, httplib::Response& res) {
-                   jobs.remove(job_id(req));
-                   res.status = 204;
-               }));
-    svr.Post("/v1/jobs/([^/:]+):cancel",
-             guarded([&jobs](const httplib::Request& req, httplib::Response& res) {
-                 send_json(res, 200, jobs.cancel(job_id(req)));
-             }));
-    svr.Get("/v1/jobs/([^/:]+)/(job|result|render\\.exr|render\\.png|floor\\.exr)",
-            guarded([&jobs](const httplib::Request& req, httplib::Response& res) {
-                const std::string id = job_id(req);
-                std::string name = req.matches[2];
-                if (name == "result") {
-                    check_query(req, {"mesh"});
-                    const std::string mesh =
-                        req.has_param("mesh") ? req.get_param_value("mesh") : "true";
-                    if (mesh != "true" && mesh != "false")
-                        throw Problem(400, "invalid-parameter", "Bad query parameter",
-                                      "mesh: \"" + mesh + "\" is not true or false",
-                                      {{"parameter", "mesh"}});
-                    name = mesh == "true" ? "result.json" : "result.nomesh.json";
-                } else {
-                    check_query(req, {});
-                }
-                JobFile f = jobs.file(id, name);
-                res.status = 200;
-                res.set_content(std::move(f.bytes), f.content_type);
-            }));
+             }
+             JobFile f = jobs.file(id, name);
+             res.status = 200;
+             res.set_content(std::move(f.bytes), f.content_type);
+         })},
+    };
+    for (const Route& r : routes) {
+        if (std::strcmp(r.method, "GET") == 0)
+            svr.Get(r.pattern, r.handler);
+        else if (std::strcmp(r.method, "POST") == 0)
+            svr.Post(r.pattern, r.handler);
+        else
+            svr.Delete(r.pattern, r.handler);
+    }
+    set_known_paths(routes);
 
-    // Everything else: a known path with another method is 405, OPTIONS on it is 204,
-    // any other path is 404.
-    const auto fallback =
-        guarded([](const httplib::Request& req, httplib::Response& res) {
-            const KnownPath* known = find_known(req.path);
-            if (!known)
-                throw not_found("no route for " + req.path);
-            res.set_header("Allow", known->allow + ", OPTIONS");
-            if (req.method == "OPTIONS") {
-                res.status = 204;
-                return;
-            }
-            throw Problem(405, "method-not-allowed", "Method not allowed",
-                          req.method + " is not allowed on " + req.path +
-                              "; allowed: " + known->allow);
-        });
+    const auto fallback = guarded(unrouted);
     svr.Get(".*", fallback);
     svr.Post(".*", fallback);
     svr.Put(".*", fallback);
@@ -1601,12 +1642,20 @@ void configure(httplib::Server& svr, const ServeOptions& options, JobManager& jo
     });
     svr.set_pre_routing_handler([&jobs](const httplib::Request& req,
                                         httplib::Response& res) {
+        // A request with neither Content-Length nor Transfer-Encoding has no body (RFC
+        // 9112 §6.3), but httplib waits for one from PUT and PATCH until the client
+        // closes (the request deadline, 30 s). No route takes either: answered now.
+        if ((req.method == "PUT" || req.method == "PATCH") &&
+            !req.has_header("Content-Length") && !req.has_header("Transfer-Encoding")) {
+            guarded(unrouted)(req, res);
+            return httplib::Server::HandlerResponse::Handled;
+        }
         // httplib answers 400 to a POST without Content-Length (as `curl -X POST` sends
         // it), though such a request simply has no body. The one POST that needs no
         // body, the cancel, is answered here; the others need a body and get 411.
         if (req.method == "POST" && !req.has_header("Content-Length") &&
             !req.has_header("Transfer-Encoding")) {
-            static const std::regex kCancel("/v1/jobs/([^/:]+):cancel");
+            static const std::regex kCancel(kCancelPath);
             std::smatch m;
             if (std::regex_match(req.path, m, kCancel)) {
                 const std::string id = m[1];
@@ -1641,7 +1690,7 @@ void configure(httplib::Server& svr, const ServeOptions& options, JobManager& jo
         // A job body must be JSON. Checked before httplib reads the body, which it
         // would otherwise parse as a form or as multipart by its content type.
         if (req.method == "POST" &&
-            (req.path == "/v1/jobs" || req.path == "/v1/jobs:validate") &&
+            (req.path == kJobsPath || req.path == kValidatePath) &&
             !is_json_media_type(req.get_header_value("Content-Type"))) {
             res.set_header("Connection", "close");
             send_problem(
