@@ -74,6 +74,26 @@ void check_job(const JobSpec& job) {
         throw InputError("job", "/solver/tolerance", "must be in (0, 1)");
     if (job.solver.max_iterations < 1)
         throw InputError("job", "/solver/max_iterations", "must be ≥ 1");
+    // What the job measures is checked now too: a refusal after the solve and the
+    // reference wastes both, and admission would accept a job that cannot finish.
+    const ErrorSpec& err = job.error;
+    if (err.reference != ErrorSpec::Reference::kNone) {
+        check_sampling(job.scene, err.sampling);
+        const int solves = err.reference == ErrorSpec::Reference::kAuto
+                               ? ReferenceRecipe{}.solves
+                               : err.recipe.solves;
+        if (solves < 1 || solves > 64)
+            throw InputError("job", "/error/reference/solves", "must be in [1, 64]");
+    }
+    if (err.residual_points < 0)
+        throw InputError("job", "/error/residual/points", "must be ≥ 0");
+    if (err.residual_points > 0) {
+        try {
+            (void)hemicube_total(err.residual_resolution, CellFormFactors::kExact);
+        } catch (const InputError& e) {
+            throw InputError("job", "/error/residual/resolution", e.reason());
+        }
+    }
 }
 
 // E ≥ 0 and ρ ≥ 0 make the exact radiosity non-negative everywhere. Nodal values below

@@ -86,45 +86,76 @@ double sample_spacing(const Scene& scene, const SampleOptions& options) {
     return options.spacing;
 }
 
-std::vector<SurfaceSample> surface_samples(const Scene& scene,
-                                           const SampleOptions& options) {
+namespace {
+
+// A surface's plane coordinates for the sample grid: origin v[0], axes u (along the first
+// edge) and w = n × u, the polygon and its bounding box in them.
+struct SampleFrame {
+    Vec3 u, w;
+    std::vector<std::array<double, 2>> poly;
+    double lo[2], hi[2];
+};
+
+SampleFrame sample_frame(const std::vector<Vec3>& v) {
+    SampleFrame f;
+    const Vec3 n = polygon_frame(v).normal;
+    f.u = glm::normalize(v[1] - v[0]);
+    f.w = glm::cross(n, f.u);
+    f.lo[0] = f.lo[1] = std::numeric_limits<double>::infinity();
+    f.hi[0] = f.hi[1] = -std::numeric_limits<double>::infinity();
+    for (const Vec3& p : v) {
+        const std::array<double, 2> q{glm::dot(p - v[0], f.u), glm::dot(p - v[0], f.w)};
+        f.poly.push_back(q);
+        for (int k = 0; k < 2; ++k) {
+            f.lo[k] = std::min(f.lo[k], q[k]);
+            f.hi[k] = std::max(f.hi[k], q[k]);
+        }
+    }
+    return f;
+}
+
+// Grid cells along a side, counted in double: a spacing of 1e-300 must be refused, not
+// wrap to none. A side that is a whole number of spacings up to rounding (1 / 0.1 in
+// units that make it 10.000000000000002) gets that number of cells, not one more: the
+// count, and with it the jittered pattern, must not depend on the units.
+double grid_cells(double side, double h) {
+    return std::max(1.0, std::ceil(side / h * (1.0 - 1e-12)));
+}
+
+constexpr double kMaxSamplesPerSurface = 200'000'000.0;
+
+}  // namespace
+
+void check_sampling(const Scene& scene, const SampleOptions& options) {
     const double h = sample_spacing(scene, options);
     if (!(h > 0.0) || !std::isfinite(h))
         throw InputError("job", "/error/sample_spacing", "must be a positive length");
+    for (size_t s = 0; s < scene.surfaces.size(); ++s) {
+        const SampleFrame f = sample_frame(scene.surfaces[s].vertices);
+        if (!(grid_cells(f.hi[0] - f.lo[0], h) * grid_cells(f.hi[1] - f.lo[1], h) <=
+              kMaxSamplesPerSurface))
+            throw InputError(
+                "job", "/error/sample_spacing",
+                "gives more than 2e8 samples on surface " + std::to_string(s));
+    }
+}
+
+std::vector<SurfaceSample> surface_samples(const Scene& scene,
+                                           const SampleOptions& options) {
+    check_sampling(scene, options);
+    const double h = sample_spacing(scene, options);
     std::vector<SurfaceSample> out;
     SplitMix64 rng(options.seed);
     for (size_t s = 0; s < scene.surfaces.size(); ++s) {
         const std::vector<Vec3>& v = scene.surfaces[s].vertices;
-        const Vec3 n = polygon_frame(v).normal;
-        const Vec3 u = glm::normalize(v[1] - v[0]);
-        const Vec3 w = glm::cross(n, u);
-        std::vector<std::array<double, 2>> poly;
-        double lo[2] = {std::numeric_limits<double>::infinity(),
-                        std::numeric_limits<double>::infinity()};
-        double hi[2] = {-lo[0], -lo[1]};
-        for (const Vec3& p : v) {
-            const std::array<double, 2> q{glm::dot(p - v[0], u), glm::dot(p - v[0], w)};
-            poly.push_back(q);
-            for (int k = 0; k < 2; ++k) {
-                lo[k] = std::min(lo[k], q[k]);
-                hi[k] = std::max(hi[k], q[k]);
-            }
-        }
-        // Counted in double: a spacing of 1e-300 must be refused, not wrap to none. A
-        // side that is a whole number of spacings up to rounding (1 / 0.1 in units that
-        // make it 10.000000000000002) gets that number of cells, not one more: the
-        // count, and with it the jittered pattern, must not depend on the units.
-        const auto cells = [h](double side) {
-            return std::max(1.0, std::ceil(side / h * (1.0 - 1e-12)));
-        };
-        const double nu_real = cells(hi[0] - lo[0]);
-        const double nv_real = cells(hi[1] - lo[1]);
-        if (!(nu_real * nv_real <= 200'000'000.0))
-            throw InputError(
-                "job", "/error/sample_spacing",
-                "gives more than 2e8 samples on surface " + std::to_string(s));
-        const auto nu = static_cast<std::int64_t>(nu_real);
-        const auto nv = static_cast<std::int64_t>(nv_real);
+        const SampleFrame f = sample_frame(v);
+        const Vec3& u = f.u;
+        const Vec3& w = f.w;
+        const auto& poly = f.poly;
+        const double* lo = f.lo;
+        // At most kMaxSamplesPerSurface (check_sampling).
+        const auto nu = static_cast<std::int64_t>(grid_cells(f.hi[0] - f.lo[0], h));
+        const auto nv = static_cast<std::int64_t>(grid_cells(f.hi[1] - f.lo[1], h));
         for (std::int64_t j = 0; j < nv; ++j)
             for (std::int64_t i = 0; i < nu; ++i) {
                 double a = 0.5, b = 0.5;

@@ -382,6 +382,49 @@ TEST(Metrics, ReferenceRefusalsPointAtTheRecipe) {
     }
 }
 
+// A sample spacing that gives too many samples, and a residual hemicube that cannot be,
+// are refused before the job is meshed, by solve() and estimate() alike: the spacing
+// used to be refused after the solve and the reference, and admitted by the service.
+TEST(Metrics, MeasuringIsCheckedBeforeTheJobRuns) {
+    struct Phases : ProgressSink {
+        std::vector<Phase> seen;
+        void phase(Phase p) override { seen.push_back(p); }
+    };
+    JobSpec base;
+    base.scene = builtin_scene("plates");
+    base.target_elements = 20;
+    base.form_factors.resolution = 16;
+    base.error.reference = ErrorSpec::Reference::kRecipe;
+    base.error.recipe.mesh_type = MeshType::kUniform;
+    base.error.recipe.target_elements = 50;
+    base.error.recipe.resolution = 16;
+    base.error.recipe.solves = 1;
+    JobSpec spacing = base;
+    spacing.error.sampling.spacing = 1e-300;
+    JobSpec residual = base;
+    residual.error.residual_points = 10;
+    residual.error.residual_resolution = 3;  // odd: no hemicube
+    for (const auto& [job, pointer] :
+         {std::pair{spacing, "/error/sample_spacing"},
+          std::pair{residual, "/error/residual/resolution"}}) {
+        Phases sink;
+        CancelToken cancel;
+        try {
+            solve(job, sink, cancel);
+            ADD_FAILURE() << "accepted " << pointer;
+        } catch (const InputError& e) {
+            EXPECT_EQ(e.pointer(), pointer) << e.what();
+        }
+        EXPECT_TRUE(sink.seen.empty()) << pointer << ": refused before the job is meshed";
+        try {
+            estimate(job, kMaxMeshElements);
+            ADD_FAILURE() << "estimated " << pointer;
+        } catch (const InputError& e) {
+            EXPECT_EQ(e.pointer(), pointer) << e.what();
+        }
+    }
+}
+
 TEST(Metrics, ReferenceIsTheMeanOfItsSolves) {
     ReferenceRecipe recipe;
     recipe.degree = 1;

@@ -41,6 +41,12 @@ std::vector<SurfaceSample> surface_samples(const Scene& scene,
 // diagonal.
 double sample_spacing(const Scene& scene, const SampleOptions& options);
 
+// Refuses, without making the samples, a spacing surface_samples would refuse for its
+// count: not a positive finite length, or more than 2e8 grid cells on a surface
+// (InputError at /error/sample_spacing). check_job runs it, so a job is refused before
+// it is solved, not after.
+void check_sampling(const Scene& scene, const SampleOptions& options);
+
 // A radiosity field: B at a point of a surface, nullopt where it is not defined.
 using Field = std::function<std::optional<Rgb>(int surface, const Vec3& x)>;
 
