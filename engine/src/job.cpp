@@ -31,6 +31,11 @@ double seconds_since(Clock::time_point t) {
     return std::chrono::duration<double>(Clock::now() - t).count();
 }
 
+// The recipe a job's error block stands for ("auto": the default one).
+ReferenceRecipe recipe_of(const ErrorSpec& err) {
+    return err.reference == ErrorSpec::Reference::kAuto ? ReferenceRecipe{} : err.recipe;
+}
+
 void check_job(const JobSpec& job) {
     if (job.degree < 0 || job.degree > kMaxDegree)
         throw InputError("job", "/basis/degree",
@@ -79,9 +84,7 @@ void check_job(const JobSpec& job) {
     const ErrorSpec& err = job.error;
     if (err.reference != ErrorSpec::Reference::kNone) {
         check_sampling(job.scene, err.sampling);
-        const int solves = err.reference == ErrorSpec::Reference::kAuto
-                               ? ReferenceRecipe{}.solves
-                               : err.recipe.solves;
+        const int solves = recipe_of(err).solves;
         if (solves < 1 || solves > 64)
             throw InputError("job", "/error/reference/solves", "must be in [1, 64]");
     }
@@ -413,9 +416,7 @@ MeshCounts mesh_counts(const JobSpec& job) {
 // The job a reference recipe solves: metrics.cpp's reference solve (the first of
 // `solves`; the others differ only in their seed), on the job's threads.
 JobSpec reference_job(const JobSpec& job) {
-    const ReferenceRecipe r = job.error.reference == ErrorSpec::Reference::kAuto
-                                  ? ReferenceRecipe{}
-                                  : job.error.recipe;
+    const ReferenceRecipe r = recipe_of(job.error);
     return femrad::reference_job(job.scene, r, 0, job.form_factors.threads);
 }
 
@@ -444,14 +445,15 @@ JobSpec reference_job(const JobSpec& job) {
 }
 
 // Refuses, before the job is solved, a reference that could not be: its recipe's checks
-// and its mesh's size against the mesher's limit, at the recipe's fields.
-void check_reference(const JobSpec& job) {
+// and its mesh's size against the mesher's limit, at the recipe's fields. Returns the
+// counts of the reference's mesh (none without a reference).
+MeshCounts check_reference(const JobSpec& job) {
     if (job.error.reference == ErrorSpec::Reference::kNone)
-        return;
+        return {};
     try {
         const JobSpec ref = reference_job(job);
         check_job(ref);
-        const MeshCounts c = mesh_counts(ref);
+        MeshCounts c = mesh_counts(ref);
         if (c.total_elements() > static_cast<double>(kMaxMeshElements)) {
             std::string what =
                 "an element target of " + format_count(ref.target_elements);
@@ -465,6 +467,7 @@ void check_reference(const JobSpec& job) {
                     format_count(n) + " elements, above the limit of " +
                     format_count(kMaxMeshElements));
         }
+        return c;
     } catch (const InputError& e) {
         rethrow_for_reference(e);
     }
@@ -487,12 +490,9 @@ JobEstimate estimate_local(const JobSpec& job, std::int64_t mesh_limit) {
     // one mesh, run while the job's own system is still held.
     const ErrorSpec& err = job.error;
     if (err.reference != ErrorSpec::Reference::kNone) {
-        check_reference(job);
-        const JobSpec ref = reference_job(job);
-        const int solves = err.reference == ErrorSpec::Reference::kAuto
-                               ? ReferenceRecipe{}.solves
-                               : err.recipe.solves;
-        const JobEstimate r = cost(ref, mesh_counts(ref));
+        const MeshCounts counts_of_reference = check_reference(job);
+        const int solves = recipe_of(err).solves;
+        const JobEstimate r = cost(reference_job(job), counts_of_reference);
         est.reference_elements = r.elements;
         est.reference_hemicubes = r.hemicubes;
         est.reference_solves = solves;
@@ -539,8 +539,7 @@ void measure(const JobSpec& job, Result& result, ReferenceSource& references,
     double seconds = 0.0;
     if (spec.reference != ErrorSpec::Reference::kNone) {
         progress.phase(Phase::kReference);
-        m.recipe = spec.reference == ErrorSpec::Reference::kAuto ? ReferenceRecipe{}
-                                                                 : spec.recipe;
+        m.recipe = recipe_of(spec);
         // The reference's solves report their hemicubes as one count over all of them
         // (they share one mesh), and no phases: the job stays in "reference".
         class ReferenceProgress : public ProgressSink {
@@ -729,7 +728,7 @@ Result solve_local(const JobSpec& job, ProgressSink& progress, const CancelToken
                    ReferenceSource& references) {
     const Clock::time_point t_start = Clock::now();
     check_job(job);
-    check_reference(job);
+    (void)check_reference(job);
     Result result;
     result.scene_name = job.scene.name;
     result.method = job.method;

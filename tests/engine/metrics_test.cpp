@@ -336,14 +336,36 @@ TEST(Metrics, ReferenceRunsOnTheJobsThreads) {
     }
 }
 
+// Expects solve() to refuse `job` at `pointer` before it meshes anything (no phase
+// reported), with a reason containing `reason_part`, and estimate() to refuse it at the
+// same pointer.
+void expect_refused_before_meshing(const JobSpec& job, const std::string& pointer,
+                                   const std::string& reason_part = "") {
+    struct Phases : ProgressSink {
+        std::vector<Phase> seen;
+        void phase(Phase p) override { seen.push_back(p); }
+    } sink;
+    CancelToken cancel;
+    try {
+        solve(job, sink, cancel);
+        ADD_FAILURE() << "accepted " << pointer;
+    } catch (const InputError& e) {
+        EXPECT_EQ(e.pointer(), pointer) << e.what();
+        EXPECT_NE(e.reason().find(reason_part), std::string::npos) << e.what();
+    }
+    EXPECT_TRUE(sink.seen.empty()) << pointer << ": refused before the job is meshed";
+    try {
+        estimate(job, kMaxMeshElements);
+        ADD_FAILURE() << "estimated " << pointer;
+    } catch (const InputError& e) {
+        EXPECT_EQ(e.pointer(), pointer) << e.what();
+    }
+}
+
 // A reference that cannot be solved is refused before the job is, at the recipe's own
 // field (its solve is a job whose checks name a job's fields: /mesh/max_edge was
 // reported for a job that had set only /mesh/target_elements).
 TEST(Metrics, ReferenceRefusalsPointAtTheRecipe) {
-    struct Phases : ProgressSink {
-        std::vector<Phase> seen;
-        void phase(Phase p) override { seen.push_back(p); }
-    };
     JobSpec job;
     job.scene = builtin_scene("plates");
     job.target_elements = 20;
@@ -363,22 +385,7 @@ TEST(Metrics, ReferenceRefusalsPointAtTheRecipe) {
         job.error.recipe.mesh_type = c.type;
         job.error.recipe.max_edge = c.max_edge;
         job.error.recipe.target_elements = c.target;
-        Phases sink;
-        CancelToken cancel;
-        try {
-            solve(job, sink, cancel);
-            ADD_FAILURE() << "accepted " << c.pointer;
-        } catch (const InputError& e) {
-            EXPECT_EQ(e.pointer(), c.pointer) << e.what();
-            EXPECT_NE(e.reason().find("the reference: "), std::string::npos) << e.what();
-        }
-        EXPECT_TRUE(sink.seen.empty()) << "refused before the job is meshed";
-        try {
-            estimate(job, kMaxMeshElements);
-            ADD_FAILURE() << "estimated " << c.pointer;
-        } catch (const InputError& e) {
-            EXPECT_EQ(e.pointer(), c.pointer) << e.what();
-        }
+        expect_refused_before_meshing(job, c.pointer, "the reference: ");
     }
 }
 
@@ -386,10 +393,6 @@ TEST(Metrics, ReferenceRefusalsPointAtTheRecipe) {
 // are refused before the job is meshed, by solve() and estimate() alike: the spacing
 // used to be refused after the solve and the reference, and admitted by the service.
 TEST(Metrics, MeasuringIsCheckedBeforeTheJobRuns) {
-    struct Phases : ProgressSink {
-        std::vector<Phase> seen;
-        void phase(Phase p) override { seen.push_back(p); }
-    };
     JobSpec base;
     base.scene = builtin_scene("plates");
     base.target_elements = 20;
@@ -401,28 +404,11 @@ TEST(Metrics, MeasuringIsCheckedBeforeTheJobRuns) {
     base.error.recipe.solves = 1;
     JobSpec spacing = base;
     spacing.error.sampling.spacing = 1e-300;
+    expect_refused_before_meshing(spacing, "/error/sample_spacing");
     JobSpec residual = base;
     residual.error.residual_points = 10;
     residual.error.residual_resolution = 3;  // odd: no hemicube
-    for (const auto& [job, pointer] :
-         {std::pair{spacing, "/error/sample_spacing"},
-          std::pair{residual, "/error/residual/resolution"}}) {
-        Phases sink;
-        CancelToken cancel;
-        try {
-            solve(job, sink, cancel);
-            ADD_FAILURE() << "accepted " << pointer;
-        } catch (const InputError& e) {
-            EXPECT_EQ(e.pointer(), pointer) << e.what();
-        }
-        EXPECT_TRUE(sink.seen.empty()) << pointer << ": refused before the job is meshed";
-        try {
-            estimate(job, kMaxMeshElements);
-            ADD_FAILURE() << "estimated " << pointer;
-        } catch (const InputError& e) {
-            EXPECT_EQ(e.pointer(), pointer) << e.what();
-        }
-    }
+    expect_refused_before_meshing(residual, "/error/residual/resolution");
 }
 
 TEST(Metrics, ReferenceIsTheMeanOfItsSolves) {

@@ -519,6 +519,15 @@ class EdgeCases(ServiceTest):
         r = self.server.request("GET", "/v1/jobs?page_token=%2F%00")
         self.assertIn(r.status, (200, 400), r)
 
+    def get_range(self, path, header):
+        """GET `path` with a Range header on a connection of its own: (response, body)."""
+        conn = http.client.HTTPConnection(self.server.host, self.server.port, timeout=10)
+        conn.request("GET", path, headers={"Range": header})
+        r = conn.getresponse()
+        data = r.read()
+        conn.close()
+        return r, data
+
     def test_ranges_capped(self):
         job_id = self.server.submit(TINY_JOB).body["id"]
         self.server.wait(job_id, "succeeded")
@@ -528,12 +537,7 @@ class EdgeCases(ServiceTest):
                        "bytes=" + ",".join(f"{2 * i}-{2 * i}" for i in range(300)),
                        "bytes=" + ",".join(["-100"] * 50)]:
             with self.subTest(range=header[:40]):
-                conn = http.client.HTTPConnection(self.server.host, self.server.port,
-                                                  timeout=10)
-                conn.request("GET", f"/v1/jobs/{job_id}/result", headers={"Range": header})
-                r = conn.getresponse()
-                data = r.read()
-                conn.close()
+                r, data = self.get_range(f"/v1/jobs/{job_id}/result", header)
                 self.assertIn(r.status, (200, 206, 416), data[:200])
                 self.assertLessEqual(len(data), len(whole) + 8 * 200,
                                      f"{len(data)} bytes for a {len(whole)}-byte result")
@@ -542,20 +546,11 @@ class EdgeCases(ServiceTest):
         # A part is 206 with its Content-Range, never 200 (which says it is the whole).
         for header, length in [("bytes=0-9", 10), ("bytes=-10", 10)]:
             with self.subTest(range=header):
-                conn = http.client.HTTPConnection(self.server.host, self.server.port,
-                                                  timeout=10)
-                conn.request("GET", f"/v1/jobs/{job_id}/result", headers={"Range": header})
-                r = conn.getresponse()
-                data = r.read()
-                conn.close()
+                r, data = self.get_range(f"/v1/jobs/{job_id}/result", header)
                 self.assertEqual(r.status, 206, data[:100])
                 self.assertEqual(len(data), length)
                 self.assertTrue(r.getheader("Content-Range", "").startswith("bytes "))
-        conn = http.client.HTTPConnection(self.server.host, self.server.port, timeout=10)
-        conn.request("GET", f"/v1/jobs/{job_id}/result", headers={"Range": "bytes=0-9,20-29"})
-        r = conn.getresponse()
-        r.read()
-        conn.close()
+        r, _ = self.get_range(f"/v1/jobs/{job_id}/result", "bytes=0-9,20-29")
         self.assertEqual(r.status, 206)
         self.assertTrue(r.getheader("Content-Type").startswith("multipart/byteranges"))
 
@@ -568,12 +563,7 @@ class EdgeCases(ServiceTest):
         for header, sized in [(f"bytes={size + 100}-", True), ("bytes=-0", True),
                               ("bytes=abc", False), ("bytes=9-2", False)]:
             with self.subTest(range=header):
-                conn = http.client.HTTPConnection(self.server.host, self.server.port,
-                                                  timeout=10)
-                conn.request("GET", f"/v1/jobs/{job_id}/result", headers={"Range": header})
-                r = conn.getresponse()
-                data = r.read()
-                conn.close()
+                r, data = self.get_range(f"/v1/jobs/{job_id}/result", header)
                 self.assertEqual(r.status, 416, data[:200])
                 self.assertEqual(r.getheader("Content-Type"), "application/problem+json")
                 problem = json.loads(data)

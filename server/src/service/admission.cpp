@@ -56,48 +56,31 @@ Problem problem_from(const InputError& e) {
 // The reference's solves report their mesh as the reference's share (the reference_*
 // fields, no elements of the job's own): held to the same limits at /error/reference.
 void check_meshed(const JobEstimate& e, const Limits& L) {
-    if (e.reference_solves > 0) {
-        auto over = [](const char* limit, double value, double maximum,
-                       const char* what) {
-            std::ostringstream d;
-            d << "the reference's mesh needs " << value << " " << what
-              << ", above this server's limit of " << maximum << " (" << limit << ")";
-            throw InputError("job", "/error/reference", d.str());
-        };
-        if (e.reference_elements > L.max_elements)
-            over("max-elements", static_cast<double>(e.reference_elements),
-                 static_cast<double>(L.max_elements), "elements");
-        if (e.reference_hemicubes > L.max_hemicubes)
-            over("max-hemicubes", static_cast<double>(e.reference_hemicubes),
-                 static_cast<double>(L.max_hemicubes), "hemicubes for each solve");
-        if (e.cell_visits > L.max_cell_visits)
-            over("max-cell-visits", e.cell_visits, L.max_cell_visits,
-                 "hemicube cell visits over its solves");
-        if (e.reference_k_bytes > L.max_k_bytes)
-            over("max-k-bytes", static_cast<double>(e.reference_k_bytes),
-                 static_cast<double>(L.max_k_bytes), "bytes for its matrix K");
-        if (e.memory_bytes > L.max_job_bytes)
-            over("max-job-bytes", static_cast<double>(e.memory_bytes),
-                 static_cast<double>(L.max_job_bytes), "bytes of memory");
-        return;
-    }
-    auto over = [](const char* limit, double value, double maximum, const char* what) {
+    const bool reference = e.reference_solves > 0;
+    auto over = [&](const char* limit, double value, double maximum, const char* what) {
         std::ostringstream d;
-        d << "the job's mesh needs " << value << " " << what
-          << ", above this server's limit of " << maximum << " (" << limit << ")";
-        throw InputError("job", "/mesh", d.str());
+        d << (reference ? "the reference's mesh" : "the job's mesh") << " needs " << value
+          << " " << what << ", above this server's limit of " << maximum << " (" << limit
+          << ")";
+        throw InputError("job", reference ? "/error/reference" : "/mesh", d.str());
     };
-    if (e.elements > L.max_elements)
-        over("max-elements", static_cast<double>(e.elements),
+    const std::int64_t elements = reference ? e.reference_elements : e.elements;
+    const std::int64_t hemicubes = reference ? e.reference_hemicubes : e.hemicubes;
+    const std::int64_t k_bytes = reference ? e.reference_k_bytes : e.k_bytes;
+    if (elements > L.max_elements)
+        over("max-elements", static_cast<double>(elements),
              static_cast<double>(L.max_elements), "elements");
-    if (e.hemicubes > L.max_hemicubes)
-        over("max-hemicubes", static_cast<double>(e.hemicubes),
-             static_cast<double>(L.max_hemicubes), "hemicubes");
+    if (hemicubes > L.max_hemicubes)
+        over("max-hemicubes", static_cast<double>(hemicubes),
+             static_cast<double>(L.max_hemicubes),
+             reference ? "hemicubes for each solve" : "hemicubes");
     if (e.cell_visits > L.max_cell_visits)
-        over("max-cell-visits", e.cell_visits, L.max_cell_visits, "hemicube cell visits");
-    if (e.k_bytes > L.max_k_bytes)
-        over("max-k-bytes", static_cast<double>(e.k_bytes),
-             static_cast<double>(L.max_k_bytes), "bytes for the matrix K");
+        over("max-cell-visits", e.cell_visits, L.max_cell_visits,
+             reference ? "hemicube cell visits over its solves" : "hemicube cell visits");
+    if (k_bytes > L.max_k_bytes)
+        over("max-k-bytes", static_cast<double>(k_bytes),
+             static_cast<double>(L.max_k_bytes),
+             reference ? "bytes for its matrix K" : "bytes for the matrix K");
     if (e.memory_bytes > L.max_job_bytes)
         over("max-job-bytes", static_cast<double>(e.memory_bytes),
              static_cast<double>(L.max_job_bytes), "bytes of memory");
