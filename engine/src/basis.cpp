@@ -37,11 +37,9 @@ constexpr std::array<Index, 10> kLattice3{{{3, 0, 0},
                                            {0, 1, 2},
                                            {1, 1, 1}}};
 
+// check_parameters (femrad/job.hpp) refuses a job's bad degree.
 void check_degree(int p) {
-    if (p < 0 || p > kMaxDegree)
-        throw InputError(
-            "basis", "/basis/degree",
-            std::to_string(p) + " is not in [0, " + std::to_string(kMaxDegree) + "]");
+    FEMRAD_CHECK(p >= 0 && p <= kMaxDegree);
 }
 
 // P_m(t) and its derivative for m = 0..p.

@@ -565,7 +565,7 @@ Mesh discontinuity_mesh(const Scene& scene, const DiscontinuityOptions& options)
         h = best_h;
     } else {
         if (expected(h) > static_cast<double>(options.max_elements))
-            throw InputError("job", "/mesh/max_edge",
+            throw InputError(JobField::kMaxEdge,
                              "an edge length of " + format_length(h) + " gives about " +
                                  format_count(saturated_count(expected(h))) +
                                  " elements, above the limit of " +
@@ -586,7 +586,7 @@ Mesh discontinuity_mesh(const Scene& scene, const DiscontinuityOptions& options)
             add_elements(tris[r], frame, static_cast<int>(r), mesh, stats);
     }
     if (static_cast<std::int64_t>(mesh.elements.size()) > options.max_elements)
-        throw InputError("job", "/mesh/max_edge",
+        throw InputError(JobField::kMaxEdge,
                          format_count(static_cast<std::int64_t>(mesh.elements.size())) +
                              " elements, above the limit of " +
                              format_count(options.max_elements));

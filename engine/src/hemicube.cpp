@@ -111,12 +111,10 @@ double midpoint_sum(int N, int rows, double t0, bool top) {
     return s;
 }
 
+// check_parameters (femrad/job.hpp) refuses a job's bad N.
 void check_resolution(int N) {
-    if (N < kMinHemicubeResolution || N > kMaxHemicubeResolution || N % 2 != 0)
-        throw InputError("job", "/hemicube/resolution",
-                         std::to_string(N) + " is not an even number in [" +
-                             std::to_string(kMinHemicubeResolution) + ", " +
-                             std::to_string(kMaxHemicubeResolution) + "]");
+    FEMRAD_CHECK(N >= kMinHemicubeResolution && N <= kMaxHemicubeResolution &&
+                 N % 2 == 0);
 }
 
 std::size_t table_bytes(const HemicubeCells& cells) {

@@ -15,8 +15,10 @@
 #include <glm/geometric.hpp>
 
 #include <algorithm>
+#include <charconv>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <mutex>
 #include <sstream>
 #include <thread>
@@ -31,19 +33,167 @@ double seconds_since(Clock::time_point t) {
     return std::chrono::duration<double>(Clock::now() - t).count();
 }
 
+// A value as a reader would have written it: the shortest decimal that reads back as
+// the same double.
+std::string format_value(double x) {
+    char buf[32];
+    const auto r = std::to_chars(buf, buf + sizeof buf, x);
+    return std::string(buf, r.ptr);
+}
+
+// The range of a numeric field (docs/jobs.md, schema/job.schema.json). An integer field
+// is [lo, hi]; a real one is (lo, hi) or, with hi infinite, positive.
+struct Range {
+    bool integer;
+    double lo, hi;
+    bool even = false;  // a hemicube resolution
+};
+
+Range range_of(JobField f) {
+    constexpr double kInf = std::numeric_limits<double>::infinity();
+    const auto max_elements = static_cast<double>(kMaxMeshElements);
+    const auto resolution =
+        Range{true, kMinHemicubeResolution, kMaxHemicubeResolution, true};
+    switch (f) {
+        case JobField::kMaxEdge:
+        case JobField::kReferenceMaxEdge:
+        case JobField::kSampleSpacing:
+            return {false, 0.0, kInf};
+        case JobField::kTargetElements:
+        case JobField::kReferenceTargetElements:
+            return {true, 1.0, max_elements};
+        case JobField::kDegree:
+        case JobField::kReferenceDegree:
+            return {true, 0.0, kMaxDegree};
+        case JobField::kPrecision:
+        case JobField::kReferencePrecision:
+            return {true, kMinQuadratureDegree, kMaxQuadratureDegree};
+        case JobField::kResolution:
+        case JobField::kReferenceResolution:
+        case JobField::kResidualResolution:
+            return resolution;
+        case JobField::kThreads:
+            return {true, 0.0, kMaxThreads};
+        case JobField::kSeed:
+        case JobField::kReferenceSeed:
+            return {true, 0.0, static_cast<double>(kMaxSeed)};
+        case JobField::kTolerance:
+            return {false, 0.0, 1.0};
+        case JobField::kMaxIterations:
+            return {true, 1.0, kMaxIterations};
+        case JobField::kReferenceSolves:
+            return {true, 1.0, kMaxReferenceSolves};
+        case JobField::kResidualPoints:
+            return {true, 0.0, kMaxResidualPoints};
+        default:
+            break;
+    }
+    throw InternalError("check_value: " + std::string(name(f)) + " is not numeric");
+}
+
+// Whether a JobSpec value is given: 0 means "not given" for the fields that have no
+// other default (check_parameters skips it).
+bool given(double value) {
+    return value != 0.0;
+}
+
 // The recipe a job's error block stands for ("auto": the default one).
 ReferenceRecipe recipe_of(const ErrorSpec& err) {
     return err.reference == ErrorSpec::Reference::kAuto ? ReferenceRecipe{} : err.recipe;
 }
 
-void check_job(const JobSpec& job) {
-    if (job.degree < 0 || job.degree > kMaxDegree)
-        throw InputError("job", "/basis/degree",
-                         std::to_string(job.degree) + " is not in [0, 3]");
-    if (job.method == Method::kGalerkin && job.precision != 0 &&
-        (job.precision < kMinQuadratureDegree || job.precision > kMaxQuadratureDegree))
-        throw InputError("job", "/precision",
-                         std::to_string(job.precision) + " is not in [1, 20]");
+// What a job's mesh block and a recipe share: an edge or an element target, not both;
+// a precision only for Galerkin, in range when given.
+void check_discretisation(JobField mesh, JobField max_edge, double edge,
+                          JobField target_elements, std::int64_t target, JobField degree,
+                          int p, Method m, JobField precision, int q) {
+    if (given(edge))
+        check_value(max_edge, edge);
+    if (target != 0)
+        check_value(target_elements, target);
+    if (given(edge) && target != 0)
+        throw InputError(mesh,
+                         "give at most one of \"max_edge\" and \"target_elements\"");
+    check_value(degree, std::int64_t{p});
+    if (q != 0) {
+        if (m != Method::kGalerkin)
+            throw InputError(precision,
+                             "precision applies only to method \"galerkin\"; "
+                             "collocation integrates nothing");
+        check_value(precision, std::int64_t{q});
+    }
+}
+
+}  // namespace
+
+void check_value(JobField field, double value) {
+    const Range r = range_of(field);
+    if (r.integer) {
+        if (!(std::floor(value) == value))
+            throw InputError(field, "expected an integer, got " + format_value(value));
+        check_value(field, static_cast<std::int64_t>(std::clamp(value, -9.2e18, 9.2e18)));
+        return;
+    }
+    if (std::isinf(r.hi)) {
+        if (!(value > r.lo && std::isfinite(value)))
+            throw InputError(field, format_value(value) + " is not a positive number");
+    } else if (!(value > r.lo && value < r.hi)) {
+        throw InputError(field, format_value(value) + " is not in (" +
+                                    format_value(r.lo) + ", " + format_value(r.hi) + ")");
+    }
+}
+
+void check_value(JobField field, std::int64_t value) {
+    const Range r = range_of(field);
+    if (!r.integer) {
+        check_value(field, static_cast<double>(value));
+        return;
+    }
+    const auto lo = static_cast<std::int64_t>(r.lo);
+    const auto hi = static_cast<std::int64_t>(r.hi);
+    if (value < lo || value > hi || (r.even && value % 2 != 0))
+        throw InputError(field,
+                         std::to_string(value) +
+                             (r.even ? " is not an even number in [" : " is not in [") +
+                             std::to_string(lo) + ", " + std::to_string(hi) + "]");
+}
+
+void check_parameters(const JobSpec& job) {
+    check_discretisation(JobField::kMesh, JobField::kMaxEdge, job.max_edge,
+                         JobField::kTargetElements, job.target_elements,
+                         JobField::kDegree, job.degree, job.method, JobField::kPrecision,
+                         job.precision);
+    const FormFactorOptions& ff = job.form_factors;
+    check_value(JobField::kResolution, std::int64_t{ff.resolution});
+    check_value(JobField::kThreads, std::int64_t{ff.threads});
+    check_value(JobField::kSeed,
+                static_cast<std::int64_t>(std::min<std::uint64_t>(job.seed, INT64_MAX)));
+    check_value(JobField::kTolerance, job.solver.tolerance);
+    check_value(JobField::kMaxIterations, std::int64_t{job.solver.max_iterations});
+
+    const ErrorSpec& err = job.error;
+    if (err.reference == ErrorSpec::Reference::kRecipe) {
+        const ReferenceRecipe& r = err.recipe;
+        check_discretisation(JobField::kReference, JobField::kReferenceMaxEdge,
+                             r.max_edge, JobField::kReferenceTargetElements,
+                             r.target_elements, JobField::kReferenceDegree, r.degree,
+                             r.method, JobField::kReferencePrecision, r.precision);
+        check_value(JobField::kReferenceResolution, std::int64_t{r.resolution});
+        check_value(JobField::kReferenceSolves, std::int64_t{r.solves});
+        check_value(
+            JobField::kReferenceSeed,
+            static_cast<std::int64_t>(std::min<std::uint64_t>(r.seed, INT64_MAX)));
+    }
+    if (given(err.sampling.spacing))
+        check_value(JobField::kSampleSpacing, err.sampling.spacing);
+    check_value(JobField::kResidualPoints, std::int64_t{err.residual_points});
+    check_value(JobField::kResidualResolution, std::int64_t{err.residual_resolution});
+}
+
+namespace {
+
+// The rules of check() that need the scene, for a valid scene.
+void check_with_scene(const JobSpec& job) {
     const FormFactorOptions& ff = job.form_factors;
     if (ff.kernel == FormFactorKernel::kHemicube) {
         // A row of K sums to at most the table's total T (a point that sees surfaces in
@@ -52,7 +202,7 @@ void check_job(const JobSpec& job) {
         // solver returns negative radiosity. T comes without building the table (2 s
         // and 50 MB at N = 2048): exact cells sum to 1 (bounded by 1 + 1e-12 for
         // rounding), the paper's midpoint cells to about 1 + 0.542/N², computed in the
-        // table's own order (hemicube.hpp). Throws for a bad resolution.
+        // table's own order (hemicube.hpp).
         const double total = hemicube_total(ff.resolution, ff.cells);
         double rho_max = 0.0;
         for (const Surface& s : job.scene.surfaces)
@@ -70,34 +220,32 @@ void check_job(const JobSpec& job) {
                << " ≥ 1) and the system has no physical solution; "
                << (midpoint ? "use \"exact\" cells or a larger resolution"
                             : "lower the reflectance");
-            throw InputError("job", "/hemicube/cells", os.str());
+            throw InputError(JobField::kCells, os.str());
         }
     }
-    if (ff.threads < 0)
-        throw InputError("job", "/threads", "must be ≥ 0");
-    if (!(job.solver.tolerance > 0.0 && job.solver.tolerance < 1.0))
-        throw InputError("job", "/solver/tolerance", "must be in (0, 1)");
-    if (job.solver.max_iterations < 1)
-        throw InputError("job", "/solver/max_iterations", "must be ≥ 1");
     // What the job measures is checked now too: a refusal after the solve and the
     // reference wastes both, and admission would accept a job that cannot finish.
-    const ErrorSpec& err = job.error;
-    if (err.reference != ErrorSpec::Reference::kNone) {
-        check_sampling(job.scene, err.sampling);
-        const int solves = recipe_of(err).solves;
-        if (solves < 1 || solves > 64)
-            throw InputError("job", "/error/reference/solves", "must be in [1, 64]");
-    }
-    if (err.residual_points < 0)
-        throw InputError("job", "/error/residual/points", "must be ≥ 0");
-    if (err.residual_points > 0) {
-        try {
-            (void)hemicube_total(err.residual_resolution, CellFormFactors::kExact);
-        } catch (const InputError& e) {
-            throw InputError("job", "/error/residual/resolution", e.reason());
-        }
-    }
+    if (job.error.reference != ErrorSpec::Reference::kNone)
+        check_sampling(job.scene, job.error.sampling);
 }
+
+}  // namespace
+
+std::vector<SceneWarning> check(const JobSpec& job) {
+    check_parameters(job);
+    std::vector<SceneWarning> warnings = validate(job.scene);
+    check_with_scene(job);
+    return warnings;
+}
+
+int default_precision(int degree) {
+    // [TM93, §5.3]: the thesis found degrees of precision 1, 1, 4, 4 optimal for
+    // constant, linear, quadratic and cubic elements.
+    static constexpr int kDefault[] = {1, 1, 4, 4};
+    return kDefault[std::clamp(degree, 0, kMaxDegree)];
+}
+
+namespace {
 
 // E ≥ 0 and ρ ≥ 0 make the exact radiosity non-negative everywhere. Nodal values below
 // zero mean that the discretisation overshoots where the radiosity changes faster than
@@ -173,12 +321,7 @@ Mesh mesh_in_place(const JobSpec& job, std::int64_t max_elements) {
 }  // namespace
 
 int galerkin_precision(const JobSpec& job) {
-    if (job.precision > 0)
-        return job.precision;
-    // [TM93, §5.3]: the thesis found degrees of precision 1, 1, 4, 4 optimal for
-    // constant, linear, quadratic and cubic elements.
-    static constexpr int kDefault[] = {1, 1, 4, 4};
-    return kDefault[std::clamp(job.degree, 0, 3)];
+    return job.precision > 0 ? job.precision : default_precision(job.degree);
 }
 
 std::string to_string(Phase phase) {
@@ -421,27 +564,26 @@ JobSpec reference_job(const JobSpec& job) {
 }
 
 // A reference's solve is a job built from the recipe (reference_job), so what its checks
-// refuse points at a job's field: this is where each lives in the recipe, at
-// /error/reference in the job document (docs/metrics.md). Scene errors are the scene's.
+// refuse names a job's field: this is the recipe's field that holds it (docs/metrics.md).
+// Scene errors are the scene's.
 [[noreturn]] void rethrow_for_reference(const InputError& e) {
-    if (e.context() != "job")
+    if (!e.field())
         throw e;
-    static const std::pair<const char*, const char*> kRecipeField[] = {
-        {"/mesh/max_edge", "/error/reference/max_edge"},
-        {"/mesh/target_elements", "/error/reference/target_elements"},
-        {"/mesh/type", "/error/reference/mesh"},
-        {"/basis/degree", "/error/reference/degree"},
-        {"/method", "/error/reference/method"},
-        {"/precision", "/error/reference/precision"},
-        {"/hemicube/resolution", "/error/reference/resolution"},
+    static constexpr std::pair<JobField, JobField> kRecipeField[] = {
+        {JobField::kMaxEdge, JobField::kReferenceMaxEdge},
+        {JobField::kTargetElements, JobField::kReferenceTargetElements},
+        {JobField::kMeshType, JobField::kReferenceMeshType},
+        {JobField::kDegree, JobField::kReferenceDegree},
+        {JobField::kMethod, JobField::kReferenceMethod},
+        {JobField::kPrecision, JobField::kReferencePrecision},
+        {JobField::kResolution, JobField::kReferenceResolution},
+        {JobField::kSeed, JobField::kReferenceSeed},
     };
-    std::string pointer = "/error/reference";
-    if (e.pointer().rfind("/error/reference", 0) == 0)
-        pointer = e.pointer();
+    JobField field = JobField::kReference;
     for (const auto& [job_field, recipe_field] : kRecipeField)
-        if (e.pointer() == job_field)
-            pointer = recipe_field;
-    throw InputError("job", pointer, "the reference: " + e.reason());
+        if (*e.field() == job_field || *e.field() == recipe_field)
+            field = recipe_field;
+    throw InputError(field, "the reference: " + e.reason());
 }
 
 // Refuses, before the job is solved, a reference that could not be: its recipe's checks
@@ -452,7 +594,8 @@ MeshCounts check_reference(const JobSpec& job) {
         return {};
     try {
         const JobSpec ref = reference_job(job);
-        check_job(ref);
+        check_parameters(ref);
+        check_with_scene(ref);
         MeshCounts c = mesh_counts(ref);
         if (c.total_elements() > static_cast<double>(kMaxMeshElements)) {
             std::string what =
@@ -461,8 +604,7 @@ MeshCounts check_reference(const JobSpec& job) {
                 what = "an edge length of " + format_length(ref.max_edge);
             const std::int64_t n = saturated_count(c.total_elements());
             throw InputError(
-                "job",
-                ref.target_elements > 0 ? "/mesh/target_elements" : "/mesh/max_edge",
+                ref.target_elements > 0 ? JobField::kTargetElements : JobField::kMaxEdge,
                 what + " gives " + (c.exact || n == kSaturatedCount ? "" : "about ") +
                     format_count(n) + " elements, above the limit of " +
                     format_count(kMaxMeshElements));
@@ -479,7 +621,7 @@ constexpr double kImageBytesPerPixel = 40.0;
 
 // estimate() in the job's frame.
 JobEstimate estimate_local(const JobSpec& job, std::int64_t mesh_limit) {
-    check_job(job);
+    (void)check(job);
     MeshCounts counts = mesh_counts(job);
     if (counts.total_elements() > static_cast<double>(mesh_limit))
         counts.exact = false;  // the API's promise: above the limit, an extrapolation
@@ -691,11 +833,9 @@ void to_world(Result& result, const SceneFrame& f) {
 [[noreturn]] void rethrow_in_frame(const InputError& e, const SceneFrame& f) {
     if (f.exponent == 0)
         throw e;
-    throw InputError(
-        e.context(), e.pointer(),
-        e.reason() + " (lengths in this message are in units of 2^" +
-            std::to_string(f.exponent) +
-            " of the scene's: the scene is solved scaled by a power of two)");
+    throw e.with_reason(e.reason() + " (lengths in this message are in units of 2^" +
+                        std::to_string(f.exponent) +
+                        " of the scene's: the scene is solved scaled by a power of two)");
 }
 
 // The references of a scene that solve() put in its frame: asked of `outer` for the
@@ -727,13 +867,13 @@ class FramedReferences : public ReferenceSource {
 Result solve_local(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel,
                    ReferenceSource& references) {
     const Clock::time_point t_start = Clock::now();
-    check_job(job);
+    const std::vector<SceneWarning> scene_warnings = check(job);
     (void)check_reference(job);
     Result result;
     result.scene_name = job.scene.name;
     result.method = job.method;
     result.degree = job.degree;
-    for (const SceneWarning& w : validate(job.scene))
+    for (const SceneWarning& w : scene_warnings)
         result.warnings.push_back(w.pointer + ": " + w.message);
 
     // Mesh.
@@ -830,6 +970,8 @@ Result solve_local(const JobSpec& job, ProgressSink& progress, const CancelToken
 // The same mesh solve() builds: meshed in the scene's frame, then moved back, so that
 // it is bit for bit the mesh of a solve (a reference cache rebuilds it).
 Mesh mesh_for(const JobSpec& job, std::int64_t max_elements) {
+    check_parameters(job);
+    (void)validate(job.scene);
     SceneFrame frame;
     const JobSpec local = local_job(job, frame);
     try {

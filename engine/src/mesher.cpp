@@ -271,17 +271,14 @@ UniformMeshSize uniform_mesh_size(const Scene& scene, const UniformMeshOptions& 
 
 void check_mesh_options(const Scene& scene, int degree, double max_edge,
                         std::int64_t target_elements, std::int64_t max_elements) {
-    if (degree < 0 || degree > kMaxDegree)
-        throw InputError("job", "/basis/degree",
-                         std::to_string(degree) + " is not in [0, 3]");
-    if (!(std::isfinite(max_edge) && max_edge >= 0.0))
-        throw InputError("job", "/mesh/max_edge", "must be a positive finite length");
-    if (target_elements < 0)
-        throw InputError("job", "/mesh/target_elements", "must be positive");
-    if (max_edge > 0.0 && target_elements > 0)
-        throw InputError("job", "/mesh", "give max_edge or target_elements, not both");
+    // check_parameters (femrad/job.hpp) refuses these for a job.
+    FEMRAD_CHECK(degree >= 0 && degree <= kMaxDegree);
+    FEMRAD_CHECK(std::isfinite(max_edge) && max_edge >= 0.0);
+    FEMRAD_CHECK_GE(target_elements, 0);
+    FEMRAD_CHECK(max_edge == 0.0 || target_elements == 0);
+    // The caller's limit, which may be below the job's (kMaxMeshElements).
     if (target_elements > max_elements)
-        throw InputError("job", "/mesh/target_elements",
+        throw InputError(JobField::kTargetElements,
                          format_count(target_elements) + " is above the limit of " +
                              format_count(max_elements) + " elements");
     if (scene.surfaces.empty())
@@ -296,10 +293,10 @@ Mesh uniform_mesh(const Scene& scene, const UniformMeshOptions& options) {
     const double h = resolve_edge(scene, coarse, options);
     const std::int64_t count = element_count(coarse, h);
     if (count > options.max_elements)
-        throw InputError("job", "/mesh/max_edge",
-                         "an edge length of " + format_length(h) + " gives " +
-                             format_count(count) + " elements, above the limit of " +
-                             format_count(options.max_elements));
+        throw InputError(JobField::kMaxEdge, "an edge length of " + format_length(h) +
+                                                 " gives " + format_count(count) +
+                                                 " elements, above the limit of " +
+                                                 format_count(options.max_elements));
 
     Mesh mesh;
     mesh.degree = options.degree;

@@ -81,8 +81,7 @@ double safe_ratio(double num, double den) {
 double sample_spacing(const Scene& scene, const SampleOptions& options) {
     if (options.spacing == 0.0)
         return 0.01 * scene_diagonal(scene);
-    if (!(options.spacing > 0.0) || !std::isfinite(options.spacing))
-        throw InputError("job", "/error/sample_spacing", "must be a positive length");
+    FEMRAD_CHECK(options.spacing > 0.0 && std::isfinite(options.spacing));
     return options.spacing;
 }
 
@@ -129,13 +128,14 @@ constexpr double kMaxSamplesPerSurface = 200'000'000.0;
 void check_sampling(const Scene& scene, const SampleOptions& options) {
     const double h = sample_spacing(scene, options);
     if (!(h > 0.0) || !std::isfinite(h))
-        throw InputError("job", "/error/sample_spacing", "must be a positive length");
+        throw InputError(JobField::kSampleSpacing,
+                         "the default spacing of this scene is not a positive length");
     for (size_t s = 0; s < scene.surfaces.size(); ++s) {
         const SampleFrame f = sample_frame(scene.surfaces[s].vertices);
         if (!(grid_cells(f.hi[0] - f.lo[0], h) * grid_cells(f.hi[1] - f.lo[1], h) <=
               kMaxSamplesPerSurface))
             throw InputError(
-                "job", "/error/sample_spacing",
+                JobField::kSampleSpacing,
                 "gives more than 2e8 samples on surface " + std::to_string(s));
     }
 }
@@ -174,7 +174,7 @@ std::vector<SurfaceSample> surface_samples(const Scene& scene,
     }
     // An error from no samples would read as zero error: refuse instead.
     if (out.empty())
-        throw InputError("job", "/error/sample_spacing",
+        throw InputError(JobField::kSampleSpacing,
                          "a spacing of " + format_length(h) +
                              " puts no sample on any surface (it is larger than every "
                              "surface); use a smaller spacing or 0 for the default");
@@ -303,8 +303,7 @@ JobSpec reference_job(const Scene& scene, const ReferenceRecipe& recipe, int sol
 Reference compute_reference(const Scene& scene, const ReferenceRecipe& recipe,
                             ProgressSink& progress, const CancelToken& cancel,
                             int threads) {
-    if (recipe.solves < 1 || recipe.solves > 64)
-        throw InputError("job", "/error/reference/solves", "must be in [1, 64]");
+    FEMRAD_CHECK(recipe.solves >= 1 && recipe.solves <= kMaxReferenceSolves);
     const auto t0 = std::chrono::steady_clock::now();
     Reference ref;
     ref.recipe = recipe;
@@ -384,8 +383,7 @@ ResidualEstimate residual_estimate(const Scene& scene, const Mesh& mesh,
                                    const std::vector<NodeResult>& nodes, int points,
                                    int resolution, std::uint64_t seed, int threads,
                                    const CancelToken& cancel) {
-    if (points < 1)
-        throw InputError("job", "/error/residual/points", "must be ≥ 1");
+    FEMRAD_CHECK_GE(points, 1);
     ResidualEstimate est;
     est.points = points;
     est.resolution = resolution;

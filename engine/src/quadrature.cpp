@@ -439,12 +439,8 @@ TriangleRule build_rule(int d) {
 }  // namespace
 
 const TriangleRule& triangle_rule(int degree) {
-    if (degree < kMinQuadratureDegree || degree > kMaxQuadratureDegree) {
-        throw InputError("quadrature", "",
-                         "degree " + std::to_string(degree) + " is not in [" +
-                             std::to_string(kMinQuadratureDegree) + ", " +
-                             std::to_string(kMaxQuadratureDegree) + "]");
-    }
+    // check_parameters (femrad/job.hpp) refuses a job's bad precision.
+    FEMRAD_CHECK(degree >= kMinQuadratureDegree && degree <= kMaxQuadratureDegree);
     // Built once, on first use; C++11 guarantees the initialisation is thread-safe.
     static const std::vector<TriangleRule> rules = [] {
         std::vector<TriangleRule> r;

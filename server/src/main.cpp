@@ -163,10 +163,11 @@ int cmd_mesh(const Args& args) {
     job.degree = args.number<int>("--degree").value_or(1);
     job.max_edge = args.number<double>("--max-edge").value_or(0.0);
     job.target_elements = args.number<std::int64_t>("--target-elements").value_or(0);
-    if (args.has("--max-edge") && !(job.max_edge > 0.0))
-        throw femrad::InputError("job", "/mesh/max_edge", "must be a positive length");
-    if (args.has("--target-elements") && job.target_elements <= 0)
-        throw femrad::InputError("job", "/mesh/target_elements", "must be positive");
+    // A given value is held to the job's rule (0 would read as "not given").
+    if (args.has("--max-edge"))
+        femrad::check_value(femrad::JobField::kMaxEdge, job.max_edge);
+    if (args.has("--target-elements"))
+        femrad::check_value(femrad::JobField::kTargetElements, job.target_elements);
     const std::string type = args.get("--type").value_or("uniform");
     if (type == "discontinuity")
         job.mesh_type = femrad::MeshType::kDiscontinuity;
@@ -510,7 +511,7 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "femrad: %s\n\n%s", e.what(), kUsage);
         return kExitUsage;
     } catch (const femrad::InputError& e) {
-        std::fprintf(stderr, "femrad: %s\n", e.what());
+        std::fprintf(stderr, "femrad: %s\n", femrad::io::describe(e).c_str());
         return kExitInput;
     } catch (const std::exception& e) {
         std::fprintf(stderr, "femrad: internal error: %s\n", e.what());

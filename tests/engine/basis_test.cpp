@@ -31,10 +31,11 @@ TEST(Basis, NodeCounts) {
         EXPECT_EQ(static_cast<int>(lattice(p).size()), nodes_per_element(p));
 }
 
+// A degree outside [0, 3] is a precondition (check_parameters refuses a job's).
 TEST(Basis, RejectsDegreeOutsideRange) {
-    EXPECT_THROW(lattice(4), InputError);
-    EXPECT_THROW(lattice(-1), InputError);
-    EXPECT_THROW(reference_M(4), InputError);
+    EXPECT_THROW(lattice(4), InternalError);
+    EXPECT_THROW(lattice(-1), InternalError);
+    EXPECT_THROW(reference_M(4), InternalError);
 }
 
 TEST(Basis, KroneckerAtNodes) {

@@ -433,13 +433,8 @@ TEST(Discontinuity, TargetElementsIsApproached) {
 TEST(Discontinuity, BadOptionsPointAtTheirField) {
     const Scene scene = builtin_scene("fig1");
     DiscontinuityOptions o;
-    o.degree = 4;
-    try {
-        (void)discontinuity_mesh(scene, o);
-        FAIL();
-    } catch (const InputError& e) {
-        EXPECT_EQ(e.pointer(), "/basis/degree");
-    }
+    o.degree = 4;  // a precondition (check_parameters refuses a job's)
+    EXPECT_THROW((void)discontinuity_mesh(scene, o), InternalError);
     o.degree = 1;
     o.max_edge = 1e-4;  // ~10^9 elements
     o.max_elements = 1'000'000;
@@ -447,7 +442,7 @@ TEST(Discontinuity, BadOptionsPointAtTheirField) {
         (void)discontinuity_mesh(scene, o);
         FAIL();
     } catch (const InputError& e) {
-        EXPECT_EQ(e.pointer(), "/mesh/max_edge");
+        EXPECT_EQ(e.field(), JobField::kMaxEdge);
     }
 }
 

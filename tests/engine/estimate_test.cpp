@@ -119,7 +119,8 @@ TEST(Estimate, HemicubeTotalIsTheTablesTotal) {
                   hemicube_total(N, CellFormFactors::kExact))
             << "N=" << N;
     }
-    EXPECT_THROW(hemicube_total(3, CellFormFactors::kMidpoint), InputError);
+    // A precondition: a job's odd N is refused by check_parameters (check_test.cpp).
+    EXPECT_THROW(hemicube_total(3, CellFormFactors::kMidpoint), InternalError);
 }
 
 // The cell tables are cached within kHemicubeCacheBytes (each N used to stay forever:
@@ -183,7 +184,7 @@ TEST(Estimate, MeshedCostCanRefuseTheJob) {
       public:
         void meshed(const JobEstimate& cost) override {
             seen = cost;
-            throw InputError("job", "/mesh", "too large");
+            throw InputError(JobField::kMesh, "too large");
         }
         void hemicubes(std::size_t, std::size_t) override { rows = true; }
         JobEstimate seen;

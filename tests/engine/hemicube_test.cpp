@@ -76,15 +76,10 @@ TEST(Hemicube, FaceTotalsAreResolutionIndependent) {
     }
 }
 
+// A bad N is a precondition: a job's is refused by check_parameters (check_test.cpp).
 TEST(Hemicube, RejectsBadResolution) {
-    for (int N : {0, 3, 2050, -4}) {
-        try {
-            hemicube_cells(N, CellFormFactors::kExact);
-            ADD_FAILURE() << "N=" << N;
-        } catch (const InputError& e) {
-            EXPECT_EQ(e.pointer(), "/hemicube/resolution");
-        }
-    }
+    for (int N : {0, 3, 2050, -4})
+        EXPECT_THROW(hemicube_cells(N, CellFormFactors::kExact), InternalError) << N;
 }
 
 TEST(Hemicube, RotationIsSeededAndInRange) {

@@ -204,33 +204,39 @@ TEST(Mesher, TargetElementCountIsApproached) {
     }
 }
 
-void expect_input_error(const Scene& s, const UniformMeshOptions& o,
-                        const std::string& pointer) {
-    try {
-        uniform_mesh(s, o);
-        ADD_FAILURE() << "no error for pointer " << pointer;
-    } catch (const InputError& e) {
-        EXPECT_EQ(e.pointer(), pointer) << e.what();
-    }
-}
-
+// Options out of range are preconditions (check_parameters refuses a job's, in
+// check_test.cpp); a mesh over the caller's limit is the input's fault.
 TEST(Mesher, RejectsBadOptions) {
     const Scene s = unit_square();
     UniformMeshOptions o;
     o.degree = 4;
-    expect_input_error(s, o, "/basis/degree");
+    EXPECT_THROW(uniform_mesh(s, o), InternalError);
     o = {};
     o.max_edge = -1.0;
-    expect_input_error(s, o, "/mesh/max_edge");
+    EXPECT_THROW(uniform_mesh(s, o), InternalError);
     o.max_edge = std::nan("");
-    expect_input_error(s, o, "/mesh/max_edge");
+    EXPECT_THROW(uniform_mesh(s, o), InternalError);
     o = {};
     o.max_edge = 0.1;
     o.target_elements = 100;
-    expect_input_error(s, o, "/mesh");
+    EXPECT_THROW(uniform_mesh(s, o), InternalError);
     o = {};
     o.max_edge = 1e-6;  // 2e12 elements
-    expect_input_error(s, o, "/mesh/max_edge");
+    try {
+        uniform_mesh(s, o);
+        ADD_FAILURE() << "no error";
+    } catch (const InputError& e) {
+        EXPECT_EQ(e.field(), JobField::kMaxEdge) << e.what();
+    }
+    o = {};
+    o.target_elements = 200;
+    o.max_elements = 100;
+    try {
+        uniform_mesh(s, o);
+        ADD_FAILURE() << "no error";
+    } catch (const InputError& e) {
+        EXPECT_EQ(e.field(), JobField::kTargetElements) << e.what();
+    }
 }
 
 TEST(Mesher, TriangulationSkipsCollinearVertices) {

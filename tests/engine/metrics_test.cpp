@@ -177,8 +177,8 @@ TEST(Metrics, SamplesCoverTheAreaAtTheSpacing) {
     const auto jittered = surface_samples(s, o);
     EXPECT_NEAR(static_cast<double>(jittered.size()), static_cast<double>(samples.size()),
                 0.02 * static_cast<double>(samples.size()));
-    o.spacing = -1.0;
-    EXPECT_THROW(surface_samples(s, o), InputError);
+    o.spacing = -1.0;  // a precondition (check_parameters refuses a job's)
+    EXPECT_THROW(surface_samples(s, o), InternalError);
 }
 
 // A closed furnace: the exact B = E/(1 − ρ) is reproduced by every degree, and its rows
@@ -336,11 +336,12 @@ TEST(Metrics, ReferenceRunsOnTheJobsThreads) {
     }
 }
 
-// Expects solve() to refuse `job` at `pointer` before it meshes anything (no phase
+// Expects solve() to refuse `job` at `field` before it meshes anything (no phase
 // reported), with a reason containing `reason_part`, and estimate() to refuse it at the
-// same pointer.
-void expect_refused_before_meshing(const JobSpec& job, const std::string& pointer,
+// same field.
+void expect_refused_before_meshing(const JobSpec& job, JobField field,
                                    const std::string& reason_part = "") {
+    const std::string_view pointer = name(field);
     struct Phases : ProgressSink {
         std::vector<Phase> seen;
         void phase(Phase p) override { seen.push_back(p); }
@@ -350,7 +351,7 @@ void expect_refused_before_meshing(const JobSpec& job, const std::string& pointe
         solve(job, sink, cancel);
         ADD_FAILURE() << "accepted " << pointer;
     } catch (const InputError& e) {
-        EXPECT_EQ(e.pointer(), pointer) << e.what();
+        EXPECT_EQ(e.field(), field) << e.what();
         EXPECT_NE(e.reason().find(reason_part), std::string::npos) << e.what();
     }
     EXPECT_TRUE(sink.seen.empty()) << pointer << ": refused before the job is meshed";
@@ -358,13 +359,15 @@ void expect_refused_before_meshing(const JobSpec& job, const std::string& pointe
         estimate(job, kMaxMeshElements);
         ADD_FAILURE() << "estimated " << pointer;
     } catch (const InputError& e) {
-        EXPECT_EQ(e.pointer(), pointer) << e.what();
+        EXPECT_EQ(e.field(), field) << e.what();
     }
 }
 
 // A reference that cannot be solved is refused before the job is, at the recipe's own
-// field (its solve is a job whose checks name a job's fields: /mesh/max_edge was
-// reported for a job that had set only /mesh/target_elements).
+// field (its solve is a job whose checks name a job's fields: max_edge was reported
+// for a job that had set only target_elements). A recipe's value out of range is
+// refused by check_parameters at its field; a mesh too large for the limit is found by
+// the reference's own checks, which say so.
 TEST(Metrics, ReferenceRefusalsPointAtTheRecipe) {
     JobSpec job;
     job.scene = builtin_scene("plates");
@@ -375,17 +378,20 @@ TEST(Metrics, ReferenceRefusalsPointAtTheRecipe) {
         MeshType type;
         double max_edge;
         std::int64_t target;
-        const char* pointer;
+        JobField field;
+        const char* reason;
     };
     for (const Case& c :
-         {Case{MeshType::kUniform, 1e-9, 0, "/error/reference/max_edge"},
-          Case{MeshType::kDiscontinuity, 1e-9, 0, "/error/reference/max_edge"},
-          Case{MeshType::kUniform, 0.0, 60'000'000,
-               "/error/reference/target_elements"}}) {
+         {Case{MeshType::kUniform, 1e-9, 0, JobField::kReferenceMaxEdge,
+               "the reference: "},
+          Case{MeshType::kDiscontinuity, 1e-9, 0, JobField::kReferenceMaxEdge,
+               "the reference: "},
+          Case{MeshType::kUniform, 0.0, 60'000'000, JobField::kReferenceTargetElements,
+               "60000000 is not in [1, 50000000]"}}) {
         job.error.recipe.mesh_type = c.type;
         job.error.recipe.max_edge = c.max_edge;
         job.error.recipe.target_elements = c.target;
-        expect_refused_before_meshing(job, c.pointer, "the reference: ");
+        expect_refused_before_meshing(job, c.field, c.reason);
     }
 }
 
@@ -404,11 +410,11 @@ TEST(Metrics, MeasuringIsCheckedBeforeTheJobRuns) {
     base.error.recipe.solves = 1;
     JobSpec spacing = base;
     spacing.error.sampling.spacing = 1e-300;
-    expect_refused_before_meshing(spacing, "/error/sample_spacing");
+    expect_refused_before_meshing(spacing, JobField::kSampleSpacing);
     JobSpec residual = base;
     residual.error.residual_points = 10;
     residual.error.residual_resolution = 3;  // odd: no hemicube
-    expect_refused_before_meshing(residual, "/error/residual/resolution");
+    expect_refused_before_meshing(residual, JobField::kResidualResolution);
 }
 
 TEST(Metrics, ReferenceIsTheMeanOfItsSolves) {
@@ -428,9 +434,9 @@ TEST(Metrics, ReferenceIsTheMeanOfItsSolves) {
                 ref.mean[i].radiosity[c],
                 (ref.solves[0][i][c] + ref.solves[1][i][c] + ref.solves[2][i][c]) / 3,
                 1e-15);
-    recipe.solves = 0;
+    recipe.solves = 0;  // a precondition (check_parameters refuses a job's)
     EXPECT_THROW(compute_reference(builtin_scene("plates"), recipe, sink, cancel),
-                 InputError);
+                 InternalError);
 }
 
 }  // namespace

@@ -184,18 +184,12 @@ TEST(Quadrature, Degree4HasPaperPoints) {
     }
 }
 
+// A precision outside [1, 20] is a precondition: a job's is refused by
+// check_parameters (check_test.cpp), so the rules only assert.
 TEST(Quadrature, DegreeOutOfRangeThrows) {
     for (const int d : {0, 21, -1}) {
-        EXPECT_THROW(femrad::triangle_rule(d), femrad::InputError) << "d=" << d;
-        EXPECT_THROW(femrad::triangle_rule_size(d), femrad::InputError) << "d=" << d;
-    }
-    try {
-        femrad::triangle_rule(21);
-        FAIL() << "degree 21 did not throw";
-    } catch (const femrad::InputError& e) {
-        EXPECT_EQ(e.context(), "quadrature");
-        EXPECT_EQ(e.pointer(), "");
-        EXPECT_EQ(e.reason(), "degree 21 is not in [1, 20]");
+        EXPECT_THROW(femrad::triangle_rule(d), femrad::InternalError) << "d=" << d;
+        EXPECT_THROW(femrad::triangle_rule_size(d), femrad::InternalError) << "d=" << d;
     }
 }
 

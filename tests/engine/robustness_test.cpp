@@ -30,7 +30,7 @@ std::string refusal(F&& f) {
     try {
         f();
     } catch (const InputError& e) {
-        return e.pointer();
+        return e.field() ? std::string(name(*e.field())) : e.pointer();
     }
     return "<none>";
 }
@@ -53,7 +53,7 @@ TEST(Robustness, ElementCountsSaturateInsteadOfWrapping) {
     EXPECT_EQ(saturated_count(std::numeric_limits<double>::quiet_NaN()), kSaturatedCount);
 }
 
-// A tiny max_edge is refused at /mesh/max_edge by solve() and estimated above every
+// A tiny max_edge is refused at max_edge by solve() and estimated above every
 // limit (never a wrapped or negative count), for both meshers.
 TEST(Robustness, TinyEdgesAreRefusedAtTheirPointer) {
     for (double h : {1e-3, 2.5e-7, 1e-7, 1e-8, 1e-100, 4.9e-324})
@@ -70,14 +70,14 @@ TEST(Robustness, TinyEdgesAreRefusedAtTheirPointer) {
             EXPECT_GE(e.nodes, e.elements) << h;
             EXPECT_GE(e.hemicubes, e.elements) << h;
             EXPECT_GT(e.k_bytes, 0) << h;
-            EXPECT_EQ(refusal([&] { run(job); }), "/mesh/max_edge") << h;
-            EXPECT_EQ(refusal([&] { mesh_for(job); }), "/mesh/max_edge") << h;
+            EXPECT_EQ(refusal([&] { run(job); }), "max_edge") << h;
+            EXPECT_EQ(refusal([&] { mesh_for(job); }), "max_edge") << h;
         }
 }
 
 // The midpoint cells sum to T > 1: where ρ·T ≥ 1 the closed box has no physical
 // solution (B = −39.5 for an exact 100 at ρ = 0.99, N = 4), and the job is refused at
-// /hemicube/cells; below, the solution is positive. Exact cells always solve.
+// form_factors.cells; below, the solution is positive. Exact cells always solve.
 TEST(Robustness, MidpointCellsNearRhoOneAreRefusedOrPositive) {
     for (int N : {2, 4, 6, 8, 16, 64})
         for (double rho : {0.5, 0.9, 0.97, 0.99, 0.999}) {
@@ -90,9 +90,9 @@ TEST(Robustness, MidpointCellsNearRhoOneAreRefusedOrPositive) {
             job.solver.tolerance = 1e-10;
             job.solver.max_iterations = 200000;
             if (rho * T >= 1.0) {
-                EXPECT_EQ(refusal([&] { run(job); }), "/hemicube/cells")
+                EXPECT_EQ(refusal([&] { run(job); }), "form_factors.cells")
                     << "N=" << N << " rho=" << rho;
-                EXPECT_EQ(refusal([&] { estimate(job, 1000); }), "/hemicube/cells");
+                EXPECT_EQ(refusal([&] { estimate(job, 1000); }), "form_factors.cells");
                 job.form_factors.cells = CellFormFactors::kExact;
             }
             const Result r = run(job);
@@ -521,13 +521,13 @@ TEST(Robustness, SurfacesTooCloseToSolveAreWarnedAbout) {
 }
 
 // EQ 10 from no samples would report zero error: a sample spacing that gives none (or
-// too many to count) is refused at /error/sample_spacing, from 1e-300 to 1e308.
+// too many to count) is refused at error.sampling.spacing, from 1e-300 to 1e308.
 TEST(Robustness, SampleSpacingsThatGiveNoSamplesAreRefused) {
     const Scene fig1 = builtin_scene("fig1");
     for (double spacing : {1e-300, 1e-20, 1e10, 1e308}) {
         SampleOptions o;
         o.spacing = spacing;
-        EXPECT_EQ(refusal([&] { surface_samples(fig1, o); }), "/error/sample_spacing")
+        EXPECT_EQ(refusal([&] { surface_samples(fig1, o); }), "error.sampling.spacing")
             << spacing;
     }
     SampleOptions fine;

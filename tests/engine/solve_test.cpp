@@ -321,7 +321,7 @@ TEST(Solve, HemicubeResolutionExtremes) {
         run(bad);
         ADD_FAILURE();
     } catch (const InputError& e) {
-        EXPECT_EQ(e.pointer(), "/hemicube/resolution");
+        EXPECT_EQ(e.field(), JobField::kResolution);
     }
 }
 

@@ -78,7 +78,7 @@ void expect_error(F&& f, const std::string& pointer, const std::string& reason_p
         ADD_FAILURE() << "accepted; expected an error at \"" << pointer << "\"";
     } catch (const InputError& e) {
         EXPECT_EQ(e.context(), "job");
-        EXPECT_EQ(e.pointer(), pointer) << "reason: " << e.reason();
+        EXPECT_EQ(io::job_pointer(e), pointer) << "reason: " << e.reason();
         EXPECT_NE(e.reason().find(reason_part), std::string::npos)
             << "reason: \"" << e.reason() << "\"\nexpected to contain: \"" << reason_part
             << "\"";
@@ -381,7 +381,7 @@ TEST(JobJson, RejectsOutOfRangeValues) {
     expect_rejected(with(base, "/solver/tolerance", 0), "/solver/tolerance",
                     "0 is not in (0, 1)");
     expect_rejected(with(base, "/solver/tolerance", 1.0), "/solver/tolerance",
-                    "1.0 is not in (0, 1)");
+                    "1 is not in (0, 1)");
     expect_rejected(with(base, "/solver/tolerance", -1e-6), "/solver/tolerance",
                     "is not in (0, 1)");
     expect_rejected(with(base, "/solver/max_iterations", 0), "/solver/max_iterations",
@@ -1022,6 +1022,127 @@ TEST(JobJson, NonFiniteNumbersAreWrittenAsNull) {
 
 // Every job-valid-*.json is accepted and every job-invalid-*.json is rejected at the
 // pointer listed here (each invalid example must be listed).
+// The pointers of the properties a schema node declares under `at` (the alternatives
+// of anyOf/oneOf declare theirs at the same place; if/then only constrain).
+void schema_pointers(const json& node, const std::string& at,
+                     std::map<std::string, json>& out) {
+    auto declared = [&](const json& n) {
+        if (!n.contains("properties"))
+            return;
+        for (const auto& [key, value] : n.at("properties").items()) {
+            out[at + "/" + key] = value;
+            schema_pointers(value, at + "/" + key, out);
+        }
+    };
+    declared(node);
+    for (const char* alternatives : {"anyOf", "oneOf"})
+        if (node.contains(alternatives))
+            for (const json& alt : node.at(alternatives))
+                declared(alt);
+}
+
+// The io layer's one table of the job's fields (job_json.cpp) is the schema's list of
+// properties, every engine field has a place in it, and the schema's ranges and
+// defaults are the engine's: check_value accepts each bound and refuses one step
+// beyond, and a default JobSpec is written with each default.
+TEST(JobJson, TheFieldTableIsTheSchema) {
+    const json schema = load_json(fs::path(kSchema) / "job.schema.json");
+    std::map<std::string, json> declared;
+    schema_pointers(schema, "", declared);
+    std::set<std::string> in_schema;
+    for (const auto& [pointer, node] : declared)
+        if (pointer.rfind("/scene", 0) != 0)
+            in_schema.insert(pointer);
+    std::set<std::string> in_table;
+    for (const std::string& p : job_document_pointers())
+        if (!p.empty())
+            in_table.insert(p);
+    EXPECT_EQ(in_table, in_schema);
+
+    std::map<std::string, JobField> field_at;
+    for (int i = 0; i < kJobFieldCount; ++i) {
+        const auto f = static_cast<JobField>(i);
+        std::string pointer;
+        ASSERT_NO_THROW(pointer = job_pointer(f)) << name(f);
+        EXPECT_TRUE(field_at.emplace(pointer, f).second)
+            << name(f) << " shares " << pointer << " with " << name(field_at[pointer]);
+    }
+
+    auto accepted = [](JobField f, double x) {
+        try {
+            check_value(f, x);
+            return true;
+        } catch (const InputError& e) {
+            EXPECT_EQ(e.field(), f) << e.what();
+            return false;
+        }
+    };
+    int bounds = 0;
+    for (const auto& [pointer, node] : declared) {
+        if (!node.contains("type") || !field_at.count(pointer))
+            continue;
+        const std::string type = node.at("type").get<std::string>();
+        if (type != "integer" && type != "number")
+            continue;
+        const JobField f = field_at.at(pointer);
+        const double step = type == "integer" ? 1.0 : 1e-9;
+        if (node.contains("minimum")) {
+            const double lo = node.at("minimum").get<double>();
+            EXPECT_TRUE(accepted(f, lo)) << pointer;
+            EXPECT_FALSE(accepted(f, lo - step)) << pointer;
+            ++bounds;
+        }
+        if (node.contains("maximum")) {
+            const double hi = node.at("maximum").get<double>();
+            EXPECT_TRUE(accepted(f, hi)) << pointer;
+            EXPECT_FALSE(accepted(f, hi + step)) << pointer;
+            ++bounds;
+        }
+        if (node.contains("exclusiveMinimum")) {
+            const double lo = node.at("exclusiveMinimum").get<double>();
+            EXPECT_FALSE(accepted(f, lo)) << pointer;
+            EXPECT_TRUE(accepted(f, lo + step)) << pointer;
+            ++bounds;
+        }
+        if (node.contains("exclusiveMaximum")) {
+            const double hi = node.at("exclusiveMaximum").get<double>();
+            EXPECT_FALSE(accepted(f, hi)) << pointer;
+            EXPECT_TRUE(accepted(f, hi - step)) << pointer;
+            ++bounds;
+        }
+        if (node.contains("multipleOf")) {
+            const double lo = node.value("minimum", 0.0);
+            EXPECT_FALSE(accepted(f, lo + 1)) << pointer;
+            ++bounds;
+        }
+        // An unbounded side is unbounded in the engine too.
+        if (!node.contains("maximum") && !node.contains("exclusiveMaximum")) {
+            EXPECT_TRUE(accepted(f, 1e300)) << pointer;
+        }
+    }
+    EXPECT_GE(bounds, 30);
+
+    // Defaults: the job's own, an error block's and a recipe's.
+    JobSpec job;
+    job.error = ErrorSpec::measuring();
+    job.error.reference = ErrorSpec::Reference::kRecipe;
+    const json written = job_to_json(job);
+    JobSpec automatic;
+    automatic.error = ErrorSpec::measuring();
+    const json written_auto = job_to_json(automatic);
+    int defaults = 0;
+    for (const auto& [pointer, node] : declared) {
+        if (!node.contains("default") || pointer.rfind("/scene", 0) == 0)
+            continue;
+        const json& w = pointer == "/error/reference" ? written_auto : written;
+        const json::json_pointer at(pointer);
+        ASSERT_TRUE(w.contains(at)) << pointer << " is not written";
+        EXPECT_EQ(w.at(at), node.at("default")) << pointer;
+        ++defaults;
+    }
+    EXPECT_GE(defaults, 15);
+}
+
 TEST(JobJson, SchemaExamples) {
     const std::map<std::string, std::string> expected_pointer = {
         {"job-invalid-cells.json", "/hemicube/cells"},
@@ -1124,7 +1245,7 @@ TEST(JobJson, SchemaExamples) {
                 job_from_json(j);
                 ADD_FAILURE() << name << " was accepted";
             } catch (const InputError& e) {
-                EXPECT_EQ(e.pointer(), it->second) << name << ": " << e.what();
+                EXPECT_EQ(io::job_pointer(e), it->second) << name << ": " << e.what();
             }
         }
     }

@@ -97,9 +97,8 @@ struct DiscontinuityInfo {
 std::vector<DiscontinuitySegment> discontinuity_segments(
     const Scene& scene, const DiscontinuityOptions& options, DiscontinuityStats* stats);
 
-// The discontinuity mesh of a validated scene. Throws InputError("job", pointer, ...)
-// for bad options, as uniform_mesh. mesh.discontinuity holds the segments and
-// statistics.
+// The discontinuity mesh of a validated scene. Options and refusals as uniform_mesh's.
+// mesh.discontinuity holds the segments and statistics.
 Mesh discontinuity_mesh(const Scene& scene, const DiscontinuityOptions& options);
 
 // An SVG drawing of one receiver of a discontinuity mesh in its plane: the elements in

@@ -41,8 +41,8 @@ struct HemicubeCells {
 // Thread-safe cache keyed by (N, mode), bounded by bytes: once the tables kept exceed
 // kHemicubeCacheBytes the least recently used ones are dropped (a solve keeps its own
 // table alive). A table is (N² + N²/2) doubles: 50 MB at N = 2048, built in about 2 s
-// for exact cells. Throws InputError for N odd or outside
-// [kMinHemicubeResolution, kMaxHemicubeResolution].
+// for exact cells. N is even and in [kMinHemicubeResolution, kMaxHemicubeResolution]
+// (InternalError otherwise: a job's N is refused by check_parameters).
 std::shared_ptr<const HemicubeCells> hemicube_cells(int resolution, CellFormFactors mode);
 constexpr std::size_t kHemicubeCacheBytes = std::size_t{128} << 20;  // 2 tables at 2048
 // Bytes of the tables the cache holds now.
@@ -53,7 +53,7 @@ std::size_t hemicube_cells_cached_bytes();
 // order (the same double), computed once per N in O(N²) time; it is about
 // 1 + 0.542/N² (docs/formfactors.md). Exact cells tile the hemicube, whose form factor
 // is 1, and their computed sum is within 1e-12 of it (the bound hemicube_test checks):
-// kExactHemicubeTotalBound. Throws InputError as hemicube_cells() does.
+// kExactHemicubeTotalBound. N as for hemicube_cells().
 constexpr double kExactHemicubeTotalBound = 1.0 + 1e-12;
 double hemicube_total(int resolution, CellFormFactors mode);
 

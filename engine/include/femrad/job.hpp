@@ -6,6 +6,7 @@
 #pragma once
 
 #include <femrad/formfactor.hpp>
+#include <femrad/job_field.hpp>
 #include <femrad/mesh.hpp>
 #include <femrad/mesher.hpp>
 #include <femrad/radiosity.hpp>
@@ -56,7 +57,8 @@ struct ReferenceRecipe {
 };
 constexpr std::int64_t kDefaultReferenceElements = 3000;
 
-// What a job measures about its own solution (all off by default).
+// What a job measures about its own solution (all off by default; measuring() gives
+// what an error block asks for unless it says otherwise).
 struct ErrorSpec {
     enum class Reference { kNone, kAuto, kRecipe };
     Reference reference = Reference::kNone;
@@ -64,6 +66,14 @@ struct ErrorSpec {
     SampleOptions sampling;
     int residual_points = 0;  // 0: no residual estimate [TM93, EQ 4]
     int residual_resolution = 200;
+
+    // The EQ 10 error against the default reference and the EQ 4 residual at 300 points.
+    static ErrorSpec measuring() {
+        ErrorSpec e;
+        e.reference = Reference::kAuto;
+        e.residual_points = 300;
+        return e;
+    }
 };
 
 struct JobSpec {
@@ -82,11 +92,41 @@ struct JobSpec {
     ErrorSpec error;
 };
 
+// The limits of a job's fields that no other header defines (docs/jobs.md): the rest
+// are kMaxDegree (basis.hpp), k{Min,Max}QuadratureDegree (quadrature.hpp),
+// k{Min,Max}HemicubeResolution (hemicube.hpp) and kMaxMeshElements (mesher.hpp).
+constexpr int kMaxThreads = 1024;           // a guard against absurd requests
+constexpr int kMaxIterations = 10'000'000;  // per channel
+// Seeds are exact in a double, so that every document format can carry them.
+constexpr std::int64_t kMaxSeed = (std::int64_t{1} << 53) - 1;
+constexpr int kMaxResidualPoints = 1'000'000;
+constexpr int kMaxReferenceSolves = 64;
+
+// The one place that knows what a job may hold. Each throws InputError(field, reason)
+// for the first value it refuses.
+//
+// check_value: the rule for one value of a field, given (the ranges of docs/jobs.md; a
+// field whose JobSpec value 0 means "not given" refuses a given 0). A reader calls it
+// for each value it reads, so that a document is refused at its first bad value.
+void check_value(JobField field, double value);
+void check_value(JobField field, std::int64_t value);
+// check_parameters: every field alone (check_value on each one set) and the fields that
+// exclude each other, without the scene.
+void check_parameters(const JobSpec& job);
+// check: check_parameters, then the scene (validate(), whose warnings it returns) and
+// the rules that need it: a hemicube whose cells reflect more than they receive, a
+// sample spacing that gives no samples or too many. solve() and estimate() run it; a
+// JobSpec that passes it meets every precondition of the kernels, which only assert.
+std::vector<SceneWarning> check(const JobSpec& job);
+
+// The Galerkin degree of precision for a degree when a job gives none [TM93, §5.3].
+int default_precision(int degree);
+
 // The mesh a job is solved on: uniform_mesh or discontinuity_mesh with the job's degree
 // and edge length (or element target), refusing more than max_elements elements.
 Mesh mesh_for(const JobSpec& job, std::int64_t max_elements = kMaxMeshElements);
 
-// The precision Galerkin uses for a job (resolving 0 to the default).
+// The precision Galerkin uses for a job (resolving 0 to default_precision).
 int galerkin_precision(const JobSpec& job);
 
 enum class Phase { kMesh, kFormFactors, kAssembly, kSolve, kReference, kMetrics, kDone };
@@ -191,7 +231,7 @@ struct Result {
     std::optional<Metrics> metrics;  // when job.error asks for any
 };
 
-// Runs a job. Throws InputError for a bad job (with the JSON pointer of the field),
+// Runs a job. Throws InputError for a bad job (with the field at fault),
 // Cancelled when `cancel` is set (within a fraction of a second), never anything else
 // for valid input (internal failures are InternalError). No global state: several
 // solves may run at once.

@@ -40,15 +40,17 @@ inline std::int64_t saturated_count(double n) {
                : kSaturatedCount;
 }
 
-// Checks the options every mesher shares (degree, max_edge, target_elements and the
-// element limit, a non-empty scene), throwing InputError at the offending job field:
-// "/basis/degree", "/mesh/max_edge", "/mesh/target_elements", "/mesh", "/surfaces".
+// Checks the options every mesher shares. Their ranges are preconditions (InternalError;
+// check_parameters refuses a job's): a degree in [0, kMaxDegree], max_edge and
+// target_elements not negative and not both given. What depends on the caller throws
+// InputError: a target above `max_elements` (JobField::kTargetElements), an empty
+// scene ("scene", "/surfaces").
 void check_mesh_options(const Scene& scene, int degree, double max_edge,
                         std::int64_t target_elements, std::int64_t max_elements);
 
-// Meshes every surface of a validated scene. Throws InputError("job", pointer, reason)
-// for bad options, with pointers into the job document ("/basis/degree",
-// "/mesh/max_edge", "/mesh/target_elements").
+// Meshes every surface of a validated scene, with options as check_mesh_options takes
+// them. Throws InputError(JobField::kMaxEdge or kTargetElements, reason) for a mesh
+// over options.max_elements.
 Mesh uniform_mesh(const Scene& scene, const UniformMeshOptions& options);
 
 // A count for a message ("more than 4611686018427387904" when saturated), and a length

@@ -42,9 +42,9 @@ std::vector<SurfaceSample> surface_samples(const Scene& scene,
 double sample_spacing(const Scene& scene, const SampleOptions& options);
 
 // Refuses, without making the samples, a spacing surface_samples would refuse for its
-// count: not a positive finite length, or more than 2e8 grid cells on a surface
-// (InputError at /error/sample_spacing). check_job runs it, so a job is refused before
-// it is solved, not after.
+// count: more than 2e8 grid cells on a surface (InputError at
+// JobField::kSampleSpacing). check() runs it, so a job is refused before it is solved,
+// not after. A given spacing is positive and finite (check_parameters).
 void check_sampling(const Scene& scene, const SampleOptions& options);
 
 // A radiosity field: B at a point of a surface, nullopt where it is not defined.

@@ -30,8 +30,9 @@ struct TriangleRule {
     std::vector<QuadraturePoint> points;
 };
 
-// The rule for a degree of precision in [1, 20]; throws InputError("quadrature", "",
-// ...) outside that range. The returned reference lives for the program's lifetime.
+// The rule for a degree of precision in [1, 20] (InternalError outside it: a job's
+// precision is refused by check_parameters). The returned reference lives for the
+// program's lifetime.
 const TriangleRule& triangle_rule(int degree);
 
 // Number of points of triangle_rule(degree): the number of hemicubes per element that

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <initializer_list>
 #include <limits>
+#include <optional>
 #include <string_view>
 #include <utility>
 
@@ -28,11 +29,6 @@ namespace {
 using nlohmann::json;
 using Pointer = json::json_pointer;
 
-// Limits of the job document that the engine does not define itself (docs/jobs.md).
-constexpr int kMaxThreads = 1024;           // a guard against absurd requests
-constexpr int kMaxIterations = 10'000'000;  // per channel
-constexpr std::int64_t kMaxSeed = (std::int64_t{1} << 53) - 1;  // exact in a double
-
 // The names written in job and result documents. Kept here rather than taken from
 // femrad::to_string so that the document format does not follow engine wording.
 template <typename T>
@@ -50,8 +46,6 @@ constexpr Name<CellFormFactors> kCells[] = {{"exact", CellFormFactors::kExact},
                                             {"midpoint", CellFormFactors::kMidpoint}};
 constexpr Name<SamplePattern> kPatterns[] = {{"centred", SamplePattern::kCentred},
                                              {"jittered", SamplePattern::kJittered}};
-constexpr int kMaxResidualPoints = 1'000'000;
-constexpr int kMaxReferenceSolves = 64;
 constexpr Name<SolverKind> kSolverKinds[] = {
     {"auto", SolverKind::kAuto},
     {"gauss-seidel", SolverKind::kGaussSeidel},
@@ -65,12 +59,6 @@ std::string name_of(const Name<T> (&table)[N], T value) {
             return std::string(name);
     throw InternalError("job: enumerator " + std::to_string(static_cast<int>(value)) +
                         " has no name");
-}
-
-// The Galerkin degree of precision when a job gives none [TM93, §5.3]: the thesis'
-// optimum, 1 for p = 0, 1 and 4 for p = 2, 3.
-int default_precision(int degree) {
-    return degree >= 2 ? 4 : 1;
 }
 
 const detail::JsonReader kReader("job");
@@ -87,24 +75,9 @@ void require_object(const json& j, const Pointer& p) {
     kReader.require_object(j, p);
 }
 
-// Rejects any key of `obj` not in `allowed`. Fields planned for later versions get a
-// reason that says so.
-void check_fields(const json& obj, const Pointer& p,
-                  std::initializer_list<std::string_view> allowed) {
-    for (const auto& [key, value] : obj.items()) {
-        if (std::find(allowed.begin(), allowed.end(), key) != allowed.end())
-            continue;
-        fail(p / key, "unknown field \"" + key + "\"");
-    }
-}
-
-std::string read_string(const json& j, const Pointer& p) {
-    return kReader.read_string(j, p);
-}
-
 template <typename T, std::size_t N>
 T read_enum(const json& j, const Pointer& p, const Name<T> (&table)[N]) {
-    const std::string s = read_string(j, p);
+    const std::string s = kReader.read_string(j, p);
     std::string names;
     for (const auto& [name, value] : table) {
         if (name == s)
@@ -112,10 +85,6 @@ T read_enum(const json& j, const Pointer& p, const Name<T> (&table)[N]) {
         names += (names.empty() ? "\"" : ", \"") + std::string(name) + "\"";
     }
     fail(p, "\"" + s + "\" is not one of " + names);
-}
-
-double read_number(const json& j, const Pointer& p) {
-    return kReader.read_number(j, p);
 }
 
 // An integer as JSON Schema counts one: any number with no fractional part.
@@ -140,27 +109,23 @@ std::int64_t read_integer(const json& j, const Pointer& p) {
     fail(p, "expected an integer, got " + what(j));
 }
 
-std::int64_t read_integer_in(const json& j, const Pointer& p, std::int64_t lo,
-                             std::int64_t hi) {
+// A field's value, held to the engine's rule for it (femrad::check_value: the ranges
+// live there, not here).
+std::int64_t read_int64(const json& j, const Pointer& p, JobField field) {
     const std::int64_t i = read_integer(j, p);
-    if (i < lo || i > hi)
-        fail(p, j.dump() + " is not in [" + std::to_string(lo) + ", " +
-                    std::to_string(hi) + "]");
+    check_value(field, i);
     return i;
 }
-
-int read_int_in(const json& j, const Pointer& p, int lo, int hi) {
-    return static_cast<int>(read_integer_in(j, p, lo, hi));
+int read_int(const json& j, const Pointer& p, JobField field) {
+    return static_cast<int>(read_int64(j, p, field));  // every int field's range fits
 }
-
-// A hemicube resolution N: even, in [kMinHemicubeResolution, kMaxHemicubeResolution].
-int read_resolution(const json& j, const Pointer& p) {
-    const std::int64_t n = read_integer(j, p);
-    if (n < kMinHemicubeResolution || n > kMaxHemicubeResolution || n % 2 != 0)
-        fail(p, j.dump() + " is not an even number in [" +
-                    std::to_string(kMinHemicubeResolution) + ", " +
-                    std::to_string(kMaxHemicubeResolution) + "]");
-    return static_cast<int>(n);
+std::uint64_t read_seed(const json& j, const Pointer& p, JobField field) {
+    return static_cast<std::uint64_t>(read_int64(j, p, field));
+}
+double read_real(const json& j, const Pointer& p, JobField field) {
+    const double x = kReader.read_number(j, p);
+    check_value(field, x);
+    return x;
 }
 
 // "/scene" + a pointer into the scene document.
@@ -205,155 +170,323 @@ Scene read_scene(const json& j, const Pointer& p, std::vector<std::string>* warn
     }
 }
 
-void read_mesh(const json& j, const Pointer& p, JobSpec& job) {
-    require_object(j, p);
-    check_fields(j, p, {"type", "max_edge", "target_elements"});
-    if (j.contains("type")) {
-        job.mesh_type = read_enum(j.at("type"), p / "type", kMeshTypes);
-    }
-    if (j.contains("max_edge") && j.contains("target_elements"))
-        fail(p, "give at most one of \"max_edge\" and \"target_elements\"");
-    if (j.contains("max_edge")) {
-        const Pointer ep = p / "max_edge";
-        job.max_edge = read_number(j.at("max_edge"), ep);
-        if (!(job.max_edge > 0.0))
-            fail(ep, j.at("max_edge").dump() + " is not a positive number");
-    }
-    if (j.contains("target_elements"))
-        job.target_elements =
-            read_integer_in(j.at("target_elements"), p / "target_elements", 1,
-                            UniformMeshOptions{}.max_elements);
+// Whether a job measures anything, so that its document has an "error" block.
+bool measuring(const JobSpec& job) {
+    return job.error.reference != ErrorSpec::Reference::kNone ||
+           job.error.residual_points > 0;
+}
+bool has_recipe(const JobSpec& job) {
+    return job.error.reference == ErrorSpec::Reference::kRecipe;
+}
+json recipe_precision(const ReferenceRecipe& r) {
+    if (r.method != Method::kGalerkin)
+        return nullptr;
+    return r.precision > 0 ? r.precision : default_precision(r.degree);
+}
+json recipe_target(const ReferenceRecipe& r) {
+    if (r.max_edge > 0.0)
+        return nullptr;
+    return r.target_elements > 0 ? r.target_elements : kDefaultReferenceElements;
 }
 
-void read_hemicube(const json& j, const Pointer& p, FormFactorOptions& ff) {
-    require_object(j, p);
-    check_fields(j, p, {"resolution", "rotation", "cells"});
-    if (j.contains("resolution"))
-        ff.resolution = read_resolution(j.at("resolution"), p / "resolution");
-    if (j.contains("rotation"))
-        ff.rotation = read_enum(j.at("rotation"), p / "rotation", kRotations);
-    if (j.contains("cells"))
-        ff.cells = read_enum(j.at("cells"), p / "cells", kCells);
+// The job document, one row per member: where it sits (an RFC 6901 pointer; its
+// parents are objects), the engine's field, how a value is read into a JobSpec and how
+// the JobSpec's value is written back (null: left out). This table is the only list of
+// the job's fields in the io layer: the reader refuses any key that is not in it (or a
+// parent of one), the writer writes what it lists, and a refusal from the engine is
+// placed by its field (job_pointer). An object's row reads the object before its
+// members (null: it only has to be one). "/scene" is read apart, last.
+struct FieldRow {
+    std::string_view pointer;
+    std::optional<JobField> field;  // none: an object that is no field of its own
+    void (*read)(const json&, const Pointer&, JobSpec&);
+    json (*write)(const JobSpec&);
+};
+
+using J = const json&;
+using P = const Pointer&;
+using S = const JobSpec&;
+json none(S) {
+    return nullptr;
 }
 
-void read_solver(const json& j, const Pointer& p, SolverOptions& solver) {
-    require_object(j, p);
-    check_fields(j, p, {"kind", "tolerance", "max_iterations"});
-    if (j.contains("kind"))
-        solver.kind = read_enum(j.at("kind"), p / "kind", kSolverKinds);
-    if (j.contains("tolerance")) {
-        const Pointer tp = p / "tolerance";
-        solver.tolerance = read_number(j.at("tolerance"), tp);
-        if (!(solver.tolerance > 0.0 && solver.tolerance < 1.0))
-            fail(tp, j.at("tolerance").dump() + " is not in (0, 1)");
-    }
-    if (j.contains("max_iterations"))
-        solver.max_iterations =
-            read_int_in(j.at("max_iterations"), p / "max_iterations", 1, kMaxIterations);
+const FieldRow kFields[] = {
+    {"", JobField::kJob, nullptr, none},
+    {"/mesh", JobField::kMesh, nullptr, none},
+    {"/mesh/type", JobField::kMeshType,
+     [](J j, P p, JobSpec& s) { s.mesh_type = read_enum(j, p, kMeshTypes); },
+     [](S s) -> json { return name_of(kMeshTypes, s.mesh_type); }},
+    {"/mesh/max_edge", JobField::kMaxEdge,
+     [](J j, P p, JobSpec& s) { s.max_edge = read_real(j, p, JobField::kMaxEdge); },
+     [](S s) -> json { return s.max_edge > 0.0 ? json(s.max_edge) : json(nullptr); }},
+    {"/mesh/target_elements", JobField::kTargetElements,
+     [](J j, P p, JobSpec& s) {
+         s.target_elements = read_int64(j, p, JobField::kTargetElements);
+     },
+     [](S s) -> json {
+         return s.target_elements > 0 ? json(s.target_elements) : json(nullptr);
+     }},
+    {"/basis", std::nullopt, nullptr, none},
+    {"/basis/degree", JobField::kDegree,
+     [](J j, P p, JobSpec& s) { s.degree = read_int(j, p, JobField::kDegree); },
+     [](S s) -> json { return s.degree; }},
+    {"/method", JobField::kMethod,
+     [](J j, P p, JobSpec& s) { s.method = read_enum(j, p, kMethods); },
+     [](S s) -> json { return name_of(kMethods, s.method); }},
+    {"/precision", JobField::kPrecision,
+     [](J j, P p, JobSpec& s) { s.precision = read_int(j, p, JobField::kPrecision); },
+     [](S s) -> json {
+         return s.method == Method::kGalerkin ? json(galerkin_precision(s))
+                                              : json(nullptr);
+     }},
+    {"/form_factors", JobField::kKernel,
+     [](J j, P p, JobSpec& s) { s.form_factors.kernel = read_enum(j, p, kKernels); },
+     [](S s) -> json { return name_of(kKernels, s.form_factors.kernel); }},
+    {"/hemicube", std::nullopt, nullptr, none},
+    {"/hemicube/resolution", JobField::kResolution,
+     [](J j, P p, JobSpec& s) {
+         s.form_factors.resolution = read_int(j, p, JobField::kResolution);
+     },
+     [](S s) -> json { return s.form_factors.resolution; }},
+    {"/hemicube/rotation", JobField::kRotation,
+     [](J j, P p, JobSpec& s) { s.form_factors.rotation = read_enum(j, p, kRotations); },
+     [](S s) -> json { return name_of(kRotations, s.form_factors.rotation); }},
+    {"/hemicube/cells", JobField::kCells,
+     [](J j, P p, JobSpec& s) { s.form_factors.cells = read_enum(j, p, kCells); },
+     [](S s) -> json { return name_of(kCells, s.form_factors.cells); }},
+    {"/solver", JobField::kSolver, nullptr, none},
+    {"/solver/kind", JobField::kSolverKind,
+     [](J j, P p, JobSpec& s) { s.solver.kind = read_enum(j, p, kSolverKinds); },
+     [](S s) -> json { return name_of(kSolverKinds, s.solver.kind); }},
+    {"/solver/tolerance", JobField::kTolerance,
+     [](J j, P p, JobSpec& s) {
+         s.solver.tolerance = read_real(j, p, JobField::kTolerance);
+     },
+     [](S s) -> json { return s.solver.tolerance; }},
+    {"/solver/max_iterations", JobField::kMaxIterations,
+     [](J j, P p, JobSpec& s) {
+         s.solver.max_iterations = read_int(j, p, JobField::kMaxIterations);
+     },
+     [](S s) -> json { return s.solver.max_iterations; }},
+    {"/threads", JobField::kThreads,
+     [](J j, P p, JobSpec& s) {
+         s.form_factors.threads = read_int(j, p, JobField::kThreads);
+     },
+     [](S s) -> json { return s.form_factors.threads; }},
+    {"/seed", JobField::kSeed,
+     [](J j, P p, JobSpec& s) { s.seed = read_seed(j, p, JobField::kSeed); },
+     [](S s) -> json { return s.seed; }},
+    // An error block asks for what ErrorSpec::measuring() gives unless it says otherwise.
+    {"/error", JobField::kError,
+     [](J j, P p, JobSpec& s) {
+         require_object(j, p);
+         s.error = ErrorSpec::measuring();
+     },
+     none},
+    {"/error/reference", JobField::kReference,
+     [](J j, P p, JobSpec& s) {
+         if (j.is_object()) {
+             s.error.reference = ErrorSpec::Reference::kRecipe;
+             return;
+         }
+         if (!j.is_string())
+             fail(p, "expected \"auto\", \"none\" or a recipe object, got " + what(j));
+         const std::string v = j.get<std::string>();
+         if (v == "auto")
+             s.error.reference = ErrorSpec::Reference::kAuto;
+         else if (v == "none")
+             s.error.reference = ErrorSpec::Reference::kNone;
+         else
+             fail(p, "\"" + v + "\" is not one of \"auto\", \"none\" or a recipe object");
+     },
+     [](S s) -> json {
+         if (!measuring(s) || has_recipe(s))
+             return nullptr;
+         return s.error.reference == ErrorSpec::Reference::kAuto ? "auto" : "none";
+     }},
+    {"/error/reference/mesh", JobField::kReferenceMeshType,
+     [](J j, P p, JobSpec& s) { s.error.recipe.mesh_type = read_enum(j, p, kMeshTypes); },
+     [](S s) -> json {
+         return has_recipe(s) ? json(name_of(kMeshTypes, s.error.recipe.mesh_type))
+                              : json(nullptr);
+     }},
+    {"/error/reference/degree", JobField::kReferenceDegree,
+     [](J j, P p, JobSpec& s) {
+         s.error.recipe.degree = read_int(j, p, JobField::kReferenceDegree);
+     },
+     [](S s) -> json {
+         return has_recipe(s) ? json(s.error.recipe.degree) : json(nullptr);
+     }},
+    {"/error/reference/method", JobField::kReferenceMethod,
+     [](J j, P p, JobSpec& s) { s.error.recipe.method = read_enum(j, p, kMethods); },
+     [](S s) -> json {
+         return has_recipe(s) ? json(name_of(kMethods, s.error.recipe.method))
+                              : json(nullptr);
+     }},
+    {"/error/reference/precision", JobField::kReferencePrecision,
+     [](J j, P p, JobSpec& s) {
+         s.error.recipe.precision = read_int(j, p, JobField::kReferencePrecision);
+     },
+     [](S s) -> json {
+         return has_recipe(s) ? recipe_precision(s.error.recipe) : nullptr;
+     }},
+    {"/error/reference/max_edge", JobField::kReferenceMaxEdge,
+     [](J j, P p, JobSpec& s) {
+         s.error.recipe.max_edge = read_real(j, p, JobField::kReferenceMaxEdge);
+     },
+     [](S s) -> json {
+         return has_recipe(s) && s.error.recipe.max_edge > 0.0
+                    ? json(s.error.recipe.max_edge)
+                    : json(nullptr);
+     }},
+    {"/error/reference/target_elements", JobField::kReferenceTargetElements,
+     [](J j, P p, JobSpec& s) {
+         s.error.recipe.target_elements =
+             read_int64(j, p, JobField::kReferenceTargetElements);
+     },
+     [](S s) -> json { return has_recipe(s) ? recipe_target(s.error.recipe) : nullptr; }},
+    {"/error/reference/resolution", JobField::kReferenceResolution,
+     [](J j, P p, JobSpec& s) {
+         s.error.recipe.resolution = read_int(j, p, JobField::kReferenceResolution);
+     },
+     [](S s) -> json {
+         return has_recipe(s) ? json(s.error.recipe.resolution) : json(nullptr);
+     }},
+    {"/error/reference/solves", JobField::kReferenceSolves,
+     [](J j, P p, JobSpec& s) {
+         s.error.recipe.solves = read_int(j, p, JobField::kReferenceSolves);
+     },
+     [](S s) -> json {
+         return has_recipe(s) ? json(s.error.recipe.solves) : json(nullptr);
+     }},
+    {"/error/reference/seed", JobField::kReferenceSeed,
+     [](J j, P p, JobSpec& s) {
+         s.error.recipe.seed = read_seed(j, p, JobField::kReferenceSeed);
+     },
+     [](S s) -> json {
+         return has_recipe(s) ? json(s.error.recipe.seed) : json(nullptr);
+     }},
+    {"/error/sample_spacing", JobField::kSampleSpacing,
+     [](J j, P p, JobSpec& s) {
+         s.error.sampling.spacing = read_real(j, p, JobField::kSampleSpacing);
+     },
+     [](S s) -> json {
+         return measuring(s) && s.error.sampling.spacing > 0.0
+                    ? json(s.error.sampling.spacing)
+                    : json(nullptr);
+     }},
+    {"/error/sampling", JobField::kSamplePattern,
+     [](J j, P p, JobSpec& s) { s.error.sampling.pattern = read_enum(j, p, kPatterns); },
+     [](S s) -> json {
+         return measuring(s) ? json(name_of(kPatterns, s.error.sampling.pattern))
+                             : json(nullptr);
+     }},
+    {"/error/residual", std::nullopt, nullptr, none},
+    {"/error/residual/points", JobField::kResidualPoints,
+     [](J j, P p, JobSpec& s) {
+         s.error.residual_points = read_int(j, p, JobField::kResidualPoints);
+     },
+     [](S s) -> json {
+         return measuring(s) ? json(s.error.residual_points) : json(nullptr);
+     }},
+    {"/error/residual/resolution", JobField::kResidualResolution,
+     [](J j, P p, JobSpec& s) {
+         s.error.residual_resolution = read_int(j, p, JobField::kResidualResolution);
+     },
+     [](S s) -> json {
+         return measuring(s) ? json(s.error.residual_resolution) : json(nullptr);
+     }},
+};
+
+const FieldRow* row_at(std::string_view pointer) {
+    for (const FieldRow& row : kFields)
+        if (row.pointer == pointer)
+            return &row;
+    return nullptr;
 }
 
-void read_recipe(const json& j, const Pointer& p, ReferenceRecipe& r) {
-    require_object(j, p);
-    check_fields(j, p,
-                 {"mesh", "degree", "method", "precision", "max_edge", "target_elements",
-                  "resolution", "solves", "seed"});
-    if (j.contains("mesh"))
-        r.mesh_type = read_enum(j.at("mesh"), p / "mesh", kMeshTypes);
-    if (j.contains("degree"))
-        r.degree = read_int_in(j.at("degree"), p / "degree", 0, kMaxDegree);
-    if (j.contains("method"))
-        r.method = read_enum(j.at("method"), p / "method", kMethods);
-    if (j.contains("precision")) {
-        r.precision = read_int_in(j.at("precision"), p / "precision",
-                                  kMinQuadratureDegree, kMaxQuadratureDegree);
-        if (r.method != Method::kGalerkin)
-            fail(p / "precision", "precision applies only to method \"galerkin\"");
-    }
-    if (j.contains("max_edge") && j.contains("target_elements"))
-        fail(p, "give at most one of \"max_edge\" and \"target_elements\"");
-    if (j.contains("max_edge")) {
-        r.max_edge = read_number(j.at("max_edge"), p / "max_edge");
-        if (!(r.max_edge > 0.0))
-            fail(p / "max_edge", j.at("max_edge").dump() + " is not a positive number");
-    }
-    if (j.contains("target_elements"))
-        r.target_elements =
-            read_integer_in(j.at("target_elements"), p / "target_elements", 1,
-                            UniformMeshOptions{}.max_elements);
-    if (j.contains("resolution"))
-        r.resolution = read_resolution(j.at("resolution"), p / "resolution");
-    if (j.contains("solves"))
-        r.solves = read_int_in(j.at("solves"), p / "solves", 1, kMaxReferenceSolves);
-    if (j.contains("seed"))
-        r.seed = static_cast<std::uint64_t>(
-            read_integer_in(j.at("seed"), p / "seed", 0, kMaxSeed));
+// Whether some row sits inside the object at `pointer`.
+bool has_members(std::string_view pointer) {
+    for (const FieldRow& row : kFields)
+        if (row.pointer.size() > pointer.size() &&
+            row.pointer.substr(0, pointer.size()) == pointer &&
+            row.pointer[pointer.size()] == '/')
+            return true;
+    return false;
 }
 
-// The "error" block: an error block asks for the EQ 10 error against the default
-// reference and for the residual estimate unless it says otherwise.
-void read_error(const json& j, const Pointer& p, ErrorSpec& e) {
-    require_object(j, p);
-    check_fields(j, p, {"reference", "sample_spacing", "sampling", "residual"});
-    e.reference = ErrorSpec::Reference::kAuto;
-    e.residual_points = 300;
-    if (j.contains("reference")) {
-        const json& r = j.at("reference");
-        const Pointer rp = p / "reference";
-        if (r.is_string()) {
-            const std::string s = r.get<std::string>();
-            if (s == "auto")
-                e.reference = ErrorSpec::Reference::kAuto;
-            else if (s == "none")
-                e.reference = ErrorSpec::Reference::kNone;
-            else
-                fail(rp,
-                     "\"" + s + "\" is not one of \"auto\", \"none\" or a recipe object");
-        } else if (r.is_object()) {
-            e.reference = ErrorSpec::Reference::kRecipe;
-            read_recipe(r, rp, e.recipe);
-        } else {
-            fail(rp, "expected \"auto\", \"none\" or a recipe object, got " + what(r));
-        }
+// Reads the members of the object `obj` at `p` by the table, refusing any key it does
+// not list.
+void read_members(const json& obj, const Pointer& p, JobSpec& job) {
+    require_object(obj, p);
+    for (const auto& [key, value] : obj.items()) {
+        const Pointer at = p / key;
+        const std::string pointer = at.to_string();
+        if (pointer == "/scene")
+            continue;
+        const FieldRow* row = row_at(pointer);
+        const bool object = has_members(pointer);
+        if (!row)
+            fail(at, "unknown field \"" + key + "\"");
+        if (row->read)
+            row->read(value, at, job);
+        if (object && (!row->read || value.is_object()))
+            read_members(value, at, job);
     }
-    if (j.contains("sample_spacing")) {
-        const Pointer sp = p / "sample_spacing";
-        e.sampling.spacing = read_number(j.at("sample_spacing"), sp);
-        if (!(e.sampling.spacing > 0.0))
-            fail(sp, j.at("sample_spacing").dump() + " is not a positive number");
+}
+
+// The job's document, written by the table; `root` is the pointer of the subtree
+// wanted ("" for the whole job).
+json write_fields(const JobSpec& job, std::string_view root) {
+    json out = json::object();
+    for (const FieldRow& row : kFields) {
+        if (row.pointer.substr(0, root.size()) != root ||
+            row.pointer.size() == root.size())
+            continue;
+        json value = row.write(job);
+        if (!value.is_null())
+            out[Pointer(std::string(row.pointer.substr(root.size())))] = std::move(value);
     }
-    if (j.contains("sampling"))
-        e.sampling.pattern = read_enum(j.at("sampling"), p / "sampling", kPatterns);
-    if (j.contains("residual")) {
-        const json& r = j.at("residual");
-        const Pointer rp = p / "residual";
-        require_object(r, rp);
-        check_fields(r, rp, {"points", "resolution"});
-        if (r.contains("points"))
-            e.residual_points =
-                read_int_in(r.at("points"), rp / "points", 0, kMaxResidualPoints);
-        if (r.contains("resolution"))
-            e.residual_resolution =
-                read_resolution(r.at("resolution"), rp / "resolution");
-    }
+    return out;
 }
 
 }  // namespace
 
+std::string job_pointer(JobField field) {
+    for (const FieldRow& row : kFields)
+        if (row.field && *row.field == field)
+            return std::string(row.pointer);
+    throw InternalError("job: field " + std::string(name(field)) + " has no pointer");
+}
+
+std::string job_pointer(const InputError& e) {
+    if (e.field())
+        return job_pointer(*e.field());
+    if (e.context() == "scene")
+        return scene_pointer(e.pointer());
+    return e.pointer();
+}
+
+std::string describe(const InputError& e) {
+    if (!e.field())
+        return e.what();
+    const std::string pointer = job_pointer(e);
+    return "job: " + (pointer.empty() ? std::string("/") : pointer) + ": " + e.reason();
+}
+
+std::vector<std::string> job_document_pointers() {
+    std::vector<std::string> out;
+    for (const FieldRow& row : kFields)
+        out.emplace_back(row.pointer);
+    return out;
+}
+
 json recipe_to_json(const ReferenceRecipe& r) {
-    json j = {{"mesh", name_of(kMeshTypes, r.mesh_type)},
-              {"degree", r.degree},
-              {"method", name_of(kMethods, r.method)},
-              {"resolution", r.resolution},
-              {"solves", r.solves},
-              {"seed", r.seed}};
-    if (r.method == Method::kGalerkin)
-        j["precision"] = r.precision > 0 ? r.precision : default_precision(r.degree);
-    if (r.max_edge > 0.0)
-        j["max_edge"] = r.max_edge;
-    else
-        j["target_elements"] =
-            r.target_elements > 0 ? r.target_elements : kDefaultReferenceElements;
-    return j;
+    JobSpec job;
+    job.error = ErrorSpec::measuring();
+    job.error.reference = ErrorSpec::Reference::kRecipe;
+    job.error.recipe = r;
+    return write_fields(job, "/error/reference");
 }
 
 namespace {
@@ -390,100 +523,20 @@ json channel_to_json(const ChannelReport& c) {
 JobSpec job_from_json(const json& j, std::vector<std::string>* warnings) {
     const Pointer root;
     require_object(j, root);
-    check_fields(j, root,
-                 {"scene", "mesh", "basis", "method", "hemicube", "form_factors",
-                  "precision", "solver", "threads", "seed", "error"});
     if (!j.contains("scene"))
         fail(root, "missing required field \"scene\"");
-
     JobSpec job;
-    if (j.contains("mesh"))
-        read_mesh(j.at("mesh"), root / "mesh", job);
-    if (j.contains("basis")) {
-        const Pointer bp = root / "basis";
-        const json& b = j.at("basis");
-        require_object(b, bp);
-        check_fields(b, bp, {"degree"});
-        if (b.contains("degree"))
-            job.degree = read_int_in(b.at("degree"), bp / "degree", 0, kMaxDegree);
-    }
-    if (j.contains("method"))
-        job.method = read_enum(j.at("method"), root / "method", kMethods);
-    if (j.contains("hemicube"))
-        read_hemicube(j.at("hemicube"), root / "hemicube", job.form_factors);
-    if (j.contains("form_factors"))
-        job.form_factors.kernel =
-            read_enum(j.at("form_factors"), root / "form_factors", kKernels);
-    if (j.contains("precision")) {
-        const Pointer pp = root / "precision";
-        job.precision = read_int_in(j.at("precision"), pp, kMinQuadratureDegree,
-                                    kMaxQuadratureDegree);
-        if (job.method != Method::kGalerkin)
-            fail(pp,
-                 "precision applies only to method \"galerkin\"; collocation "
-                 "integrates nothing");
-    }
-    if (j.contains("solver"))
-        read_solver(j.at("solver"), root / "solver", job.solver);
-    if (j.contains("threads"))
-        job.form_factors.threads =
-            read_int_in(j.at("threads"), root / "threads", 0, kMaxThreads);
-    if (j.contains("seed")) {
-        job.seed = static_cast<std::uint64_t>(
-            read_integer_in(j.at("seed"), root / "seed", 0, kMaxSeed));
-    }
+    read_members(j, root, job);
     job.form_factors.seed = job.seed;
-    if (j.contains("error"))
-        read_error(j.at("error"), root / "error", job.error);
-
-    // Last, so that every cheap field is checked before the scene is validated.
+    // Every field alone and together, before the scene is read and validated.
+    check_parameters(job);
     job.scene = read_scene(j.at("scene"), root / "scene", warnings);
     return job;
 }
 
 json job_to_json(const JobSpec& job) {
-    json mesh = {{"type", name_of(kMeshTypes, job.mesh_type)}};
-    if (job.max_edge > 0.0)
-        mesh["max_edge"] = job.max_edge;
-    if (job.target_elements > 0)
-        mesh["target_elements"] = job.target_elements;
-    const FormFactorOptions& ff = job.form_factors;
-    json j = {
-        {"scene", scene_to_json(job.scene)},
-        {"mesh", std::move(mesh)},
-        {"basis", {{"degree", job.degree}}},
-        {"method", name_of(kMethods, job.method)},
-        {"hemicube",
-         {{"resolution", ff.resolution},
-          {"rotation", name_of(kRotations, ff.rotation)},
-          {"cells", name_of(kCells, ff.cells)}}},
-        {"form_factors", name_of(kKernels, ff.kernel)},
-        {"solver",
-         {{"kind", name_of(kSolverKinds, job.solver.kind)},
-          {"tolerance", job.solver.tolerance},
-          {"max_iterations", job.solver.max_iterations}}},
-        {"threads", ff.threads},
-        {"seed", job.seed},
-    };
-    if (job.method == Method::kGalerkin)
-        j["precision"] =
-            job.precision > 0 ? job.precision : default_precision(job.degree);
-    const ErrorSpec& e = job.error;
-    if (e.reference != ErrorSpec::Reference::kNone || e.residual_points > 0) {
-        json err = {
-            {"sampling", name_of(kPatterns, e.sampling.pattern)},
-            {"residual",
-             {{"points", e.residual_points}, {"resolution", e.residual_resolution}}}};
-        if (e.reference == ErrorSpec::Reference::kNone)
-            err["reference"] = "none";
-        else if (e.reference == ErrorSpec::Reference::kAuto)
-            err["reference"] = "auto";
-        else
-            err["reference"] = recipe_to_json(e.recipe);
-        if (e.sampling.spacing > 0.0)
-            err["sample_spacing"] = e.sampling.spacing;
-        j["error"] = std::move(err);
-    }
+    json j = write_fields(job, "");
+    j["scene"] = scene_to_json(job.scene);
     return j;
 }
 

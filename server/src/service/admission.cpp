@@ -16,15 +16,12 @@ namespace {
 using nlohmann::json;
 
 // The field that decides the mesh size, for a limit problem's pointer.
-std::string mesh_pointer(const json& body) {
-    const json* mesh = body.contains("mesh") ? &body["mesh"] : nullptr;
-    if (mesh && mesh->is_object()) {
-        if (mesh->contains("target_elements"))
-            return "/mesh/target_elements";
-        if (mesh->contains("max_edge"))
-            return "/mesh/max_edge";
-    }
-    return "/mesh";
+JobField mesh_field(const JobSpec& job) {
+    if (job.target_elements > 0)
+        return JobField::kTargetElements;
+    if (job.max_edge > 0.0)
+        return JobField::kMaxEdge;
+    return JobField::kMesh;
 }
 
 Problem limit_problem(const std::string& limit, const std::string& pointer,
@@ -42,13 +39,10 @@ Problem limit_problem(const std::string& limit, const std::string& pointer,
 
 }  // namespace
 
-// An engine input error as a problem pointing into the job document. The engine's
-// scene errors point into the scene, which sits at /scene in a job.
+// An engine input error as a problem pointing into the job document (io::job_pointer:
+// a field's pointer, a scene's under /scene).
 Problem problem_from(const InputError& e) {
-    std::string pointer = e.pointer();
-    if (e.context() == "scene")
-        pointer = "/scene" + pointer;
-    return invalid_job(pointer, e.reason());
+    return invalid_job(io::job_pointer(e), e.reason());
 }
 
 // The limits a job is held to once it is meshed (a discontinuity mesh is only guessed at
@@ -62,7 +56,7 @@ void check_meshed(const JobEstimate& e, const Limits& L) {
         d << (reference ? "the reference's mesh" : "the job's mesh") << " needs " << value
           << " " << what << ", above this server's limit of " << maximum << " (" << limit
           << ")";
-        throw InputError("job", reference ? "/error/reference" : "/mesh", d.str());
+        throw InputError(reference ? JobField::kReference : JobField::kMesh, d.str());
     };
     const std::int64_t elements = reference ? e.reference_elements : e.elements;
     const std::int64_t hemicubes = reference ? e.reference_hemicubes : e.hemicubes;
@@ -118,42 +112,42 @@ JobManager::Admission JobManager::admit(const json& body) const {
     const Limits& L = m_options.limits;
     const JobEstimate& e = a.estimate;
     const bool charge_reference = !a.reference_cached;
-    const std::string mesh = mesh_pointer(body);
+    const std::string mesh = io::job_pointer(mesh_field(a.spec));
+    const std::string reference = io::job_pointer(JobField::kReference);
     if (e.elements > L.max_elements)
         throw limit_problem("max-elements", mesh, static_cast<double>(e.elements),
                             static_cast<double>(L.max_elements), "elements");
     if (charge_reference && e.reference_elements > L.max_elements)
         throw limit_problem(
-            "max-elements", "/error/reference", static_cast<double>(e.reference_elements),
+            "max-elements", reference, static_cast<double>(e.reference_elements),
             static_cast<double>(L.max_elements), "elements for the reference");
     if (e.hemicubes > L.max_hemicubes)
         throw limit_problem("max-hemicubes", mesh, static_cast<double>(e.hemicubes),
                             static_cast<double>(L.max_hemicubes), "hemicubes");
     if (charge_reference && e.reference_hemicubes > L.max_hemicubes)
-        throw limit_problem("max-hemicubes", "/error/reference",
-                            static_cast<double>(e.reference_hemicubes),
-                            static_cast<double>(L.max_hemicubes),
-                            "hemicubes for each reference solve");
+        throw limit_problem(
+            "max-hemicubes", reference, static_cast<double>(e.reference_hemicubes),
+            static_cast<double>(L.max_hemicubes), "hemicubes for each reference solve");
     // Every cell the job visits: its own hemicubes, the reference's over all its solves
     // and the residual's; the pointer names the largest share.
     if (e.cell_visits > L.max_cell_visits) {
         const double own =
             static_cast<double>(e.hemicubes) * static_cast<double>(e.cells_per_hemicube);
-        const double reference = e.cell_visits - own - e.residual_cell_visits;
-        const char* pointer = "/hemicube/resolution";
-        if (reference > own && reference > e.residual_cell_visits)
-            pointer = "/error/reference";
+        const double reference_visits = e.cell_visits - own - e.residual_cell_visits;
+        JobField largest = JobField::kResolution;
+        if (reference_visits > own && reference_visits > e.residual_cell_visits)
+            largest = JobField::kReference;
         else if (e.residual_cell_visits > own)
-            pointer = "/error/residual/points";
-        throw limit_problem("max-cell-visits", pointer, e.cell_visits, L.max_cell_visits,
-                            "hemicube cell visits");
+            largest = JobField::kResidualPoints;
+        throw limit_problem("max-cell-visits", io::job_pointer(largest), e.cell_visits,
+                            L.max_cell_visits, "hemicube cell visits");
     }
     if (e.k_bytes > L.max_k_bytes)
         throw limit_problem("max-k-bytes", mesh, static_cast<double>(e.k_bytes),
                             static_cast<double>(L.max_k_bytes), "bytes for the matrix K");
     if (charge_reference && e.reference_k_bytes > L.max_k_bytes)
         throw limit_problem(
-            "max-k-bytes", "/error/reference", static_cast<double>(e.reference_k_bytes),
+            "max-k-bytes", reference, static_cast<double>(e.reference_k_bytes),
             static_cast<double>(L.max_k_bytes), "bytes for the reference's matrix K");
     if (e.image_pixels > L.max_image_pixels)
         throw limit_problem(

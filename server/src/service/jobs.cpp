@@ -398,7 +398,7 @@ void JobManager::run(const std::shared_ptr<Job>& job) {
               << " iterations (relative residual " << result.solver.residual
               << "); the result is stored for inspection";
             error = Problem(422, "solver-not-converged", "The solver did not converge",
-                            d.str(), {{"pointer", "/solver"}})
+                            d.str(), {{"pointer", io::job_pointer(JobField::kSolver)}})
                         .to_json();
         }
     } catch (const Cancelled&) {

@@ -11,14 +11,17 @@
 
 namespace femrad::io {
 
-// Reads a job document. A wrongly typed or out-of-range value, an unknown field or a
-// missing "scene" throws InputError("job", pointer, reason) with the RFC 6901 pointer
-// of the value in the job document. "scene" is either the name of a built-in scene
-// (femrad::builtin_scenes) or an inline scene document (scene_from_json); errors inside
-// an inline scene carry pointers under "/scene" ("/scene/surfaces/2/reflectance/0").
-// A job never names a file: a name that is not built-in is an error at "/scene", so a
-// server never opens a path a client chose. Scene warnings are appended to `*warnings`
-// as "<pointer>: <message>" when `warnings` is not null.
+// Reads a job document. A wrongly typed value, an unknown field or a missing "scene"
+// throws InputError("job", pointer, reason) with the RFC 6901 pointer of the value in
+// the job document; a value the engine refuses (femrad::check_value, checked as it is
+// read, and femrad::check_parameters, before the scene is read) throws the engine's
+// InputError(field, reason), which job_pointer places. "scene" is either the name of a
+// built-in scene (femrad::builtin_scenes) or an inline scene document (scene_from_json);
+// errors inside an inline scene carry pointers under "/scene"
+// ("/scene/surfaces/2/reflectance/0"). A job never names a file: a name that is not
+// built-in is an error at "/scene", so a server never opens a path a client chose. Scene
+// warnings are appended to `*warnings` as "<pointer>: <message>" when `warnings` is not
+// null.
 JobSpec job_from_json(const nlohmann::json& j,
                       std::vector<std::string>* warnings = nullptr);
 
@@ -34,6 +37,17 @@ nlohmann::json job_to_json(const JobSpec& job);
 // surfaces, the "elements" block) is left out and only the nodal radiosity, counts,
 // timings, solver report, energy balance and warnings remain. Non-finite numbers (a
 // diverged solve) are written as null.
+// Where a job field sits in the job document ("/hemicube/resolution" for
+// JobField::kResolution), from the one table that reads and writes the document.
+std::string job_pointer(JobField field);
+// Where an input error is in a job document: its field's pointer, a scene error's
+// pointer under "/scene", or its own pointer.
+std::string job_pointer(const InputError& e);
+// The error as "job: <pointer>: <reason>" for a field's error, else e.what().
+std::string describe(const InputError& e);
+// Every pointer of the table, objects included, in the table's order ("" first).
+std::vector<std::string> job_document_pointers();
+
 // A reference recipe as written in a job's "error" block, every field filled in.
 nlohmann::json recipe_to_json(const ReferenceRecipe& recipe);
 
