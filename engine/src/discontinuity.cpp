@@ -27,6 +27,7 @@
 
 #include <femrad/analytic.hpp>
 #include <femrad/error.hpp>
+#include <femrad/names.hpp>
 
 #include <glm/geometric.hpp>
 
@@ -38,18 +39,6 @@
 #include <utility>
 
 namespace femrad {
-
-std::string to_string(SegmentKind kind) {
-    switch (kind) {
-        case SegmentKind::kD0:
-            return "D0";
-        case SegmentKind::kD1:
-            return "D1";
-        case SegmentKind::kD2:
-            return "D2";
-    }
-    return "?";
-}
 
 namespace detail {
 namespace {

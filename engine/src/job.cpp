@@ -1,6 +1,7 @@
 // femrad — the engine's entry point: mesh, form factors, assembly, solve
 // [TM93, §4; the pipeline of docs/architecture.md].
 #include <femrad/job.hpp>
+#include <femrad/names.hpp>
 
 #include <femrad/assembly.hpp>
 #include <femrad/discontinuity.hpp>
@@ -322,26 +323,6 @@ Mesh mesh_in_place(const JobSpec& job, std::int64_t max_elements) {
 
 int galerkin_precision(const JobSpec& job) {
     return job.precision > 0 ? job.precision : default_precision(job.degree);
-}
-
-std::string to_string(Phase phase) {
-    switch (phase) {
-        case Phase::kMesh:
-            return "mesh";
-        case Phase::kFormFactors:
-            return "form_factors";
-        case Phase::kAssembly:
-            return "assembly";
-        case Phase::kSolve:
-            return "solve";
-        case Phase::kReference:
-            return "reference";
-        case Phase::kMetrics:
-            return "metrics";
-        case Phase::kDone:
-            return "done";
-    }
-    return "unknown";
 }
 
 namespace {

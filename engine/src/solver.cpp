@@ -27,6 +27,8 @@
 //         Comput. 13 (1992) 631–644.
 #include "femrad/solver.hpp"
 
+#include "femrad/names.hpp"
+
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
@@ -850,20 +852,6 @@ ChannelReport solve_channel(const CsrMatrix& A, bool A_is_identity, const CsrMat
             "express the emission in larger units";
     }
     return report;
-}
-
-std::string to_string(SolverKind kind) {
-    switch (kind) {
-        case SolverKind::kAuto:
-            return "auto";
-        case SolverKind::kGaussSeidel:
-            return "gauss-seidel";
-        case SolverKind::kMassIteration:
-            return "mass-iteration";
-        case SolverKind::kBiCGStab:
-            return "bicgstab";
-    }
-    return "unknown";
 }
 
 }  // namespace femrad

@@ -19,6 +19,7 @@
 #include <femrad/io/scene_json.hpp>
 #include <femrad/job.hpp>
 #include <femrad/mesher.hpp>
+#include <femrad/names.hpp>
 
 #include "io/json_util.hpp"
 #include "service/http.hpp"

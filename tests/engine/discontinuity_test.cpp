@@ -5,6 +5,7 @@
 #include <femrad/job.hpp>
 #include <femrad/mesher.hpp>
 #include <femrad/metrics.hpp>
+#include <femrad/names.hpp>
 
 #include "support.hpp"
 

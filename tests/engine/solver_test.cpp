@@ -3,6 +3,7 @@
 // for uniform b and ρ, docs/equations.md, "Closed scenes"), the quadratic Galerkin mass
 // matrix of docs/equations.md, "Mass matrices", and systems that cannot converge.
 #include <femrad/error.hpp>
+#include <femrad/names.hpp>
 #include <femrad/solver.hpp>
 
 #include <gtest/gtest.h>

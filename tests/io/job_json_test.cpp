@@ -22,6 +22,7 @@
 #include "femrad/io/mesh_json.hpp"
 #include "femrad/io/scene_json.hpp"
 #include "femrad/mesher.hpp"
+#include "femrad/names.hpp"
 
 namespace femrad::io {
 namespace {
@@ -1121,6 +1122,31 @@ TEST(JobJson, TheFieldTableIsTheSchema) {
         }
     }
     EXPECT_GE(bounds, 30);
+
+    // Enumerations: the schema's words are the engine's names (femrad/names.hpp).
+    auto words = [](auto table) {
+        std::set<std::string> out;
+        for (const auto& [value, word] : table)
+            out.emplace(word);
+        return out;
+    };
+    const std::map<JobField, std::set<std::string>> enums = {
+        {JobField::kMeshType, words(names(MeshType{}))},
+        {JobField::kReferenceMeshType, words(names(MeshType{}))},
+        {JobField::kMethod, words(names(Method{}))},
+        {JobField::kReferenceMethod, words(names(Method{}))},
+        {JobField::kKernel, words(names(FormFactorKernel{}))},
+        {JobField::kRotation, words(names(HemicubeRotation{}))},
+        {JobField::kCells, words(names(CellFormFactors{}))},
+        {JobField::kSolverKind, words(names(SolverKind{}))},
+        {JobField::kSamplePattern, words(names(SamplePattern{}))}};
+    for (const auto& [field, expected] : enums) {
+        const std::string pointer = job_pointer(field);
+        ASSERT_TRUE(declared.count(pointer)) << pointer;
+        const json& node = declared.at(pointer);
+        ASSERT_TRUE(node.contains("enum")) << pointer;
+        EXPECT_EQ(node.at("enum").get<std::set<std::string>>(), expected) << pointer;
+    }
 
     // Defaults: the job's own, an error block's and a recipe's.
     JobSpec job;

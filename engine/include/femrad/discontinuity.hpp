@@ -29,7 +29,7 @@
 namespace femrad {
 
 enum class SegmentKind { kD0 = 0, kD1 = 1, kD2 = 2 };
-std::string to_string(SegmentKind kind);
+// Its name ("D0", "D1", "D2"): to_string (femrad/names.hpp).
 
 // A kept discontinuity segment on one receiver surface.
 struct DiscontinuitySegment {

@@ -130,7 +130,7 @@ Mesh mesh_for(const JobSpec& job, std::int64_t max_elements = kMaxMeshElements);
 int galerkin_precision(const JobSpec& job);
 
 enum class Phase { kMesh, kFormFactors, kAssembly, kSolve, kReference, kMetrics, kDone };
-std::string to_string(Phase phase);
+// Its name: to_string (femrad/names.hpp).
 
 struct JobEstimate;
 

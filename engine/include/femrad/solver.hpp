@@ -60,6 +60,4 @@ ChannelReport solve_channel(const CsrMatrix& A, bool A_is_identity, const CsrMat
                             std::vector<double>& x, const SolverOptions& options,
                             const std::atomic<bool>* cancel = nullptr);
 
-std::string to_string(SolverKind kind);
-
 }  // namespace femrad

@@ -19,6 +19,7 @@
 #include "femrad/io/scene_json.hpp"
 #include "femrad/mesher.hpp"
 #include "femrad/metrics.hpp"
+#include "femrad/names.hpp"
 #include "femrad/quadrature.hpp"
 
 #include "json_util.hpp"
@@ -29,36 +30,11 @@ namespace {
 using nlohmann::json;
 using Pointer = json::json_pointer;
 
-// The names written in job and result documents. Kept here rather than taken from
-// femrad::to_string so that the document format does not follow engine wording.
-template <typename T>
-using Name = std::pair<std::string_view, T>;
-
-constexpr Name<Method> kMethods[] = {{"collocation", Method::kCollocation},
-                                     {"galerkin", Method::kGalerkin}};
-constexpr Name<MeshType> kMeshTypes[] = {{"uniform", MeshType::kUniform},
-                                         {"discontinuity", MeshType::kDiscontinuity}};
-constexpr Name<FormFactorKernel> kKernels[] = {{"hemicube", FormFactorKernel::kHemicube},
-                                               {"analytic", FormFactorKernel::kAnalytic}};
-constexpr Name<HemicubeRotation> kRotations[] = {{"random", HemicubeRotation::kRandom},
-                                                 {"none", HemicubeRotation::kNone}};
-constexpr Name<CellFormFactors> kCells[] = {{"exact", CellFormFactors::kExact},
-                                            {"midpoint", CellFormFactors::kMidpoint}};
-constexpr Name<SamplePattern> kPatterns[] = {{"centred", SamplePattern::kCentred},
-                                             {"jittered", SamplePattern::kJittered}};
-constexpr Name<SolverKind> kSolverKinds[] = {
-    {"auto", SolverKind::kAuto},
-    {"gauss-seidel", SolverKind::kGaussSeidel},
-    {"mass-iteration", SolverKind::kMassIteration},
-    {"bicgstab", SolverKind::kBiCGStab}};
-
-template <typename T, std::size_t N>
-std::string name_of(const Name<T> (&table)[N], T value) {
-    for (const auto& [name, v] : table)
-        if (v == value)
-            return std::string(name);
-    throw InternalError("job: enumerator " + std::to_string(static_cast<int>(value)) +
-                        " has no name");
+// Enumerations are written and read by their engine names (femrad/names.hpp); the
+// schema's enums are held to them (JobJson.TheFieldTableIsTheSchema).
+template <NamedEnum E>
+std::string name_of(E value) {
+    return to_string(value);
 }
 
 const detail::JsonReader kReader("job");
@@ -75,16 +51,15 @@ void require_object(const json& j, const Pointer& p) {
     kReader.require_object(j, p);
 }
 
-template <typename T, std::size_t N>
-T read_enum(const json& j, const Pointer& p, const Name<T> (&table)[N]) {
+template <NamedEnum E>
+E read_enum(const json& j, const Pointer& p) {
     const std::string s = kReader.read_string(j, p);
-    std::string names;
-    for (const auto& [name, value] : table) {
-        if (name == s)
-            return value;
-        names += (names.empty() ? "\"" : ", \"") + std::string(name) + "\"";
-    }
-    fail(p, "\"" + s + "\" is not one of " + names);
+    if (const std::optional<E> e = from_string<E>(s))
+        return *e;
+    std::string list;
+    for (const auto& [value, name] : names(E{}))
+        list += (list.empty() ? "\"" : ", \"") + std::string(name) + "\"";
+    fail(p, "\"" + s + "\" is not one of " + list);
 }
 
 // An integer as JSON Schema counts one: any number with no fractional part.
@@ -214,8 +189,8 @@ const FieldRow kFields[] = {
     {"", JobField::kJob, nullptr, none},
     {"/mesh", JobField::kMesh, nullptr, none},
     {"/mesh/type", JobField::kMeshType,
-     [](J j, P p, JobSpec& s) { s.mesh_type = read_enum(j, p, kMeshTypes); },
-     [](S s) -> json { return name_of(kMeshTypes, s.mesh_type); }},
+     [](J j, P p, JobSpec& s) { s.mesh_type = read_enum<MeshType>(j, p); },
+     [](S s) -> json { return name_of(s.mesh_type); }},
     {"/mesh/max_edge", JobField::kMaxEdge,
      [](J j, P p, JobSpec& s) { s.max_edge = read_real(j, p, JobField::kMaxEdge); },
      [](S s) -> json { return s.max_edge > 0.0 ? json(s.max_edge) : json(nullptr); }},
@@ -231,8 +206,8 @@ const FieldRow kFields[] = {
      [](J j, P p, JobSpec& s) { s.degree = read_int(j, p, JobField::kDegree); },
      [](S s) -> json { return s.degree; }},
     {"/method", JobField::kMethod,
-     [](J j, P p, JobSpec& s) { s.method = read_enum(j, p, kMethods); },
-     [](S s) -> json { return name_of(kMethods, s.method); }},
+     [](J j, P p, JobSpec& s) { s.method = read_enum<Method>(j, p); },
+     [](S s) -> json { return name_of(s.method); }},
     {"/precision", JobField::kPrecision,
      [](J j, P p, JobSpec& s) { s.precision = read_int(j, p, JobField::kPrecision); },
      [](S s) -> json {
@@ -240,8 +215,10 @@ const FieldRow kFields[] = {
                                               : json(nullptr);
      }},
     {"/form_factors", JobField::kKernel,
-     [](J j, P p, JobSpec& s) { s.form_factors.kernel = read_enum(j, p, kKernels); },
-     [](S s) -> json { return name_of(kKernels, s.form_factors.kernel); }},
+     [](J j, P p, JobSpec& s) {
+         s.form_factors.kernel = read_enum<FormFactorKernel>(j, p);
+     },
+     [](S s) -> json { return name_of(s.form_factors.kernel); }},
     {"/hemicube", std::nullopt, nullptr, none},
     {"/hemicube/resolution", JobField::kResolution,
      [](J j, P p, JobSpec& s) {
@@ -249,15 +226,19 @@ const FieldRow kFields[] = {
      },
      [](S s) -> json { return s.form_factors.resolution; }},
     {"/hemicube/rotation", JobField::kRotation,
-     [](J j, P p, JobSpec& s) { s.form_factors.rotation = read_enum(j, p, kRotations); },
-     [](S s) -> json { return name_of(kRotations, s.form_factors.rotation); }},
+     [](J j, P p, JobSpec& s) {
+         s.form_factors.rotation = read_enum<HemicubeRotation>(j, p);
+     },
+     [](S s) -> json { return name_of(s.form_factors.rotation); }},
     {"/hemicube/cells", JobField::kCells,
-     [](J j, P p, JobSpec& s) { s.form_factors.cells = read_enum(j, p, kCells); },
-     [](S s) -> json { return name_of(kCells, s.form_factors.cells); }},
+     [](J j, P p, JobSpec& s) {
+         s.form_factors.cells = read_enum<CellFormFactors>(j, p);
+     },
+     [](S s) -> json { return name_of(s.form_factors.cells); }},
     {"/solver", JobField::kSolver, nullptr, none},
     {"/solver/kind", JobField::kSolverKind,
-     [](J j, P p, JobSpec& s) { s.solver.kind = read_enum(j, p, kSolverKinds); },
-     [](S s) -> json { return name_of(kSolverKinds, s.solver.kind); }},
+     [](J j, P p, JobSpec& s) { s.solver.kind = read_enum<SolverKind>(j, p); },
+     [](S s) -> json { return name_of(s.solver.kind); }},
     {"/solver/tolerance", JobField::kTolerance,
      [](J j, P p, JobSpec& s) {
          s.solver.tolerance = read_real(j, p, JobField::kTolerance);
@@ -305,10 +286,9 @@ const FieldRow kFields[] = {
          return s.error.reference == ErrorSpec::Reference::kAuto ? "auto" : "none";
      }},
     {"/error/reference/mesh", JobField::kReferenceMeshType,
-     [](J j, P p, JobSpec& s) { s.error.recipe.mesh_type = read_enum(j, p, kMeshTypes); },
+     [](J j, P p, JobSpec& s) { s.error.recipe.mesh_type = read_enum<MeshType>(j, p); },
      [](S s) -> json {
-         return has_recipe(s) ? json(name_of(kMeshTypes, s.error.recipe.mesh_type))
-                              : json(nullptr);
+         return has_recipe(s) ? json(name_of(s.error.recipe.mesh_type)) : json(nullptr);
      }},
     {"/error/reference/degree", JobField::kReferenceDegree,
      [](J j, P p, JobSpec& s) {
@@ -318,10 +298,9 @@ const FieldRow kFields[] = {
          return has_recipe(s) ? json(s.error.recipe.degree) : json(nullptr);
      }},
     {"/error/reference/method", JobField::kReferenceMethod,
-     [](J j, P p, JobSpec& s) { s.error.recipe.method = read_enum(j, p, kMethods); },
+     [](J j, P p, JobSpec& s) { s.error.recipe.method = read_enum<Method>(j, p); },
      [](S s) -> json {
-         return has_recipe(s) ? json(name_of(kMethods, s.error.recipe.method))
-                              : json(nullptr);
+         return has_recipe(s) ? json(name_of(s.error.recipe.method)) : json(nullptr);
      }},
     {"/error/reference/precision", JobField::kReferencePrecision,
      [](J j, P p, JobSpec& s) {
@@ -376,10 +355,11 @@ const FieldRow kFields[] = {
                     : json(nullptr);
      }},
     {"/error/sampling", JobField::kSamplePattern,
-     [](J j, P p, JobSpec& s) { s.error.sampling.pattern = read_enum(j, p, kPatterns); },
+     [](J j, P p, JobSpec& s) {
+         s.error.sampling.pattern = read_enum<SamplePattern>(j, p);
+     },
      [](S s) -> json {
-         return measuring(s) ? json(name_of(kPatterns, s.error.sampling.pattern))
-                             : json(nullptr);
+         return measuring(s) ? json(name_of(s.error.sampling.pattern)) : json(nullptr);
      }},
     {"/error/residual", std::nullopt, nullptr, none},
     {"/error/residual/points", JobField::kResidualPoints,
@@ -576,7 +556,7 @@ json metrics_to_json(const Metrics& m) {
         }
         j["reference"] = std::move(ref);
         j["sampling"] = {{"spacing", num(e.spacing)},
-                         {"pattern", name_of(kPatterns, e.pattern)},
+                         {"pattern", name_of(e.pattern)},
                          {"samples", e.samples},
                          {"skipped", e.skipped}};
         j["rms_abs"] = rgb(e.rms_abs);
@@ -650,7 +630,7 @@ json result_to_json(const Result& r, bool include_mesh) {
     const Energy& e = r.energy;
     json j = {
         {"scene", r.scene_name},
-        {"method", name_of(kMethods, r.method)},
+        {"method", name_of(r.method)},
         {"degree", r.degree},
         {"precision", r.precision},
         {"nodes", std::move(nodes)},

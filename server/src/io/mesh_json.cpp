@@ -2,6 +2,7 @@
 #include <femrad/io/mesh_json.hpp>
 
 #include <femrad/discontinuity.hpp>
+#include <femrad/names.hpp>
 
 namespace femrad::io {
 

@@ -6,6 +6,7 @@
 #include <femrad/error.hpp>
 #include <femrad/image.hpp>
 #include <femrad/io/job_json.hpp>
+#include <femrad/names.hpp>
 
 #include <algorithm>
 #include <atomic>
