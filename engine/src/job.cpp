@@ -255,7 +255,8 @@ namespace {
 // degree. Collocation at degree ≤ 1 takes point values through K ≥ 0, so there a
 // negative value means the system was not a physical one. Either way the user is told
 // where.
-std::string negative_radiosity_warning(const JobSpec& job, const Result& result) {
+std::optional<Warning> negative_radiosity_warning(const JobSpec& job,
+                                                  const Result& result) {
     double largest = 0.0;
     for (const NodeResult& node : result.nodes)
         for (double b : node.radiosity)
@@ -274,16 +275,13 @@ std::string negative_radiosity_warning(const JobSpec& job, const Result& result)
                 break;
             }
     if (count == 0)
-        return {};
+        return std::nullopt;
     std::ostringstream os;
     os.precision(4);
     const std::string& name = job.scene.surfaces[static_cast<std::size_t>(where)].name;
     const bool galerkin = job.method == Method::kGalerkin;
     const bool overshoot = galerkin || job.degree >= 2;
-    os << (galerkin    ? "/method"
-           : overshoot ? "/basis/degree"
-                       : "/solver")
-       << ": " << count << " of " << result.nodes.size()
+    os << count << " of " << result.nodes.size()
        << " nodes have negative radiosity (lowest " << lowest << ", on surface " << where
        << (name.empty() ? "" : " '" + name + "'") << ", /surfaces/" << where << ")";
     if (overshoot)
@@ -296,7 +294,10 @@ std::string negative_radiosity_warning(const JobSpec& job, const Result& result)
     else
         os << ": with E ≥ 0 and ρ ≥ 0 this cannot be right; the system is not a physical "
               "one (see the solver report)";
-    return os.str();
+    return Warning::about(galerkin    ? JobField::kMethod
+                          : overshoot ? JobField::kDegree
+                                      : JobField::kSolver,
+                          os.str());
 }
 
 }  // namespace
@@ -737,7 +738,7 @@ void measure(const JobSpec& job, Result& result, ReferenceSource& references,
             job.scene, result.mesh, result.nodes, spec.residual_points,
             spec.residual_resolution, job.seed, job.form_factors.threads, cancel));
         if (std::string w = residual_bias_warning(*m.residual); !w.empty())
-            result.warnings.push_back(std::move(w));
+            result.warnings.push_back(Warning::about(JobField::kMethod, std::move(w)));
         seconds += seconds_since(t);
     }
     m.seconds = seconds;
@@ -794,10 +795,11 @@ void to_world(Result& result, const SceneFrame& f) {
             for (double& x : *terms)
                 x = std::ldexp(x, area_exponent);
     } else {
-        result.warnings.push_back(
-            "/energy: the scene's power (radiosity × area) is beyond the double range in "
-            "its units; emitted, absorbed and escaped are in units of 2^" +
-            std::to_string(area_exponent) + " of them");
+        result.warnings.push_back(Warning::about_result(
+            "energy",
+            "the scene's power (radiosity × area) is beyond the double range in its "
+            "units; emitted, absorbed and escaped are in units of 2^" +
+                std::to_string(area_exponent) + " of them"));
     }
     if (result.metrics) {
         result.metrics->recipe.max_edge = f.to_world(result.metrics->recipe.max_edge);
@@ -855,7 +857,7 @@ Result solve_local(const JobSpec& job, ProgressSink& progress, const CancelToken
     result.method = job.method;
     result.degree = job.degree;
     for (const SceneWarning& w : scene_warnings)
-        result.warnings.push_back(w.pointer + ": " + w.message);
+        result.warnings.push_back(Warning::about_scene(w.pointer, w.message));
 
     // Mesh.
     progress.phase(Phase::kMesh);
@@ -874,11 +876,12 @@ Result solve_local(const JobSpec& job, ProgressSink& progress, const CancelToken
     const int precision = galerkin ? galerkin_precision(job) : 0;
     result.precision = precision;
     if (galerkin && precision < job.degree)
-        result.warnings.push_back(
-            "/precision: " + std::to_string(precision) + " is below the basis degree " +
-            std::to_string(job.degree) +
-            ": the quadrature no longer integrates the basis functions exactly, so K and "
-            "A disagree and even a uniform radiosity is not reproduced exactly");
+        result.warnings.push_back(Warning::about(
+            JobField::kPrecision,
+            std::to_string(precision) + " is below the basis degree " +
+                std::to_string(job.degree) +
+                ": the quadrature no longer integrates the basis functions exactly, so K "
+                "and A disagree and even a uniform radiosity is not reproduced exactly"));
     FormFactorOptions ff = job.form_factors;
     ff.seed = job.seed;
     const std::size_t total_rows = static_cast<std::size_t>(
@@ -927,16 +930,16 @@ Result solve_local(const JobSpec& job, ProgressSink& progress, const CancelToken
     }
     result.timings.solve_s = seconds_since(t);
     if (!result.solver.converged)
-        result.warnings.push_back(
-            "/solver: did not converge; the radiosity is the last iterate, not a "
-            "solution");
+        result.warnings.push_back(Warning::about(
+            JobField::kSolver,
+            "did not converge; the radiosity is the last iterate, not a solution"));
 
     result.nodes.resize(n);
     for (size_t i = 0; i < n; ++i)
         result.nodes[i] = {
             mesh.nodes[i].position, mesh.nodes[i].surface, {B[0][i], B[1][i], B[2][i]}};
-    if (std::string w = negative_radiosity_warning(job, result); !w.empty())
-        result.warnings.push_back(std::move(w));
+    if (std::optional<Warning> w = negative_radiosity_warning(job, result))
+        result.warnings.push_back(std::move(*w));
 
     result.energy = detail::power_balance(job.scene, mesh, sys, B, result.nodes);
     // The solve's time; measuring it is timed apart (Metrics::seconds).

@@ -477,7 +477,7 @@ std::string residual_bias_warning(const ResidualEstimate& r) {
     char buf[640];
     std::snprintf(
         buf, sizeof buf,
-        "/method: the EQ 4 residual's mean over %d points is %+.3g %% (standard "
+        "the EQ 4 residual's mean over %d points is %+.3g %% (standard "
         "error %.2g %%) of the reflected radiosity: the reflected light is "
         "biased %s by about that much or more (typically: %s; Galerkin at precision 2 or "
         "more, a higher degree or a finer mesh reduce it; "

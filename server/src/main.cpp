@@ -335,9 +335,8 @@ int cmd_solve(int argc, char** argv) {
         argc, argv, 3,
         {"-o", "--render", "--png", "--floor", "--exposure", "--reference-cache"},
         {"--no-mesh"});
-    std::vector<std::string> warnings;
-    const femrad::JobSpec job =
-        femrad::io::job_from_json(read_json_file(job_path), &warnings);
+    // The scene's warnings come with the result (solve validates the scene).
+    const femrad::JobSpec job = femrad::io::job_from_json(read_json_file(job_path));
     TerminalProgress progress;
     femrad::CancelToken cancel;
     // References come from the cache when one is given, else they are computed.
@@ -347,10 +346,8 @@ int cmd_solve(int argc, char** argv) {
     else
         references = std::make_unique<femrad::ComputeReferences>();
     femrad::Result result = femrad::solve(job, progress, cancel, *references);
-    for (auto& w : warnings)
-        result.warnings.insert(result.warnings.begin(), w);
-    for (const auto& w : result.warnings)
-        std::fprintf(stderr, "warning: %s\n", w.c_str());
+    for (const femrad::Warning& w : result.warnings)
+        std::fprintf(stderr, "warning: %s\n", femrad::io::warning_text(w).c_str());
 
     const std::string text =
         femrad::io::result_to_json(result, !args.has("--no-mesh")).dump();

@@ -188,17 +188,18 @@ TEST(Bias, ResidualMeanMeasuresTheBiasAndWarns) {
             << "standard error " << e.mean_rel_stderr;
         EXPECT_LT(e.mean_rel_stderr, 0.25 * std::abs(bias));
         int warned = 0;
-        for (const std::string& w : r.warnings)
-            warned += w.rfind("/method: the EQ 4 residual's mean", 0) == 0 &&
-                      w.find("biased low") != std::string::npos;
+        for (const Warning& w : r.warnings)
+            warned += w.field == JobField::kMethod &&
+                      w.message.rfind("the EQ 4 residual's mean", 0) == 0 &&
+                      w.message.find("biased low") != std::string::npos;
         EXPECT_EQ(warned, 1);
     }
     {
         const auto [r, power] = measured(Method::kGalerkin);
         const ResidualEstimate& e = *r.metrics->residual;
         EXPECT_LT(std::abs(e.mean_rel_luminance), 0.01);
-        for (const std::string& w : r.warnings)
-            EXPECT_EQ(w.find("residual's mean"), std::string::npos) << w;
+        for (const Warning& w : r.warnings)
+            EXPECT_EQ(w.message.find("residual's mean"), std::string::npos) << w.message;
     }
 }
 

@@ -135,18 +135,19 @@ TEST(Robustness, NegativeRadiosityIsWarnedAbout) {
             for (const NodeResult& n : r.nodes)
                 lowest = std::min(lowest, n.radiosity[0]);
             std::string warning;
-            for (const std::string& w : r.warnings)
-                if (w.find("negative radiosity") != std::string::npos)
-                    warning = w;
+            std::optional<JobField> about;
+            for (const Warning& w : r.warnings)
+                if (w.message.find("negative radiosity") != std::string::npos) {
+                    warning = w.message;
+                    about = w.field;
+                }
             const std::string what =
                 std::string(method == Method::kGalerkin ? "galerkin" : "collocation") +
                 " p=" + std::to_string(p);
             if (lowest < 0.0) {
                 EXPECT_NE(warning.find("/surfaces/0"), std::string::npos) << what;
-                EXPECT_EQ(
-                    warning.rfind(
-                        method == Method::kGalerkin ? "/method" : "/basis/degree", 0),
-                    0u)
+                EXPECT_EQ(about, method == Method::kGalerkin ? JobField::kMethod
+                                                             : JobField::kDegree)
                     << what << ": " << warning;
             } else {
                 EXPECT_TRUE(warning.empty()) << what << ": " << warning;
@@ -277,12 +278,12 @@ TEST(Robustness, ScaleChangesNothing) {
                 << k;
             EXPECT_NEAR(r.energy.imbalance[c], base.energy.imbalance[c], 1e-9) << k;
         }
-        std::vector<std::string> expected = base.warnings;
+        std::vector<Warning> expected = base.warnings;
         if (!representable)
-            expected.push_back(r.warnings.empty() ? "<none>" : r.warnings.back());
-        EXPECT_EQ(r.warnings, expected) << "scaled by " << k;
+            expected.push_back(r.warnings.empty() ? Warning{} : r.warnings.back());
+        EXPECT_TRUE(r.warnings == expected) << "scaled by " << k;
         if (!representable) {
-            EXPECT_NE(r.warnings.back().find("/energy"), std::string::npos) << k;
+            EXPECT_EQ(r.warnings.back().result_member, "energy") << k;
         }
         ASSERT_TRUE(r.metrics && r.metrics->error) << k;
         EXPECT_NEAR(r.metrics->error->rms_rel_luminance,
@@ -514,8 +515,9 @@ TEST(Robustness, SurfacesTooCloseToSolveAreWarnedAbout) {
     job.form_factors.resolution = 16;
     const Result r = run(job);
     EXPECT_EQ(std::count_if(r.warnings.begin(), r.warnings.end(),
-                            [](const std::string& w) {
-                                return w.rfind("/surfaces/7: overlaps", 0) == 0;
+                            [](const Warning& w) {
+                                return w.scene_pointer == "/surfaces/7" &&
+                                       w.message.rfind("overlaps", 0) == 0;
                             }),
               1);
 }

@@ -69,7 +69,7 @@ TEST(Solve, GalerkinBelowTheDegreeIsWarnedAbout) {
     const Result r = run(job);
     bool warned = false;
     for (const auto& w : r.warnings)
-        warned = warned || w.rfind("/precision", 0) == 0;
+        warned = warned || w.field == JobField::kPrecision;
     EXPECT_TRUE(warned);
     // The constant is no longer reproduced; by how much is printed for the record.
     const double err = max_relative_error(r, 2.0);

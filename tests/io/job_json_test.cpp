@@ -804,7 +804,9 @@ Result sample_result(int degree) {
     r.solver.residual = 1e-8;
     r.solver.channels = {c, c, c};
     r.energy = {{1, 2, 3}, {0.5, 1, 1.5}, {0.5, 1, 1.5}, {1e-12, 0, 2e-12}};
-    r.warnings = {"a warning"};
+    r.warnings = {Warning::about(JobField::kPrecision, "a field"),
+                  Warning::about_scene("/surfaces/2", "a scene value"),
+                  Warning::about_result("energy", "a part of the result")};
     return r;
 }
 
@@ -872,7 +874,10 @@ TEST(JobJson, ResultHasEveryKey) {
                                      {"absorbed", {0.5, 1.0, 1.5}},
                                      {"escaped", {0.5, 1.0, 1.5}},
                                      {"imbalance", {1e-12, 0.0, 2e-12}}}));
-        EXPECT_EQ(j["warnings"], json({"a warning"}));
+        // Each placed in the job document, or in the result's own.
+        EXPECT_EQ(j["warnings"],
+                  json({"/precision: a field", "/scene/surfaces/2: a scene value",
+                        "/energy: a part of the result"}));
 
         MiniValidator v("result.schema.json");
         EXPECT_TRUE(v.errors(j).empty()) << joined(v.errors(j));

@@ -216,6 +216,28 @@ struct Metrics {
     double seconds = 0.0;  // measuring, without the reference
 };
 
+// A warning about a job's solution: what it concerns and why. Most concern a job field
+// (`field`); a warning about a value of the scene carries its pointer into the scene
+// (`scene_pointer`, as SceneWarning's), and one about a part of the result names the
+// Result member (`result_member`, "energy"). A reader places each in its document.
+struct Warning {
+    std::optional<JobField> field;
+    std::string scene_pointer;
+    std::string result_member;
+    std::string message;
+
+    static Warning about(JobField f, std::string message) {
+        return {f, "", "", std::move(message)};
+    }
+    static Warning about_scene(std::string pointer, std::string message) {
+        return {std::nullopt, std::move(pointer), "", std::move(message)};
+    }
+    static Warning about_result(std::string member, std::string message) {
+        return {std::nullopt, "", std::move(member), std::move(message)};
+    }
+    bool operator==(const Warning&) const = default;
+};
+
 struct Result {
     std::string scene_name;
     Method method = Method::kCollocation;
@@ -227,7 +249,7 @@ struct Result {
     Timings timings;
     SolverResult solver;
     Energy energy;
-    std::vector<std::string> warnings;
+    std::vector<Warning> warnings;
     std::optional<Metrics> metrics;  // when job.error asks for any
 };
 

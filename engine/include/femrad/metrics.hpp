@@ -172,7 +172,7 @@ struct ResidualEstimate {
 };
 
 // A warning when the residual's mean says the solution is biased: |mean_rel| above 1 %
-// and above 4 standard errors (pointer /method); "" otherwise.
+// and above 4 standard errors (about JobField::kMethod); "" otherwise.
 std::string residual_bias_warning(const ResidualEstimate& r);
 ResidualEstimate residual_estimate(const Scene& scene, const Mesh& mesh,
                                    const std::vector<NodeResult>& nodes, int points,

@@ -454,6 +454,17 @@ std::string describe(const InputError& e) {
     return "job: " + (pointer.empty() ? std::string("/") : pointer) + ": " + e.reason();
 }
 
+std::string warning_text(const Warning& w) {
+    std::string pointer;
+    if (w.field)
+        pointer = job_pointer(*w.field);
+    else if (!w.scene_pointer.empty())
+        pointer = scene_pointer(w.scene_pointer);
+    else
+        pointer = "/" + w.result_member;  // the result document's member of that name
+    return (pointer.empty() ? std::string("/") : pointer) + ": " + w.message;
+}
+
 std::vector<std::string> job_document_pointers() {
     std::vector<std::string> out;
     for (const FieldRow& row : kFields)
@@ -621,6 +632,10 @@ json result_to_json(const Result& r, bool include_mesh) {
         nodes["radiosity"] = std::move(radiosity);
     }
 
+    json warnings = json::array();
+    for (const Warning& w : r.warnings)
+        warnings.push_back(warning_text(w));
+
     json channels = json::array();
     for (const ChannelReport& c : r.solver.channels)
         channels.push_back(channel_to_json(c));
@@ -657,7 +672,7 @@ json result_to_json(const Result& r, bool include_mesh) {
           {"absorbed", rgb(e.absorbed)},
           {"escaped", rgb(e.escaped)},
           {"imbalance", rgb(e.imbalance)}}},
-        {"warnings", r.warnings},
+        {"warnings", warnings},
     };
     if (r.metrics)
         j["metrics"] = metrics_to_json(*r.metrics);

@@ -45,6 +45,9 @@ std::string job_pointer(JobField field);
 std::string job_pointer(const InputError& e);
 // The error as "job: <pointer>: <reason>" for a field's error, else e.what().
 std::string describe(const InputError& e);
+// A warning as "<pointer>: <message>": a field's pointer in the job document, a scene
+// value's under "/scene", or the result document's member ("/energy").
+std::string warning_text(const Warning& w);
 // Every pointer of the table, objects included, in the table's order ("" first).
 std::vector<std::string> job_document_pointers();
 
