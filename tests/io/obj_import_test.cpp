@@ -1,13 +1,22 @@
-// Wavefront OBJ + MTL import: faces stay whole polygons, Kd → reflectance, Ke → emission.
+// Wavefront OBJ + MTL import: faces stay whole polygons (split only when they are not
+// planar), Kd → reflectance, Ke → emission (as radiance), from files and from texts.
 #include "femrad/io/obj_import.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <map>
+#include <random>
+#include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <glm/geometric.hpp>
 
 #include "femrad/error.hpp"
 
@@ -17,6 +26,7 @@ namespace {
 namespace fs = std::filesystem;
 
 const std::string kData = FEMRAD_TEST_DATA_DIR;
+constexpr double kPi = 3.14159265358979323846;
 
 // tinyobjloader parses numbers itself: a float build (real_t = float) rounds to 24 bits,
 // a double build may be an ulp off.
@@ -54,7 +64,7 @@ void expect_rejected(const std::string& path, const std::string& pointer,
 
 TEST(ObjImport, QuadAndTriangleWithMaterials) {
     std::vector<SceneWarning> warnings;
-    const Scene s = import_obj(kData + "/quad_tri.obj", &warnings);
+    const Scene s = import_obj(kData + "/quad_tri.obj", {}, &warnings);
     EXPECT_EQ(s.name, "quad_tri");
     EXPECT_FALSE(s.camera.has_value());
     ASSERT_EQ(s.surfaces.size(), 2u);
@@ -67,7 +77,8 @@ TEST(ObjImport, QuadAndTriangleWithMaterials) {
     EXPECT_EQ(quad.vertices[2], Vec3(1, 1, 0));
     EXPECT_EQ(quad.vertices[3], Vec3(0, 1, 0));
     expect_rgb(quad.reflectance, {0.2, 0.3, 0.4}, "reflectance from Kd");
-    expect_rgb(quad.emission, {5, 6, 7}, "emission from Ke");
+    // Ke is radiance: E = π L (ObjImportOptions::Emission::kRadiance).
+    expect_rgb(quad.emission, {5 * kPi, 6 * kPi, 7 * kPi}, "emission from Ke");
 
     const Surface& tri = s.surfaces[1];
     EXPECT_EQ(tri.name, "wall/wall/0");
@@ -88,7 +99,7 @@ TEST(ObjImport, FacesWithoutMaterialAreGrey) {
                                         "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n"
                                         "f 1 2 3 4\n");
     std::vector<SceneWarning> warnings;
-    const Scene s = import_obj(path, &warnings);
+    const Scene s = import_obj(path, {}, &warnings);
     ASSERT_EQ(s.surfaces.size(), 1u);
     EXPECT_EQ(s.surfaces[0].name, "default/default/0");
     EXPECT_EQ(s.surfaces[0].reflectance, (Rgb{0.5, 0.5, 0.5}));
@@ -104,7 +115,7 @@ TEST(ObjImport, MissingMtlFileIsAWarning) {
                                         "v 0 0 0\nv 1 0 0\nv 0 1 0\n"
                                         "usemtl white\nf 1 2 3\n");
     std::vector<SceneWarning> warnings;
-    const Scene s = import_obj(path, &warnings);
+    const Scene s = import_obj(path, {}, &warnings);
     ASSERT_EQ(s.surfaces.size(), 1u);
     EXPECT_EQ(s.surfaces[0].reflectance, (Rgb{0.5, 0.5, 0.5}));
     bool mentions_mtl = false;
@@ -384,32 +395,116 @@ TEST(ObjImport, AcceptsTheNumberAndIndexFormsOfRealFiles) {
     EXPECT_EQ(c[2], Vec3(1, -1, 0)) << "vertex 6 is defined below the face";
 }
 
-// The models in FEMRAD_OBJ_MODELS (default: the shared data folder beside the checkout,
-// FEMRAD_OBJ_MODELS_DIR): real exports, read as
-// they are. Two of them are refused, as before, by scene validation, not by the reader.
-TEST(ObjImport, RealModelsReadAsBefore) {
+fs::path models_dir() {
     const char* env = std::getenv("FEMRAD_OBJ_MODELS");
-    const fs::path dir = env && *env ? fs::path(env) : fs::path(FEMRAD_OBJ_MODELS_DIR);
+    return env && *env ? fs::path(env) : fs::path(FEMRAD_OBJ_MODELS_DIR);
+}
+
+std::string text_of(const fs::path& path) {
+    std::ifstream in(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+bool any_warning(const std::vector<SceneWarning>& w, const std::string& pointer,
+                 const std::string& part) {
+    return std::any_of(w.begin(), w.end(), [&](const SceneWarning& x) {
+        return (pointer == "*" || x.pointer == pointer) &&
+               x.message.find(part) != std::string::npos;
+    });
+}
+
+// The models in FEMRAD_OBJ_MODELS (default: the shared data folder beside the checkout,
+// FEMRAD_OBJ_MODELS_DIR): real exports, read as they are, with their quirks (the
+// folder's README) turned into warnings rather than refusals.
+TEST(ObjImport, RealModelsAreReadWithTheirQuirksAsWarnings) {
+    const fs::path dir = models_dir();
     if (!fs::exists(dir / "CornellBox-Sphere.obj"))
         GTEST_SKIP() << "no OBJ models in " << dir;
 
-    const Scene sphere = import_obj((dir / "CornellBox-Sphere.obj").string());
+    std::vector<SceneWarning> w;
+    const Scene sphere = import_obj((dir / "CornellBox-Sphere.obj").string(), {}, &w);
     EXPECT_EQ(sphere.surfaces.size(), 1284u) << "1,280 triangles and 4 quads";
+    EXPECT_TRUE(any_warning(w, "/surfaces", "no surface emits light"));
 
+    // McGuire's box: the mtllib path does not exist, the MTL beside the OBJ is read; the
+    // left wall, 0.0067 off its plane, is split in two; Ke 17 12 4 is radiance, so the
+    // light emits π × (17, 12, 4), as the built-in Cornell box's does.
     const std::string original = (dir / "CornellBox-Original.obj").string();
-    expect_rejected(original, "/surfaces/4/vertices/1",
-                    original + ":62: face 0 of object \"leftWall\": vertex 1 lies ");
-    expect_rejected(original, "/surfaces/4/vertices/1", "off the polygon's plane");
+    w.clear();
+    const Scene box = import_obj(original, {}, &w);
+    EXPECT_TRUE(
+        any_warning(w, "", "mtllib \"obj/CornellBox-Original.mtl\" does not exist"));
+    EXPECT_TRUE(any_warning(
+        w, "/surfaces/4",
+        original +
+            ":62: face 0 of object \"leftWall\" with material \"leftWall\": a vertex "
+            "lies 0.00666"));
+    EXPECT_TRUE(any_warning(w, "/surfaces/4", "split into 2 triangles"));
+    EXPECT_EQ(box.surfaces.size(), 19u) << "18 faces, one split in two";
+    EXPECT_EQ(box.surfaces[4].name, "leftWall/leftWall/0.0");
+    EXPECT_EQ(box.surfaces[5].name, "leftWall/leftWall/0.1");
+    int lights = 0;
+    for (const Surface& s : box.surfaces)
+        if (s.emission[0] > 0.0) {
+            ++lights;
+            expect_rgb(s.emission, {17 * kPi, 12 * kPi, 4 * kPi}, "Ke as radiance");
+        }
+    EXPECT_EQ(lights, 1);
 
-    const std::string box = (dir / "cornell_box.obj").string();
-    expect_rejected(box, "/surfaces/0/reflectance/0",
-                    box +
-                        ":27: face 0 of object \"floor\" with material \"white\" "
-                        "(MTL Kd): 1 is not in [0, 1)");
+    // Embree's box: Kd 1 1 1 is clamped with a warning at the first surface of the
+    // material; its light is Ka 20 20 20 without Ke: a warning, and with
+    // ambient_as_emission the light.
+    const std::string embree = (dir / "cornell_box.obj").string();
+    w.clear();
+    const Scene dark = import_obj(embree, {}, &w);
+    EXPECT_TRUE(any_warning(w, "/surfaces/0", "material \"white\": Kd 1 1 1"));
+    EXPECT_TRUE(any_warning(w, "*", "material \"light\": Ka 20 20 20 and no Ke"));
+    EXPECT_TRUE(any_warning(w, "/surfaces", "no surface emits light"));
+    EXPECT_EQ(dark.surfaces[0].reflectance[0], kMaxImportedReflectance);
+    ObjImportOptions ambient;
+    ambient.ambient_as_emission = true;
+    w.clear();
+    const Scene lit = import_obj(embree, ambient, &w);
+    EXPECT_TRUE(any_warning(w, "*", "Ka is taken as its emission"));
+    EXPECT_FALSE(any_warning(w, "/surfaces", "no surface emits light"));
+    double emitted = 0.0;
+    for (const Surface& s : lit.surfaces)
+        emitted = std::max(emitted, s.emission[0]);
+    EXPECT_NEAR(emitted, 20 * kPi, 1e-9);
+    ambient.emission = ObjImportOptions::Emission::kRadiosity;
+    emitted = 0.0;
+    for (const Surface& s : import_obj(embree, ambient).surfaces)
+        emitted = std::max(emitted, s.emission[0]);
+    EXPECT_NEAR(emitted, 20.0, 1e-12);
+}
+
+// An upload (the texts, no files) gives the scene a file on disk gives, for every model.
+TEST(ObjImport, TextsGiveTheSameSceneAsFiles) {
+    const fs::path dir = models_dir();
+    if (!fs::exists(dir / "CornellBox-Sphere.obj"))
+        GTEST_SKIP() << "no OBJ models in " << dir;
+    for (const auto& [obj, mtl] :
+         {std::pair<std::string, std::string>{"CornellBox-Original.obj",
+                                              "CornellBox-Original.mtl"},
+          {"cornell_box.obj", "cornell_box.mtl"},
+          {"CornellBox-Sphere.obj", "CornellBox-Sphere.mtl"}}) {
+        const std::string path = (dir / obj).string();
+        const std::map<std::string, std::string> mtls = {{mtl, text_of(dir / mtl)}};
+        std::vector<SceneWarning> from_file, from_text;
+        const Scene a = import_obj(path, {}, &from_file);
+        const Scene b = import_obj_text(path, text_of(path), mtls, {}, &from_text);
+        EXPECT_TRUE(a == b) << obj;
+        EXPECT_EQ(from_file.size(), from_text.size()) << obj;
+        std::vector<SceneWarning> none;
+        const Scene grey = import_obj_text(path, text_of(path), {}, {}, &none);
+        EXPECT_TRUE(any_warning(none, "", "was not found among the uploaded MTL files"))
+            << obj;
+        EXPECT_EQ(grey.surfaces[0].reflectance[0], 0.5) << obj;
+    }
 }
 
 TEST(ObjImport, MaterialOutOfRangeNamesFaceAndMaterial) {
-    write_temp("bright.mtl", "newmtl white\nKd 1 1 1\n");
+    write_temp("bright.mtl", "newmtl white\nKd -0.25 1 1\n");
     const std::string path = write_temp("bright.obj",
                                         "mtllib bright.mtl\n"
                                         "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n"
@@ -417,15 +512,34 @@ TEST(ObjImport, MaterialOutOfRangeNamesFaceAndMaterial) {
     expect_rejected(path, "/surfaces/1/reflectance/0",
                     path +
                         ":9: face 1 of object \"wall\" with material \"white\" (MTL Kd): "
-                        "1 is not in [0, 1)");
+                        "-0.25 is not in [0, 1)");
 }
 
-TEST(ObjImport, NonPlanarFaceNamesLine) {
+// A face off its plane is split into triangles with a warning by default, flattened
+// within import.planarity, and refused (as validation refuses it) when asked.
+TEST(ObjImport, NonPlanarFacesAreSplitFlattenedOrRefused) {
     const std::string path = write_temp("bent.obj",
                                         "v 0 0 0\nv 1 0 0\nv 1 1 0.2\nv 0 1 0\n"
                                         "g bent\nf 1 2 3 4\n");
+    std::vector<SceneWarning> w;
+    const Scene split = import_obj(path, {}, &w);
+    ASSERT_EQ(split.surfaces.size(), 2u);
+    EXPECT_TRUE(any_warning(w, "/surfaces/0",
+                            path + ":6: face 0 of object \"bent\": a vertex lies "));
+    for (const Surface& s : split.surfaces)
+        EXPECT_EQ(s.vertices.size(), 3u);
+
+    ObjImportOptions loose;
+    loose.planarity = 0.1;  // 0.05 off, diameter √2 + …: within
+    const Scene flat = import_obj(path, loose);
+    ASSERT_EQ(flat.surfaces.size(), 1u);
+    const PolygonFrame f = polygon_frame(flat.surfaces[0].vertices);
+    EXPECT_LT(f.max_plane_distance, 1e-12 * f.diameter);
+
+    ObjImportOptions refuse;
+    refuse.refuse_non_planar = true;
     try {
-        import_obj(path);
+        import_obj(path, refuse);
         ADD_FAILURE() << "accepted a non-planar quad";
     } catch (const InputError& e) {
         EXPECT_EQ(e.pointer().rfind("/surfaces/0/vertices/", 0), 0u) << e.pointer();
@@ -434,6 +548,61 @@ TEST(ObjImport, NonPlanarFaceNamesLine) {
             << e.reason();
         EXPECT_NE(e.reason().find("off the polygon's plane"), std::string::npos)
             << e.reason();
+    }
+}
+
+// Seeded random members of the class: a convex n-gon (n = 4..40) in a random plane with
+// its vertices moved off the plane by up to 5 % of its size. Each is split into n − 2
+// triangles that validate, use only the face's own vertices, and cover the polygon:
+// their areas projected on its fitted plane sum to the polygon's projected area.
+TEST(ObjImport, SplitNonPlanarPolygonsCoverThePolygon) {
+    std::mt19937_64 rng(1512);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    for (int trial = 0; trial < 60; ++trial) {
+        const int n = 4 + trial % 37;
+        Vec3 normal = glm::normalize(Vec3(u(rng), u(rng), u(rng)) + Vec3(0, 0, 1e-3));
+        const Vec3 a = glm::normalize(
+            glm::cross(normal, std::abs(normal.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0)));
+        const Vec3 b = glm::cross(normal, a);
+        const Vec3 centre(u(rng) * 10, u(rng) * 10, u(rng) * 10);
+        std::ostringstream obj;
+        std::vector<Vec3> vertices;
+        for (int k = 0; k < n; ++k) {
+            const double t = 2 * kPi * (k + 0.3 * (u(rng) + 1) / 2) / n;
+            const Vec3 x =
+                centre + std::cos(t) * a + std::sin(t) * b + 0.05 * u(rng) * normal;
+            vertices.push_back(x);
+            obj.precision(17);
+            obj << "v " << x.x << " " << x.y << " " << x.z << "\n";
+        }
+        obj << "o piece\nf";
+        for (int k = 1; k <= n; ++k)
+            obj << " " << k;
+        obj << "\n";
+        std::vector<SceneWarning> w;
+        const Scene s = import_obj_text("random.obj", obj.str(), {}, {}, &w);
+        const PolygonFrame whole = polygon_frame(vertices);
+        if (whole.max_plane_distance <= 1e-5 * whole.diameter) {
+            EXPECT_EQ(s.surfaces.size(), 1u);
+            continue;
+        }
+        ASSERT_EQ(s.surfaces.size(), static_cast<std::size_t>(n - 2)) << "n=" << n;
+        EXPECT_NO_THROW(validate(s));
+        double covered = 0.0;
+        for (const Surface& t : s.surfaces) {
+            ASSERT_EQ(t.vertices.size(), 3u);
+            // The face's own vertices, as the reader reads them (an ulp or so off).
+            for (const Vec3& x : t.vertices) {
+                double nearest = 1e300;
+                for (const Vec3& v : vertices)
+                    nearest = std::min(nearest, glm::length(x - v));
+                EXPECT_LT(nearest, 1e-12 * (glm::length(centre) + 1.0));
+            }
+            covered += 0.5 * glm::dot(glm::cross(t.vertices[1] - t.vertices[0],
+                                                 t.vertices[2] - t.vertices[0]),
+                                      whole.normal);
+        }
+        EXPECT_NEAR(covered, whole.area, 1e-9 * whole.area) << "n=" << n;
     }
 }
 

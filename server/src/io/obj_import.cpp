@@ -2,13 +2,16 @@
 // polygons (no triangulation on load): the mesher meshes each surface itself.
 #include "femrad/io/obj_import.hpp"
 
+#include <algorithm>
 #include <cctype>
 #include <cerrno>
 #include <charconv>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <sstream>
 #include <string_view>
@@ -16,8 +19,10 @@
 #include <utility>
 
 #include <tiny_obj_loader.h>
+#include <glm/geometric.hpp>
 
 #include "femrad/error.hpp"
+#include "femrad/mesher.hpp"
 
 #include "json_util.hpp"
 
@@ -27,6 +32,7 @@ namespace {
 // Reflectance of a face without a material (no usemtl, or its MTL is missing): a
 // mid grey, so an untextured model still shows interreflection.
 constexpr double kDefaultReflectance = 0.5;
+constexpr double kPi = 3.14159265358979323846;
 
 // ---- The pre-pass -------------------------------------------------------------------
 // tinyobjloader reads numbers leniently: a coordinate it cannot parse ("nan", "inf",
@@ -404,14 +410,124 @@ void add_warnings(const std::string& path, const std::string& text,
             warnings->push_back({"", path + ": " + line});
 }
 
-}  // namespace
+// The MTL files of a model: on disk relative to the OBJ's folder, or given as texts (an
+// upload). A `mtllib` path that does not exist is also looked for by its file name
+// beside the OBJ (or among the texts), as other importers do, with a warning.
+class MaterialLibrary : public tinyobj::MaterialReader {
+  public:
+    MaterialLibrary(std::string obj_name, std::string dir,
+                    const std::map<std::string, std::string>* texts,
+                    std::vector<SceneWarning>* warnings)
+        : m_obj(std::move(obj_name)),
+          m_dir(std::move(dir)),
+          m_texts(texts),
+          m_warnings(warnings) {}
 
-Scene import_obj(const std::string& path, std::vector<SceneWarning>* warnings) {
-    const std::string text = detail::read_text_file(path, "scene");
-    std::string mtl_dir = std::filesystem::path(path).parent_path().string();
-    if (mtl_dir.empty())
-        mtl_dir = ".";
+    bool operator()(const std::string& id, std::vector<tinyobj::material_t>* materials,
+                    std::map<std::string, int>* names, std::string* warn,
+                    std::string* err) override {
+        const std::string base = std::filesystem::path(id).filename().string();
+        for (const std::string& candidate : {id, base}) {
+            std::string text;
+            if (!find(candidate, &text))
+                continue;
+            if (candidate != id)
+                note(m_obj + ": mtllib \"" + id + "\" does not exist; read \"" +
+                     candidate + "\" beside the OBJ instead");
+            std::istringstream in(text);
+            tinyobj::LoadMtl(names, materials, &in, warn, err);
+            return true;
+        }
+        note(m_obj + ": mtllib \"" + id + "\" was not found" +
+             (m_texts ? " among the uploaded MTL files" : " beside the OBJ") +
+             "; its faces get the default material");
+        return false;
+    }
 
+  private:
+    bool find(const std::string& name, std::string* text) const {
+        if (m_texts) {
+            const auto it = m_texts->find(name);
+            if (it == m_texts->end())
+                return false;
+            *text = it->second;
+            return true;
+        }
+        const std::filesystem::path path = std::filesystem::path(m_dir) / name;
+        std::error_code ec;
+        if (!std::filesystem::is_regular_file(path, ec))
+            return false;
+        *text = detail::read_text_file(path.string(), "scene");
+        return true;
+    }
+    void note(std::string message) const {
+        if (m_warnings)
+            m_warnings->push_back({"", std::move(message)});
+    }
+
+    std::string m_obj, m_dir;
+    const std::map<std::string, std::string>* m_texts;
+    std::vector<SceneWarning>* m_warnings;
+};
+
+// What a material gives a surface under the options, and the warnings it is worth (once
+// per material, at its first surface).
+struct MaterialUse {
+    Rgb reflectance{}, emission{};
+    std::vector<std::string> notes;
+};
+
+MaterialUse use_material(const tinyobj::material_t& m, const ObjImportOptions& options) {
+    MaterialUse u;
+    // E = π L for a Lambertian emitter of radiance L [TM93, EQ 2 with B = πL].
+    const double emission_scale =
+        options.emission == ObjImportOptions::Emission::kRadiance ? kPi : 1.0;
+    bool clamped = false;
+    double ambient_max = 0.0, emission_max = 0.0;
+    for (int c = 0; c < 3; ++c) {
+        double rho = static_cast<double>(m.diffuse[c]);
+        if (rho > kMaxImportedReflectance) {
+            rho = kMaxImportedReflectance;
+            clamped = true;
+        }
+        u.reflectance[c] = rho;
+        u.emission[c] = emission_scale * static_cast<double>(m.emission[c]);
+        ambient_max = std::max(ambient_max, static_cast<double>(m.ambient[c]));
+        emission_max = std::max(emission_max, static_cast<double>(m.emission[c]));
+    }
+    if (clamped) {
+        std::ostringstream os;
+        os << "material \"" << m.name << "\": Kd " << m.diffuse[0] << " " << m.diffuse[1]
+           << " " << m.diffuse[2]
+           << " reflects all the light it receives, which no surface does (and a closed "
+              "scene's system would have no solution); clamped to "
+           << kMaxImportedReflectance;
+        u.notes.push_back(os.str());
+    }
+    // Ka is ambient reflectance in MTL, not emission; above 1 it cannot be a reflectance,
+    // so it was meant as a light.
+    if (emission_max == 0.0 && ambient_max > 1.0) {
+        std::ostringstream os;
+        os << "material \"" << m.name << "\": Ka " << m.ambient[0] << " " << m.ambient[1]
+           << " " << m.ambient[2] << " and no Ke: ";
+        if (options.ambient_as_emission) {
+            for (int c = 0; c < 3; ++c)
+                u.emission[c] = emission_scale * static_cast<double>(m.ambient[c]);
+            os << "Ka is taken as its emission (import.ambient_as_emission)";
+        } else {
+            os << "MTL's Ka is ambient reflectance, so the surface does not emit; set "
+                  "import.ambient_as_emission to take Ka as its emission";
+        }
+        u.notes.push_back(os.str());
+    }
+    return u;
+}
+
+Scene import(const std::string& path, const std::string& text, const std::string& mtl_dir,
+             const std::map<std::string, std::string>* mtl_texts,
+             const ObjImportOptions& options, std::vector<SceneWarning>* warnings) {
+    if (!(options.planarity >= 0.0 && std::isfinite(options.planarity)))
+        throw InputError("scene", "", "import.planarity must be a finite number ≥ 0");
     PrePass checked = check_statements(path, text);
 
     tinyobj::attrib_t attrib;
@@ -419,7 +535,7 @@ Scene import_obj(const std::string& path, std::vector<SceneWarning>* warnings) {
     std::vector<tinyobj::material_t> materials;
     std::string warn, err;
     std::istringstream in(text);
-    tinyobj::MaterialFileReader mtl_reader(mtl_dir);
+    MaterialLibrary mtl_reader(path, mtl_dir, mtl_texts, warnings);
     const bool ok = tinyobj::LoadObj(&attrib, &shapes, &materials, &warn, &err, &in,
                                      &mtl_reader, /*triangulate=*/false,
                                      /*default_vcols_fallback=*/false);
@@ -443,6 +559,11 @@ Scene import_obj(const std::string& path, std::vector<SceneWarning>* warnings) {
     Scene scene;
     scene.name = std::filesystem::path(path).stem().string();
     std::vector<FaceOrigin> origins;
+    std::vector<MaterialUse> uses(materials.size());
+    for (std::size_t m = 0; m < materials.size(); ++m)
+        uses[m] = use_material(materials[m], options);
+    std::vector<bool> noted(materials.size(), false);
+    const ValidationTolerances engine_tolerance;
     for (const tinyobj::shape_t& shape : shapes) {
         const tinyobj::mesh_t& mesh = shape.mesh;
         const std::string object = shape.name.empty() ? "default" : shape.name;
@@ -454,16 +575,15 @@ Scene import_obj(const std::string& path, std::vector<SceneWarning>* warnings) {
             origin.object = object;
             origin.face = f;
             const int material_id = mesh.material_ids[f];
-            const tinyobj::material_t* material =
+            const bool has_material =
                 material_id >= 0 &&
-                        static_cast<std::size_t>(material_id) < materials.size()
-                    ? &materials[static_cast<std::size_t>(material_id)]
-                    : nullptr;
-            if (material)
-                origin.material = material->name;
+                static_cast<std::size_t>(material_id) < materials.size();
+            const auto m = static_cast<std::size_t>(std::max(material_id, 0));
+            if (has_material)
+                origin.material = materials[m].name;
 
             Surface s;
-            s.name = object + "/" + (material ? material->name : "default") + "/" +
+            s.name = object + "/" + (has_material ? materials[m].name : "default") + "/" +
                      std::to_string(f);
             const std::size_t n = mesh.num_face_vertices[f];
             for (std::size_t k = first; k < first + n; ++k) {
@@ -479,14 +599,57 @@ Scene import_obj(const std::string& path, std::vector<SceneWarning>* warnings) {
                                       static_cast<double>(attrib.vertices[3 * v + 2])});
             }
             first += n;
-            if (material) {
-                for (int c = 0; c < 3; ++c) {
-                    s.reflectance[c] = static_cast<double>(material->diffuse[c]);
-                    s.emission[c] = static_cast<double>(material->emission[c]);
+            if (has_material) {
+                s.reflectance = uses[m].reflectance;
+                s.emission = uses[m].emission;
+                if (!noted[m] && warnings) {
+                    for (const std::string& note : uses[m].notes)
+                        warnings->push_back(
+                            {"/surfaces/" + std::to_string(scene.surfaces.size()),
+                             path + ": " + note});
                 }
+                noted[m] = true;
             } else {
                 s.reflectance = {kDefaultReflectance, kDefaultReflectance,
                                  kDefaultReflectance};
+            }
+
+            // A face off its plane: flattened within the tolerance, else split into
+            // triangles (each planar), unless the options refuse it (validate then
+            // names the vertex).
+            const PolygonFrame frame = polygon_frame(s.vertices);
+            const double off = frame.max_plane_distance;
+            const bool beyond_engine = off > engine_tolerance.planarity * frame.diameter;
+            if (beyond_engine && !options.refuse_non_planar && frame.area > 0.0) {
+                if (off <= options.planarity * frame.diameter) {
+                    for (Vec3& x : s.vertices)
+                        x -= glm::dot(x - frame.centroid, frame.normal) * frame.normal;
+                } else {
+                    const auto triangles = triangulate_polygon(s.vertices, frame.normal);
+                    if (warnings) {
+                        std::ostringstream os;
+                        os.precision(6);
+                        os << describe(path, origin) << ": a vertex lies " << off
+                           << " off the face's plane, above the tolerance of "
+                           << options.planarity << " x its diameter " << frame.diameter
+                           << " (import.planarity); split into " << triangles.size()
+                           << " triangles";
+                        warnings->push_back(
+                            {"/surfaces/" + std::to_string(scene.surfaces.size()),
+                             os.str()});
+                    }
+                    for (std::size_t t = 0; t < triangles.size(); ++t) {
+                        Surface piece = s;
+                        piece.name = s.name + "." + std::to_string(t);
+                        piece.vertices = {
+                            s.vertices[static_cast<std::size_t>(triangles[t][0])],
+                            s.vertices[static_cast<std::size_t>(triangles[t][1])],
+                            s.vertices[static_cast<std::size_t>(triangles[t][2])]};
+                        scene.surfaces.push_back(std::move(piece));
+                        origins.push_back(origin);
+                    }
+                    continue;
+                }
             }
             scene.surfaces.push_back(std::move(s));
             origins.push_back(std::move(origin));
@@ -519,6 +682,24 @@ Scene import_obj(const std::string& path, std::vector<SceneWarning>* warnings) {
         throw InputError("scene", p, where + ": " + e.reason());
     }
     return scene;
+}
+
+}  // namespace
+
+Scene import_obj(const std::string& path, const ObjImportOptions& options,
+                 std::vector<SceneWarning>* warnings) {
+    const std::string text = detail::read_text_file(path, "scene");
+    std::string dir = std::filesystem::path(path).parent_path().string();
+    if (dir.empty())
+        dir = ".";
+    return import(path, text, dir, nullptr, options, warnings);
+}
+
+Scene import_obj_text(const std::string& name, const std::string& text,
+                      const std::map<std::string, std::string>& mtl,
+                      const ObjImportOptions& options,
+                      std::vector<SceneWarning>* warnings) {
+    return import(name, text, "", &mtl, options, warnings);
 }
 
 }  // namespace femrad::io
