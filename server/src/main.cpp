@@ -28,6 +28,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -58,10 +59,15 @@ const char* kUsage =
     "uniformly\n"
     "      or along its discontinuities, and print its statistics; --out writes the\n"
     "      mesh as JSON, --svg draws one receiver (default \"floor\") with its segments\n"
-    "  solve JOB.json [-o RESULT.json] [--render out.exr] [--png out.png]\n"
-    "       [--floor floor.exr] [--exposure STOPS] [--no-mesh] [--reference-cache DIR]\n"
-    "      run a radiosity job (docs/jobs.md) and write its result as JSON (stdout\n"
-    "      without -o), the camera view as 32-bit float OpenEXR and/or a tone-mapped\n"
+    "  solve [JOB.json] [--scene NAME|FILE] [-o RESULT.json] [--render out.exr]\n"
+    "       [--png out.png] [--floor floor.exr] [--exposure STOPS] [--no-mesh]\n"
+    "       [--reference-cache DIR]\n"
+    "      run a radiosity job (docs/jobs.md; --scene alone: the defaults on that "
+    "scene,\n"
+    "      a built-in name or a .json/.obj file; with a job: in place of its scene; a\n"
+    "      file a job names is relative to the job file) and write its result as JSON\n"
+    "      (stdout without -o), the camera view as 32-bit float OpenEXR and/or a\n"
+    "      tone-mapped\n"
     "      PNG, and the floor's radiosity as an orthographic EXR; a job that measures\n"
     "      its error (\"error\" block) keeps its references in --reference-cache DIR\n"
     "  serve [--host 127.0.0.1] [--port 8080] [--data ./var] [--workers 1]\n"
@@ -328,15 +334,30 @@ nlohmann::json read_json_file(const std::string& path) {
 }
 
 int cmd_solve(int argc, char** argv) {
-    if (argc < 3 || argv[2][0] == '-')
-        throw UsageError("solve: JOB.json is required");
-    const std::string job_path = argv[2];
-    const Args args(
-        argc, argv, 3,
-        {"-o", "--render", "--png", "--floor", "--exposure", "--reference-cache"},
-        {"--no-mesh"});
-    // The scene's warnings come with the result (solve validates the scene).
-    const femrad::JobSpec job = femrad::io::job_from_json(read_json_file(job_path));
+    const bool has_job = argc >= 3 && argv[2][0] != '-';
+    const Args args(argc, argv, has_job ? 3 : 2,
+                    {"-o", "--render", "--png", "--floor", "--exposure",
+                     "--reference-cache", "--scene"},
+                    {"--no-mesh"});
+    const auto scene = args.get("--scene");
+    if (!has_job && !scene)
+        throw UsageError("solve: JOB.json or --scene NAME|FILE is required");
+    // The job's defaults when only a scene is given; a scene given replaces the job's.
+    // A file a job names is relative to the job file; --scene's to the working folder.
+    nlohmann::json document =
+        has_job ? read_json_file(argv[2]) : nlohmann::json::object();
+    femrad::io::JobReadOptions read;
+    read.base_dir = has_job ? std::filesystem::path(argv[2]).parent_path().string() : ".";
+    if (read.base_dir->empty())
+        read.base_dir = ".";
+    if (scene) {
+        document["scene"] = *scene;
+        if (has_job)
+            read.base_dir = ".";  // the flag's path is the caller's, not the job's
+    }
+    // The reader's warnings (a model's import, the scene's validation) and the solve's.
+    std::vector<std::string> read_warnings;
+    const femrad::JobSpec job = femrad::io::job_from_json(document, &read_warnings, read);
     TerminalProgress progress;
     femrad::CancelToken cancel;
     // References come from the cache when one is given, else they are computed.
@@ -346,11 +367,12 @@ int cmd_solve(int argc, char** argv) {
     else
         references = std::make_unique<femrad::ComputeReferences>();
     femrad::Result result = femrad::solve(job, progress, cancel, *references);
-    for (const femrad::Warning& w : result.warnings)
-        std::fprintf(stderr, "warning: %s\n", femrad::io::warning_text(w).c_str());
+    nlohmann::json doc = femrad::io::result_to_json(result, !args.has("--no-mesh"));
+    femrad::io::prepend_warnings(doc, read_warnings);
+    for (const nlohmann::json& w : doc["warnings"])
+        std::fprintf(stderr, "warning: %s\n", w.get<std::string>().c_str());
 
-    const std::string text =
-        femrad::io::result_to_json(result, !args.has("--no-mesh")).dump();
+    const std::string text = doc.dump();
     if (const auto out = args.get("-o")) {
         std::ofstream f(*out);
         f << text << "\n";

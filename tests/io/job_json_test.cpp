@@ -535,10 +535,12 @@ TEST(JobJson, RejectsWrongTypes) {
     expect_rejected(json("cornell"), "", "expected an object, got string");
     expect_rejected(json::object(), "", "missing required field \"scene\"");
     const json base = minimal_job();
-    expect_rejected(with(base, "/scene", 5), "/scene",
-                    "expected a built-in scene name or a scene object, got number");
-    expect_rejected(with(base, "/scene", json::array()), "/scene",
-                    "expected a built-in scene name or a scene object, got array of 0");
+    expect_rejected(
+        with(base, "/scene", 5), "/scene",
+        "expected a built-in scene name, a scene object or a model, got number");
+    expect_rejected(
+        with(base, "/scene", json::array()), "/scene",
+        "expected a built-in scene name, a scene object or a model, got array of 0");
     expect_rejected(with(base, "/mesh", 0.1), "/mesh", "expected an object, got number");
     expect_rejected(with(base, "/mesh/max_edge", "0.1"), "/mesh/max_edge",
                     "expected a number, got string");
@@ -584,7 +586,7 @@ TEST(JobJson, SceneNameMustBeBuiltin) {
     const std::string file = kSchema + "/examples/valid-minimal.json";
     ASSERT_TRUE(fs::exists(file));
     expect_rejected(with(minimal_job(), "/scene", file), "/scene",
-                    "a job cannot name a file: give the scene inline");
+                    "a job sent here cannot name a file: give the scene inline");
     try {
         job_from_json(with(minimal_job(), "/scene", "nope"));
     } catch (const InputError& e) {
@@ -1199,6 +1201,7 @@ TEST(JobJson, SchemaExamples) {
         {"job-invalid-mesh-type.json", "/mesh/type"},
         {"job-invalid-method.json", "/method"},
         {"job-invalid-missing-scene.json", ""},
+        {"job-invalid-model-import.json", "/scene/import/planarity"},
         {"job-invalid-precision-0.json", "/precision"},
         {"job-invalid-precision-21.json", "/precision"},
         {"job-invalid-precision-collocation.json", "/precision"},

@@ -80,6 +80,29 @@ class ClientTest(service.ServiceTest):
         with self.assertRaises(ValueError):
             job("/no/such/scene.json")
 
+    def test_scene_as_obj_model(self):
+        """A real OBJ export (../shared/data/obj, as it is) sent as its texts: solved,
+        with the import's warnings in the result, the power balance within 2 % and no
+        negative radiosity; with the import refusing non-planar faces, a problem at the
+        face."""
+        model = ROOT.parent / "shared" / "data" / "obj" / "CornellBox-Original.obj"
+        if not model.is_file():
+            self.skipTest(f"no OBJ models at {model.parent}")
+        doc = job(model, degree=0, hemicube=100)
+        self.assertEqual(sorted(doc["scene"]["mtl"]), ["obj/CornellBox-Original.mtl"])
+        st = self.client.submit(doc)
+        self.assertEqual(self.client.wait(st["id"], poll=0.05)["status"], "succeeded")
+        r = self.client.result(st["id"])
+        self.assertTrue(any("split into 2 triangles" in w for w in r["warnings"]),
+                        r["warnings"])
+        self.assertTrue(all(x < 0.02 for x in r["energy"]["imbalance"]), r["energy"])
+        self.assertGreaterEqual(min(min(b) for b in r["nodes"]["radiosity"]), 0.0)
+        self.assertGreater(max(max(b) for b in r["nodes"]["radiosity"]), 0.0)
+        with self.assertRaises(ProblemError) as refused:
+            self.client.submit(job(model, import_options={"planarity": "refuse"}))
+        self.assertTrue(refused.exception.problem.get("pointer", "").startswith(
+            "/scene/surfaces/4/vertices/"), refused.exception.problem)
+
     def test_problems_are_exceptions(self):
         with self.assertRaises(ProblemError) as cm:
             self.client.submit(job("cornell", hemicube=3))

@@ -66,11 +66,13 @@ def job(scene: Union[str, os.PathLike, Json], *, degree: Optional[int] = None,
         precision: Optional[int] = None, max_edge: Optional[float] = None,
         target_elements: Optional[int] = None, mesh_type: Optional[str] = None,
         seed: Optional[int] = None, error: Union[None, str, Json] = None,
-        **fields: Any) -> Json:
+        import_options: Optional[Json] = None, **fields: Any) -> Json:
     """A job document (docs/jobs.md). `scene` is a built-in scene's name, the path of
-    a scene JSON file (read and put inline: a job never names a file), or a scene dict.
+    a scene JSON file (read and put inline: a job never names a file), the path of an
+    OBJ model (sent as its text with the MTL files its mtllib lines name, docs/jobs.md
+    "Models"; `import_options` is its "import" block), or a scene dict.
     `error` is "auto", "none" or an "error" block. Other job fields pass through."""
-    doc: Json = {"scene": _scene(scene)}
+    doc: Json = {"scene": _scene(scene, import_options)}
     mesh: Json = {}
     if mesh_type is not None:
         mesh["type"] = mesh_type
@@ -96,11 +98,43 @@ def job(scene: Union[str, os.PathLike, Json], *, degree: Optional[int] = None,
     return doc
 
 
-def _scene(scene: Union[str, os.PathLike, Json]) -> Union[str, Json]:
+def _read_text(path: pathlib.Path, what: str) -> str:
+    try:
+        return path.read_text(encoding="utf-8", errors="replace")
+    except OSError as e:
+        raise ValueError(f"cannot read {what} {path}: {e.strerror}") from None
+
+
+def _model(path: pathlib.Path, import_options: Optional[Json]) -> Json:
+    """An OBJ model as a job carries it: its text and its MTL files' texts, each
+    looked for at the mtllib path relative to the OBJ and then by its file name beside
+    it (as the server's importer does); one that is not there is left out, and the
+    server warns."""
+    obj = _read_text(path, "model file")
+    mtl: Json = {}
+    for line in obj.splitlines():
+        words = line.split()
+        if len(words) < 2 or words[0] != "mtllib":
+            continue
+        for name in words[1:]:
+            for candidate in (path.parent / name, path.parent / pathlib.Path(name).name):
+                if candidate.is_file():
+                    mtl[name] = _read_text(candidate, "MTL file")
+                    break
+    model: Json = {"obj": obj, "name": path.name, "mtl": mtl}
+    if import_options is not None:
+        model["import"] = import_options
+    return model
+
+
+def _scene(scene: Union[str, os.PathLike, Json],
+           import_options: Optional[Json] = None) -> Union[str, Json]:
     if isinstance(scene, dict):
         return scene
     text = os.fspath(scene)
     path = pathlib.Path(text)
+    if path.suffix.lower() == ".obj":
+        return _model(path, import_options)
     if path.suffix.lower() == ".json" or path.is_file():
         try:
             return json.loads(path.read_text(encoding="utf-8"))

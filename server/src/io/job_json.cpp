@@ -6,8 +6,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <filesystem>
 #include <initializer_list>
 #include <limits>
+#include <map>
 #include <optional>
 #include <string_view>
 #include <utility>
@@ -16,6 +18,7 @@
 #include "femrad/error.hpp"
 #include "femrad/hemicube.hpp"
 #include "femrad/io/mesh_json.hpp"
+#include "femrad/io/obj_import.hpp"
 #include "femrad/io/scene_json.hpp"
 #include "femrad/mesher.hpp"
 #include "femrad/metrics.hpp"
@@ -116,7 +119,84 @@ void append_scene_warnings(const std::vector<SceneWarning>& found,
         out->push_back(prefix + scene_pointer(w.pointer) + ": " + w.message);
 }
 
-Scene read_scene(const json& j, const Pointer& p, std::vector<std::string>* warnings) {
+// The "import" block beside a model (docs/jobs.md, "Models").
+ObjImportOptions read_import(const json& j, const Pointer& p) {
+    require_object(j, p);
+    ObjImportOptions o;
+    for (const auto& [key, value] : j.items()) {
+        const Pointer at = p / key;
+        if (key == "planarity") {
+            if (value.is_string() && value.get<std::string>() == "refuse") {
+                o.refuse_non_planar = true;
+                continue;
+            }
+            if (!value.is_number())
+                fail(at, "expected a number ≥ 0 or \"refuse\", got " + what(value));
+            o.planarity = kReader.read_number(value, at);
+            if (!(o.planarity >= 0.0))
+                fail(at, value.dump() + " is not a number ≥ 0");
+        } else if (key == "emission") {
+            const std::string v = kReader.read_string(value, at);
+            if (v == "radiance")
+                o.emission = ObjImportOptions::Emission::kRadiance;
+            else if (v == "radiosity")
+                o.emission = ObjImportOptions::Emission::kRadiosity;
+            else
+                fail(at, "\"" + v + "\" is not one of \"radiance\", \"radiosity\"");
+        } else if (key == "ambient_as_emission") {
+            if (!value.is_boolean())
+                fail(at, "expected true or false, got " + what(value));
+            o.ambient_as_emission = value.get<bool>();
+        } else {
+            fail(at, "unknown field \"" + key + "\"");
+        }
+    }
+    return o;
+}
+
+// A model given with the job: its OBJ text and MTL texts (an upload), or, where the
+// reader may open files, its path.
+Scene read_model(const json& j, const Pointer& p, const JobReadOptions& options,
+                 std::vector<SceneWarning>* found) {
+    for (const auto& [key, value] : j.items())
+        if (key != "obj" && key != "file" && key != "name" && key != "mtl" &&
+            key != "import")
+            fail(p / key, "unknown field \"" + key + "\" of a model");
+    if (j.contains("obj") == j.contains("file"))
+        fail(p,
+             "a model gives exactly one of \"obj\" (its text) and \"file\" (its path)");
+    const ObjImportOptions import = j.contains("import")
+                                        ? read_import(j.at("import"), p / "import")
+                                        : ObjImportOptions{};
+    if (j.contains("file")) {
+        const std::string file = kReader.read_string(j.at("file"), p / "file");
+        if (!options.base_dir)
+            fail(p / "file",
+                 "this reader opens no files: give the model's text as \"obj\" (and its "
+                 "MTL files as \"mtl\")");
+        if (j.contains("name") || j.contains("mtl"))
+            fail(p,
+                 "\"name\" and \"mtl\" go with \"obj\"; a file's MTL files are read "
+                 "beside it");
+        const std::string path =
+            (std::filesystem::path(*options.base_dir) / file).string();
+        return load_scene_file(path, import, found);
+    }
+    const std::string text = kReader.read_string(j.at("obj"), p / "obj");
+    const std::string name =
+        j.contains("name") ? kReader.read_string(j.at("name"), p / "name") : "model.obj";
+    std::map<std::string, std::string> mtl;
+    if (j.contains("mtl")) {
+        const json& m = j.at("mtl");
+        require_object(m, p / "mtl");
+        for (const auto& [file, content] : m.items())
+            mtl[file] = kReader.read_string(content, p / "mtl" / file);
+    }
+    return import_obj_text(name, text, mtl, import, found);
+}
+
+Scene read_scene(const json& j, const Pointer& p, std::vector<std::string>* warnings,
+                 const JobReadOptions& options) {
     std::vector<SceneWarning> found;
     if (j.is_string()) {
         const std::string name = j.get<std::string>();
@@ -131,16 +211,33 @@ Scene read_scene(const json& j, const Pointer& p, std::vector<std::string>* warn
             }
             names += (names.empty() ? "" : ", ") + info.name;
         }
+        if (options.base_dir) {
+            try {
+                Scene scene = load_scene_file(
+                    (std::filesystem::path(*options.base_dir) / name).string(), {},
+                    &found);
+                append_scene_warnings(found, "", warnings);
+                return scene;
+            } catch (const InputError& e) {
+                throw InputError("job", scene_pointer(e.pointer()), e.reason());
+            }
+        }
         fail(p, "\"" + name + "\" is not a built-in scene (built-in scenes: " + names +
-                    "); a job cannot name a file: give the scene inline");
+                    "); a job sent here cannot name a file: give the scene inline, or a "
+                    "model as {\"obj\": its text}");
     }
     if (!j.is_object())
-        fail(p, "expected a built-in scene name or a scene object, got " + what(j));
+        fail(p,
+             "expected a built-in scene name, a scene object or a model, got " + what(j));
     try {
-        Scene scene = scene_from_json(j, &found);
+        Scene scene = j.contains("obj") || j.contains("file")
+                          ? read_model(j, p, options, &found)
+                          : scene_from_json(j, &found);
         append_scene_warnings(found, "", warnings);
         return scene;
     } catch (const InputError& e) {
+        if (e.context() != "scene")
+            throw;
         throw InputError("job", scene_pointer(e.pointer()), e.reason());
     }
 }
@@ -465,6 +562,18 @@ std::string warning_text(const Warning& w) {
     return (pointer.empty() ? std::string("/") : pointer) + ": " + w.message;
 }
 
+void prepend_warnings(json& result, const std::vector<std::string>& warnings) {
+    json& listed = result["warnings"];
+    json merged = json::array();
+    for (const std::string& w : warnings)
+        if (std::find(listed.begin(), listed.end(), w) == listed.end() &&
+            std::find(merged.begin(), merged.end(), w) == merged.end())
+            merged.push_back(w);
+    for (json& w : listed)
+        merged.push_back(std::move(w));
+    listed = std::move(merged);
+}
+
 std::vector<std::string> job_document_pointers() {
     std::vector<std::string> out;
     for (const FieldRow& row : kFields)
@@ -511,7 +620,8 @@ json channel_to_json(const ChannelReport& c) {
 
 }  // namespace
 
-JobSpec job_from_json(const json& j, std::vector<std::string>* warnings) {
+JobSpec job_from_json(const json& j, std::vector<std::string>* warnings,
+                      const JobReadOptions& options) {
     const Pointer root;
     require_object(j, root);
     if (!j.contains("scene"))
@@ -521,7 +631,7 @@ JobSpec job_from_json(const json& j, std::vector<std::string>* warnings) {
     job.form_factors.seed = job.seed;
     // Every field alone and together, before the scene is read and validated.
     check_parameters(job);
-    job.scene = read_scene(j.at("scene"), root / "scene", warnings);
+    job.scene = read_scene(j.at("scene"), root / "scene", warnings, options);
     return job;
 }
 

@@ -499,8 +499,9 @@ MaterialUse use_material(const tinyobj::material_t& m, const ObjImportOptions& o
         std::ostringstream os;
         os << "material \"" << m.name << "\": Kd " << m.diffuse[0] << " " << m.diffuse[1]
            << " " << m.diffuse[2]
-           << " reflects all the light it receives, which no surface does (and a closed "
-              "scene's system would have no solution); clamped to "
+           << " has a component of 1 or more, which reflects all the light of that "
+              "colour (no surface does, and a closed scene's system would have no "
+              "solution); clamped to "
            << kMaxImportedReflectance;
         u.notes.push_back(os.str());
     }

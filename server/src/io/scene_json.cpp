@@ -244,9 +244,14 @@ json scene_to_json(const Scene& scene) {
 }
 
 Scene load_scene_file(const std::string& path, std::vector<SceneWarning>* warnings) {
+    return load_scene_file(path, ObjImportOptions{}, warnings);
+}
+
+Scene load_scene_file(const std::string& path, const ObjImportOptions& import,
+                      std::vector<SceneWarning>* warnings) {
     const std::string ext = lower(std::filesystem::path(path).extension().string());
     if (ext == ".obj")
-        return import_obj(path, {}, warnings);
+        return import_obj(path, import, warnings);
     if (ext != ".json")
         throw InputError("scene", "",
                          "cannot load " + path + ": unknown scene file extension \"" +

@@ -170,6 +170,7 @@ JobManager::Submitted JobManager::submit(const json& body, const std::string& ke
     job->estimate = a.estimate;
     job->reference_cached = a.reference_cached;
     job->spec = std::move(a.spec);
+    job->read_warnings = a.warnings;
 
     json meta = {{"id", job->id},
                  {"seq", job->seq},
@@ -364,9 +365,12 @@ void JobManager::run(const std::shared_ptr<Job>& job) {
     const JobSpec& spec = *job->spec;
     try {
         Result result = femrad::solve(spec, progress, job->cancel, m_references);
-        m_store.write(job->id, kResultFile, io::result_to_json(result, true).dump());
-        m_store.write(job->id, kResultNoMeshFile,
-                      io::result_to_json(result, false).dump());
+        nlohmann::json full = io::result_to_json(result, true);
+        io::prepend_warnings(full, job->read_warnings);
+        m_store.write(job->id, kResultFile, full.dump());
+        nlohmann::json light = io::result_to_json(result, false);
+        io::prepend_warnings(light, job->read_warnings);
+        m_store.write(job->id, kResultNoMeshFile, light.dump());
         has_result = true;
         // The images a scene allows: its camera's view, and its floor from above.
         const std::filesystem::path dir = m_store.dir() / "jobs" / job->id;

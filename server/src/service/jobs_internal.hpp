@@ -48,6 +48,9 @@ struct Job {
     std::string idempotency_key;
     std::string body_canonical;
     std::optional<JobSpec> spec;  // kept while the job is queued or running
+    // The reader's warnings (a model's import, the scene's validation), which the result
+    // lists with the solve's.
+    std::vector<std::string> read_warnings;
     CancelToken cancel;
 
     // Progress.

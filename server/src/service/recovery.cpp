@@ -46,6 +46,10 @@ void JobManager::load() {
             job->idempotency_key = meta["idempotency_key"].get<std::string>();
         if (meta.contains("body"))
             job->body_canonical = meta["body"].dump();
+        if (meta.contains("warnings") && meta["warnings"].is_array())
+            for (const json& w : meta["warnings"])
+                if (w.is_string())
+                    job->read_warnings.push_back(w.get<std::string>());
         if (meta.contains("estimate") && meta["estimate"].is_object())
             job->estimate = estimate_from_json(meta["estimate"], job->reference_cached);
 

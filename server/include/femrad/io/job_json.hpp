@@ -2,6 +2,7 @@
 // schema/result.schema.json, docs/jobs.md).
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -22,8 +23,18 @@ namespace femrad::io {
 // built-in is an error at "/scene", so a server never opens a path a client chose. Scene
 // warnings are appended to `*warnings` as "<pointer>: <message>" when `warnings` is not
 // null.
+//
+// "scene" may also be a model: {"obj": its OBJ text, "name": its file name (for
+// messages; "model.obj"), "mtl": {file name: MTL text}, "import": ObjImportOptions}
+// (docs/jobs.md, "Models"). Where `options.base_dir` is set (femrad solve: the job
+// file's folder), a scene may name a .json or .obj file relative to it, as a string or
+// as {"file": path, "import": ...}; otherwise naming a file is an error.
+struct JobReadOptions {
+    std::optional<std::string> base_dir;
+};
 JobSpec job_from_json(const nlohmann::json& j,
-                      std::vector<std::string>* warnings = nullptr);
+                      std::vector<std::string>* warnings = nullptr,
+                      const JobReadOptions& options = {});
 
 // The normalised job: every field written, defaults filled in, the scene always inline
 // (scene_to_json), "precision" resolved to the degree's default for Galerkin and left
@@ -50,6 +61,10 @@ std::string describe(const InputError& e);
 std::string warning_text(const Warning& w);
 // Every pointer of the table, objects included, in the table's order ("" first).
 std::vector<std::string> job_document_pointers();
+
+// Puts the reader's warnings (job_from_json's) in front of a result document's, leaving
+// out those it already lists (the solve validates the scene again).
+void prepend_warnings(nlohmann::json& result, const std::vector<std::string>& warnings);
 
 // A reference recipe as written in a job's "error" block, every field filled in.
 nlohmann::json recipe_to_json(const ReferenceRecipe& recipe);

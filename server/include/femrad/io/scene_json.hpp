@@ -7,6 +7,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "femrad/io/obj_import.hpp"
 #include "femrad/scene.hpp"
 
 namespace femrad::io {
@@ -27,6 +28,9 @@ nlohmann::json scene_to_json(const Scene& scene);
 // extension throws InputError("scene", "", reason).
 Scene load_scene_file(const std::string& path,
                       std::vector<SceneWarning>* warnings = nullptr);
+// The same, with the options of an OBJ import (ignored for a scene document).
+Scene load_scene_file(const std::string& path, const ObjImportOptions& import,
+                      std::vector<SceneWarning>* warnings);
 
 // A built-in scene name (femrad::builtin_scenes) or else a scene file path. Neither
 // throws InputError("scene", "", reason) listing the built-in names.
