@@ -372,7 +372,9 @@ TEST(ObjImport, AcceptsTheNumberAndIndexFormsOfRealFiles) {
                                         "f 1/1 3/3 6/2\r\n"
                                         "v 0 -1 0\r\n"
                                         "v 1 -1 0\r\n");
-    const Scene s = import_obj(path);
+    ObjImportOptions as_written;  // faces 0 and 2 share an edge in one plane
+    as_written.merge_coplanar = false;
+    const Scene s = import_obj(path, as_written);
     ASSERT_EQ(s.surfaces.size(), 3u);
     EXPECT_EQ(s.surfaces[0].name, "left side/default/0");
     EXPECT_EQ(s.surfaces[1].name, "left side/default/1");
@@ -604,6 +606,91 @@ TEST(ObjImport, SplitNonPlanarPolygonsCoverThePolygon) {
         }
         EXPECT_NEAR(covered, whole.area, 1e-9 * whole.area) << "n=" << n;
     }
+}
+
+// Seeded random members of the class: a k × m grid of quads (random spacings) in a
+// random plane, each quad exported as two triangles along a random diagonal, with one
+// material: one surface, the grid's rectangle (4 vertices, its area); with two
+// materials split along a column, two surfaces; with merging off, 2km faces. An
+// L-shaped region merges into its 6 corners; a ring (a hole) stays as its faces.
+TEST(ObjImport, CoplanarFacesMergeIntoOneSurface) {
+    std::mt19937_64 rng(77);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    for (int trial = 0; trial < 30; ++trial) {
+        const int k = 1 + trial % 5, m = 1 + (trial / 5) % 6;
+        const Vec3 normal =
+            glm::normalize(Vec3(u(rng), u(rng), u(rng)) + Vec3(0, 0, 1e-3));
+        const Vec3 a = glm::normalize(
+            glm::cross(normal, std::abs(normal.x) < 0.9 ? Vec3(1, 0, 0) : Vec3(0, 1, 0)));
+        const Vec3 b = glm::cross(normal, a);
+        std::vector<double> xs{0.0}, ys{0.0};
+        for (int i = 0; i < k; ++i)
+            xs.push_back(xs.back() + 0.5 + (u(rng) + 1.0));
+        for (int j = 0; j < m; ++j)
+            ys.push_back(ys.back() + 0.5 + (u(rng) + 1.0));
+        std::ostringstream obj;
+        obj.precision(17);
+        obj << "mtllib grid.mtl\n";
+        for (double y : ys)
+            for (double x : xs) {
+                const Vec3 p = x * a + y * b;
+                obj << "v " << p.x << " " << p.y << " " << p.z << "\n";
+            }
+        const bool two = trial % 3 == 2 && k >= 2;
+        auto at = [&](int i, int j) { return 1 + j * (k + 1) + i; };
+        obj << "o grid\n";
+        for (int j = 0; j < m; ++j)
+            for (int i = 0; i < k; ++i) {
+                obj << "usemtl " << (two && i >= k / 2 ? "right" : "left") << "\n";
+                const int v00 = at(i, j), v10 = at(i + 1, j), v11 = at(i + 1, j + 1),
+                          v01 = at(i, j + 1);
+                if (u(rng) > 0)
+                    obj << "f " << v00 << " " << v10 << " " << v11 << "\nf " << v00 << " "
+                        << v11 << " " << v01 << "\n";
+                else
+                    obj << "f " << v00 << " " << v10 << " " << v01 << "\nf " << v10 << " "
+                        << v11 << " " << v01 << "\n";
+            }
+        const std::map<std::string, std::string> mtl = {
+            {"grid.mtl", "newmtl left\nKd 0.5 0.5 0.5\nnewmtl right\nKd 0.25 0.5 0.5\n"}};
+        const std::string what = "k=" + std::to_string(k) + " m=" + std::to_string(m);
+        const Scene s = import_obj_text("grid.obj", obj.str(), mtl);
+        const double area = xs.back() * ys.back();
+        ASSERT_EQ(s.surfaces.size(), two ? 2u : 1u) << what;
+        double total = 0.0;
+        for (const Surface& surface : s.surfaces) {
+            EXPECT_EQ(surface.vertices.size(), 4u) << what;
+            const PolygonFrame f = polygon_frame(surface.vertices);
+            EXPECT_GT(glm::dot(f.normal, normal), 1.0 - 1e-9) << what;
+            total += f.area;
+        }
+        EXPECT_NEAR(total, area, 1e-9 * area) << what;
+        ObjImportOptions faces;
+        faces.merge_coplanar = false;
+        EXPECT_EQ(import_obj_text("grid.obj", obj.str(), mtl, faces).surfaces.size(),
+                  static_cast<std::size_t>(2 * k * m))
+            << what;
+    }
+    // An L of three unit squares: one hexagon.
+    const std::string l_shape =
+        "v 0 0 0\nv 1 0 0\nv 2 0 0\nv 0 1 0\nv 1 1 0\nv 2 1 0\nv 0 2 0\nv 1 2 0\n"
+        "f 1 2 5 4\nf 2 3 6 5\nf 4 5 8 7\n";
+    const Scene l = import_obj_text("l.obj", l_shape, {});
+    ASSERT_EQ(l.surfaces.size(), 1u);
+    EXPECT_EQ(l.surfaces[0].vertices.size(), 6u);
+    EXPECT_EQ(l.surfaces[0].name, "default/default/0+2");
+    EXPECT_NEAR(polygon_frame(l.surfaces[0].vertices).area, 3.0, 1e-12);
+    // A ring of eight unit squares round a hole: its boundary is two loops.
+    std::ostringstream ring;
+    for (int j = 0; j <= 3; ++j)
+        for (int i = 0; i <= 3; ++i)
+            ring << "v " << i << " " << j << " 0\n";
+    for (int j = 0; j < 3; ++j)
+        for (int i = 0; i < 3; ++i)
+            if (i != 1 || j != 1)
+                ring << "f " << 1 + j * 4 + i << " " << 2 + j * 4 + i << " "
+                     << 6 + j * 4 + i << " " << 5 + j * 4 + i << "\n";
+    EXPECT_EQ(import_obj_text("ring.obj", ring.str(), {}).surfaces.size(), 8u);
 }
 
 TEST(ObjImport, RejectsFileWithoutFaces) {

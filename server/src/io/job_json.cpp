@@ -143,10 +143,11 @@ ObjImportOptions read_import(const json& j, const Pointer& p) {
                 o.emission = ObjImportOptions::Emission::kRadiosity;
             else
                 fail(at, "\"" + v + "\" is not one of \"radiance\", \"radiosity\"");
-        } else if (key == "ambient_as_emission") {
+        } else if (key == "ambient_as_emission" || key == "merge_coplanar") {
             if (!value.is_boolean())
                 fail(at, "expected true or false, got " + what(value));
-            o.ambient_as_emission = value.get<bool>();
+            (key == "merge_coplanar" ? o.merge_coplanar : o.ambient_as_emission) =
+                value.get<bool>();
         } else {
             fail(at, "unknown field \"" + key + "\"");
         }

@@ -13,6 +13,8 @@
 #include <filesystem>
 #include <map>
 #include <memory>
+#include <numeric>
+#include <optional>
 #include <sstream>
 #include <string_view>
 #include <system_error>
@@ -524,6 +526,180 @@ MaterialUse use_material(const tinyobj::material_t& m, const ObjImportOptions& o
     return u;
 }
 
+// A surface's corners as the file's vertex indices, and its material (−1: none).
+struct Piece {
+    std::vector<int> ids;
+    int material = -1;
+};
+
+// Whether two surfaces lie in one plane, facing the same way: normals within 1e-9 and
+// every vertex of b within 1e-6 of the larger diameter of a's plane (validation accepts
+// 1e-5, so the merged polygon is still planar).
+bool coplanar(const PolygonFrame& a, const PolygonFrame& b, const Surface& sb) {
+    if (glm::dot(a.normal, b.normal) < 1.0 - 1e-9)
+        return false;
+    const double tol = 1e-6 * std::max(a.diameter, b.diameter);
+    for (const Vec3& x : sb.vertices)
+        if (std::abs(glm::dot(x - a.centroid, a.normal)) > tol)
+            return false;
+    return true;
+}
+
+// The boundary of faces that tile a region: the directed edges no other face of the
+// group runs the other way, chained into loops. Returns the one loop's vertex indices
+// (counter-clockwise, as the faces are), or nothing when the boundary is not a single
+// simple loop (a hole, or faces meeting at a vertex only).
+std::optional<std::vector<int>> single_boundary(const std::vector<const Piece*>& group) {
+    std::map<std::pair<int, int>, int> directed;  // (a, b) → how many times a → b
+    for (const Piece* p : group)
+        for (std::size_t k = 0; k < p->ids.size(); ++k)
+            ++directed[{p->ids[k], p->ids[(k + 1) % p->ids.size()]}];
+    std::map<int, int> next;
+    std::size_t boundary = 0;
+    for (const auto& [edge, count] : directed) {
+        const auto back = directed.find({edge.second, edge.first});
+        const int reverse = back == directed.end() ? 0 : back->second;
+        if (count == reverse)
+            continue;  // interior
+        if (count != 1 || reverse != 0 || next.count(edge.first))
+            return std::nullopt;
+        next[edge.first] = edge.second;
+        ++boundary;
+    }
+    if (next.empty())
+        return std::nullopt;
+    std::vector<int> loop{next.begin()->first};
+    while (loop.size() <= boundary) {
+        const auto it = next.find(loop.back());
+        if (it == next.end())
+            return std::nullopt;
+        if (it->second == loop.front())
+            break;
+        loop.push_back(it->second);
+    }
+    if (loop.size() != boundary)
+        return std::nullopt;
+    return loop;
+}
+
+// Adjacent coplanar faces with the same material (and so the same reflectance and
+// emission) become one surface: faces sharing an edge (the same two vertex indices,
+// run in opposite directions) are grouped, and a group whose boundary is one simple
+// loop becomes the polygon of that loop, without the vertices that lie on a straight
+// side. A group with a hole, or whose polygon would not validate, stays as its faces.
+// The merged surface takes the name, origin and place of its first face, named
+// "<first>+<n−1>". Returns every old surface's new index.
+std::vector<std::size_t> merge_coplanar(Scene& scene, std::vector<FaceOrigin>& origins,
+                                        const std::vector<Piece>& pieces) {
+    const std::size_t n = scene.surfaces.size();
+    std::vector<PolygonFrame> frames(n);
+    for (std::size_t i = 0; i < n; ++i)
+        frames[i] = polygon_frame(scene.surfaces[i].vertices);
+    std::vector<std::size_t> parent(n);
+    std::iota(parent.begin(), parent.end(), std::size_t{0});
+    const auto find = [&](std::size_t i) {
+        while (parent[i] != i)
+            i = parent[i] = parent[parent[i]];
+        return i;
+    };
+    std::map<std::pair<int, int>, std::vector<std::size_t>> users;
+    for (std::size_t i = 0; i < n; ++i) {
+        const std::vector<int>& ids = pieces[i].ids;
+        for (std::size_t k = 0; k < ids.size(); ++k)
+            users[std::minmax(ids[k], ids[(k + 1) % ids.size()])].push_back(i);
+    }
+    for (const auto& [edge, faces] : users) {
+        if (faces.size() != 2)
+            continue;  // a boundary, or an edge of three faces or more: left alone
+        const std::size_t a = faces[0], b = faces[1];
+        const Surface& sa = scene.surfaces[a];
+        const Surface& sb = scene.surfaces[b];
+        if (pieces[a].material == pieces[b].material &&
+            sa.reflectance == sb.reflectance && sa.emission == sb.emission &&
+            coplanar(frames[a], frames[b], sb))
+            parent[find(a)] = find(b);
+    }
+    std::map<std::size_t, std::vector<std::size_t>> groups;  // root → members, in order
+    for (std::size_t i = 0; i < n; ++i)
+        groups[find(i)].push_back(i);
+
+    std::vector<std::size_t> leader(n);  // the surface each one ends up in
+    std::iota(leader.begin(), leader.end(), std::size_t{0});
+    std::vector<Surface> merged(scene.surfaces);
+    std::vector<bool> dropped(n, false);
+    for (const auto& [root, members] : groups) {
+        if (members.size() < 2)
+            continue;
+        std::vector<const Piece*> group;
+        double area = 0.0;
+        std::map<int, Vec3> position;
+        for (std::size_t i : members) {
+            group.push_back(&pieces[i]);
+            area += frames[i].area;
+            for (std::size_t k = 0; k < pieces[i].ids.size(); ++k)
+                position[pieces[i].ids[k]] = scene.surfaces[i].vertices[k];
+        }
+        const std::optional<std::vector<int>> loop = single_boundary(group);
+        if (!loop)
+            continue;
+        std::vector<Vec3> polygon;
+        for (int id : *loop)
+            polygon.push_back(position.at(id));
+        // Vertices on a straight side add nothing (faces of a grid leave many).
+        for (bool removed = true; removed && polygon.size() > 3;) {
+            removed = false;
+            for (std::size_t k = 0; k < polygon.size() && polygon.size() > 3; ++k) {
+                const Vec3& prev = polygon[(k + polygon.size() - 1) % polygon.size()];
+                const Vec3& next = polygon[(k + 1) % polygon.size()];
+                const Vec3 d1 = polygon[k] - prev, d2 = next - polygon[k];
+                if (glm::length(glm::cross(d1, d2)) <=
+                        1e-12 * glm::length(d1) * glm::length(d2) &&
+                    glm::dot(d1, d2) > 0.0) {
+                    polygon.erase(polygon.begin() + static_cast<std::ptrdiff_t>(k));
+                    removed = true;
+                }
+            }
+        }
+        Surface s = scene.surfaces[members.front()];
+        s.name += "+" + std::to_string(members.size() - 1);
+        s.vertices = std::move(polygon);
+        // The faces must tile the polygon, and the polygon must be one validation
+        // accepts; otherwise the faces stay.
+        const PolygonFrame whole = polygon_frame(s.vertices);
+        if (!(std::abs(whole.area - area) <= 1e-9 * area))
+            continue;
+        try {
+            Scene alone;
+            alone.surfaces.push_back(s);
+            (void)validate(alone);
+        } catch (const InputError&) {
+            continue;
+        }
+        merged[members.front()] = std::move(s);
+        for (std::size_t i : members) {
+            leader[i] = members.front();
+            dropped[i] = i != members.front();
+        }
+    }
+    std::vector<std::size_t> index(n);
+    Scene out;
+    out.name = scene.name;
+    out.camera = scene.camera;
+    std::vector<FaceOrigin> kept;
+    for (std::size_t i = 0; i < n; ++i) {
+        if (dropped[i])
+            continue;
+        index[i] = out.surfaces.size();
+        out.surfaces.push_back(std::move(merged[i]));
+        kept.push_back(origins[i]);
+    }
+    for (std::size_t i = 0; i < n; ++i)
+        index[i] = index[leader[i]];
+    scene = std::move(out);
+    origins = std::move(kept);
+    return index;
+}
+
 Scene import(const std::string& path, const std::string& text, const std::string& mtl_dir,
              const std::map<std::string, std::string>* mtl_texts,
              const ObjImportOptions& options, std::vector<SceneWarning>* warnings) {
@@ -564,6 +740,9 @@ Scene import(const std::string& path, const std::string& text, const std::string
     for (std::size_t m = 0; m < materials.size(); ++m)
         uses[m] = use_material(materials[m], options);
     std::vector<bool> noted(materials.size(), false);
+    std::vector<Piece> pieces;  // parallel to scene.surfaces
+    // Warnings about a surface, placed once the surfaces are final (merging renumbers).
+    std::vector<std::pair<std::size_t, std::string>> notes;
     const ValidationTolerances engine_tolerance;
     for (const tinyobj::shape_t& shape : shapes) {
         const tinyobj::mesh_t& mesh = shape.mesh;
@@ -586,6 +765,8 @@ Scene import(const std::string& path, const std::string& text, const std::string
             Surface s;
             s.name = object + "/" + (has_material ? materials[m].name : "default") + "/" +
                      std::to_string(f);
+            Piece piece_of_face;
+            piece_of_face.material = has_material ? material_id : -1;
             const std::size_t n = mesh.num_face_vertices[f];
             for (std::size_t k = first; k < first + n; ++k) {
                 const int vi = mesh.indices[k].vertex_index;
@@ -595,6 +776,7 @@ Scene import(const std::string& path, const std::string& text, const std::string
                                          std::to_string(vi + 1) + " is not in [1, " +
                                          std::to_string(vertex_count) + "]");
                 const auto v = static_cast<std::size_t>(vi);
+                piece_of_face.ids.push_back(vi);
                 s.vertices.push_back({static_cast<double>(attrib.vertices[3 * v]),
                                       static_cast<double>(attrib.vertices[3 * v + 1]),
                                       static_cast<double>(attrib.vertices[3 * v + 2])});
@@ -603,12 +785,9 @@ Scene import(const std::string& path, const std::string& text, const std::string
             if (has_material) {
                 s.reflectance = uses[m].reflectance;
                 s.emission = uses[m].emission;
-                if (!noted[m] && warnings) {
+                if (!noted[m])
                     for (const std::string& note : uses[m].notes)
-                        warnings->push_back(
-                            {"/surfaces/" + std::to_string(scene.surfaces.size()),
-                             path + ": " + note});
-                }
+                        notes.emplace_back(scene.surfaces.size(), path + ": " + note);
                 noted[m] = true;
             } else {
                 s.reflectance = {kDefaultReflectance, kDefaultReflectance,
@@ -627,18 +806,14 @@ Scene import(const std::string& path, const std::string& text, const std::string
                         x -= glm::dot(x - frame.centroid, frame.normal) * frame.normal;
                 } else {
                     const auto triangles = triangulate_polygon(s.vertices, frame.normal);
-                    if (warnings) {
-                        std::ostringstream os;
-                        os.precision(6);
-                        os << describe(path, origin) << ": a vertex lies " << off
-                           << " off the face's plane, above the tolerance of "
-                           << options.planarity << " x its diameter " << frame.diameter
-                           << " (import.planarity); split into " << triangles.size()
-                           << " triangles";
-                        warnings->push_back(
-                            {"/surfaces/" + std::to_string(scene.surfaces.size()),
-                             os.str()});
-                    }
+                    std::ostringstream os;
+                    os.precision(6);
+                    os << describe(path, origin) << ": a vertex lies " << off
+                       << " off the face's plane, above the tolerance of "
+                       << options.planarity << " x its diameter " << frame.diameter
+                       << " (import.planarity); split into " << triangles.size()
+                       << " triangles";
+                    notes.emplace_back(scene.surfaces.size(), os.str());
                     for (std::size_t t = 0; t < triangles.size(); ++t) {
                         Surface piece = s;
                         piece.name = s.name + "." + std::to_string(t);
@@ -648,12 +823,19 @@ Scene import(const std::string& path, const std::string& text, const std::string
                             s.vertices[static_cast<std::size_t>(triangles[t][2])]};
                         scene.surfaces.push_back(std::move(piece));
                         origins.push_back(origin);
+                        Piece p;
+                        p.material = piece_of_face.material;
+                        for (int k : triangles[t])
+                            p.ids.push_back(
+                                piece_of_face.ids[static_cast<std::size_t>(k)]);
+                        pieces.push_back(std::move(p));
                     }
                     continue;
                 }
             }
             scene.surfaces.push_back(std::move(s));
             origins.push_back(std::move(origin));
+            pieces.push_back(std::move(piece_of_face));
         }
         // tinyobjloader 2.0rc10 stores a face's vertex count in an unsigned char.
         if (first != mesh.indices.size())
@@ -663,6 +845,14 @@ Scene import(const std::string& path, const std::string& text, const std::string
     }
     if (scene.surfaces.empty())
         throw InputError("scene", "", path + ": the file has no polygonal faces");
+    std::vector<std::size_t> renumbered(scene.surfaces.size());
+    std::iota(renumbered.begin(), renumbered.end(), std::size_t{0});
+    if (options.merge_coplanar)
+        renumbered = merge_coplanar(scene, origins, pieces);
+    if (warnings)
+        for (const auto& [surface, message] : notes)
+            warnings->push_back(
+                {"/surfaces/" + std::to_string(renumbered[surface]), message});
 
     // Validate, naming the face (and for a colour, its material) a problem lies in.
     try {

@@ -25,6 +25,10 @@ struct ObjImportOptions {
     // A material with no Ke whose Ka exceeds 1 (no reflectance does) was meant as a
     // light: with this set its Ka is taken as its emission; either way it is a warning.
     bool ambient_as_emission = false;
+    // Adjacent coplanar faces with the same material (a wall exported as two
+    // triangles, a floor of 200 quads) are merged into one surface, so that the mesh
+    // follows the model rather than its export.
+    bool merge_coplanar = true;
 };
 // Kd at or above 1 reflects all light: such a component is clamped to this, with a
 // warning.
