@@ -501,6 +501,38 @@ async function main() {
     check('the hemicube error is gone once the value is valid', !(await page.isVisible('[data-error-for="hemicube.resolution"]')));
     check('nothing is shown at the form top', !(await page.isVisible('[data-error-for="form"]')));
 
+    // --- A real OBJ export (../shared/data/obj, as it is) through the file input ------
+    const models = path.resolve(root, '..', 'shared', 'data', 'obj');
+    if (fs.existsSync(path.join(models, 'CornellBox-Original.obj'))) {
+      await page.setInputFiles('#f-model', [
+        path.join(models, 'CornellBox-Original.obj'),
+        path.join(models, 'CornellBox-Original.mtl'),
+      ]);
+      await page.waitForFunction(() => /CornellBox-Original\.obj with 1 MTL/.test(document.getElementById('model-description').textContent));
+      await page.selectOption('#f-mesh-type', 'uniform');
+      await page.selectOption('#f-degree', '1');
+      await page.selectOption('#f-method', 'collocation');
+      await page.fill('#f-resolution', '32');
+      await page.fill('#f-target-elements', '300');
+      const postedModel = page.waitForResponse((r) => r.url().endsWith('/v1/jobs') && r.request().method() === 'POST');
+      await page.click('#submit');
+      const mr = await postedModel;
+      check('a model chosen in the file input is accepted', mr.status() === 202, `status ${mr.status()}`);
+      const sent = JSON.parse(mr.request().postData() || '{}');
+      check('the model is sent as its texts', typeof sent.scene?.obj === 'string' && typeof sent.scene?.mtl?.['CornellBox-Original.mtl'] === 'string');
+      const { id: modelId } = await mr.json();
+      await page.waitForSelector(`#viewer[data-state="ready"][data-job-id="${modelId}"]`, { timeout: 45000 });
+      const solved = await (await fetch(`${server.url}/v1/jobs/${modelId}/result`)).json();
+      check('the import\'s warnings reach the result', solved.warnings.some((w) => w.includes('split into 2 triangles')), solved.warnings.join(' | '));
+      const brightest = Math.max(...solved.nodes.radiosity.map((b) => Math.max(...b)));
+      const darkest = Math.min(...solved.nodes.radiosity.map((b) => Math.min(...b)));
+      check('the model is lit by its own light', brightest > 0 && darkest >= 0, `${darkest} .. ${brightest}`);
+      await page.selectOption('#f-scene', 'cornell');
+      check('choosing a scene from the list drops the model', (await page.evaluate(() => document.getElementById('f-model').files.length)) === 0);
+    } else {
+      console.log(`# no OBJ models at ${models}: the upload is not tried`);
+    }
+
     check('no script errors on the page', pageErrors.length === 0, pageErrors.join(' | '));
   } finally {
     if (browser) await browser.close().catch(() => {});

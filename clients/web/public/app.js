@@ -14,6 +14,7 @@ const state = {
   polling: false,
   validateSeq: 0,
   sceneView: null,
+  model: null, // a model from the file input: {obj, name, mtl}
   floorView: null,
   autoExposure: null, // tone map → the shown job's auto exposure in stops
 };
@@ -68,6 +69,7 @@ function integer(x) {
 
 const fields = {
   scene: $('f-scene'),
+  model: $('f-model'),
   degree: $('f-degree'),
   method: $('f-method'),
   resolution: $('f-resolution'),
@@ -91,8 +93,19 @@ function numberValue(input) {
   return Number.isFinite(x) ? x : raw;
 }
 
+// A model chosen with the file input: {obj, name, mtl}, sent as the job's scene
+// (docs/jobs.md, "Models"); null: the scene list's choice.
+async function readModel(files) {
+  const list = [...files];
+  const obj = list.find((f) => /\.obj$/i.test(f.name));
+  if (!obj) return null;
+  const mtl = {};
+  for (const f of list) if (/\.mtl$/i.test(f.name)) mtl[f.name] = await f.text();
+  return { obj: await obj.text(), name: obj.name, mtl };
+}
+
 function buildJob() {
-  const job = { scene: fields.scene.value };
+  const job = { scene: state.model ? { ...state.model } : fields.scene.value };
   const mesh = { type: fields.meshType.value };
   const maxEdge = numberValue(fields.maxEdge);
   if (maxEdge !== undefined) mesh.max_edge = maxEdge;
@@ -656,6 +669,19 @@ function loadSweep() {
 // ---------------------------------------------------------------------------------------
 
 function init() {
+  fields.model.addEventListener('change', async () => {
+    state.model = await readModel(fields.model.files);
+    $('model-description').textContent = state.model
+      ? `${state.model.name} with ${Object.keys(state.model.mtl).length} MTL file(s)`
+      : 'sent as text; the scene list is used when none is chosen';
+    scheduleValidate();
+  });
+  fields.scene.addEventListener('change', () => {
+    // Choosing from the list drops a chosen model.
+    fields.model.value = '';
+    state.model = null;
+    $('model-description').textContent = 'sent as text; the scene list is used when none is chosen';
+  });
   form.addEventListener('submit', submit);
   form.addEventListener('input', () => {
     syncFormState();
