@@ -435,7 +435,9 @@ class MaterialLibrary : public tinyobj::MaterialReader {
                 continue;
             if (candidate != id)
                 note(m_obj + ": mtllib \"" + id + "\" does not exist; read \"" +
-                     candidate + "\" beside the OBJ instead");
+                     candidate +
+                     (m_texts ? "\", its file name, instead"
+                              : "\" beside the OBJ instead"));
             std::istringstream in(text);
             tinyobj::LoadMtl(names, materials, &in, warn, err);
             return true;
