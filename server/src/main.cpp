@@ -67,9 +67,9 @@ const char* kUsage =
     "      a built-in name or a .json/.obj file; with a job: in place of its scene; a\n"
     "      file a job names is relative to the job file) and write its result as JSON\n"
     "      (stdout without -o), the camera view as 32-bit float OpenEXR and/or a\n"
-    "      tone-mapped\n"
-    "      PNG, and the floor's radiosity as an orthographic EXR; a job that measures\n"
-    "      its error (\"error\" block) keeps its references in --reference-cache DIR\n"
+    "      tone-mapped PNG, and the floor's radiosity as an orthographic EXR; a job\n"
+    "      that measures its error (\"error\" block) keeps its references in\n"
+    "      --reference-cache DIR\n"
     "  serve [--host 127.0.0.1] [--port 8080] [--data ./var] [--workers 1]\n"
     "        [--max-queue 16] [--http-threads 16] [--max-body BYTES]\n"
     "        [--max-connections 512] [--idle-timeout 5] [--header-timeout 10]\n"
@@ -87,6 +87,8 @@ const char* kUsage =
 struct UsageError : std::runtime_error {
     using std::runtime_error::runtime_error;
 };
+// --help or -h after a command: the usage, on standard output, and exit 0.
+struct HelpRequested {};
 
 // --name value pairs and bare --flags, in any order.
 class Args {
@@ -95,6 +97,8 @@ class Args {
          const std::vector<std::string>& flags) {
         for (int i = first; i < argc; ++i) {
             const std::string a = argv[i];
+            if (a == "--help" || a == "-h")
+                throw HelpRequested{};
             if (std::find(flags.begin(), flags.end(), a) != flags.end()) {
                 m_values[a] = "";
             } else if (std::find(with_value.begin(), with_value.end(), a) !=
@@ -527,6 +531,9 @@ int main(int argc, char** argv) {
                                    "--web"},
                                   {}));
         throw UsageError("unknown command '" + cmd + "'");
+    } catch (const HelpRequested&) {
+        std::fputs(kUsage, stdout);
+        return 0;
     } catch (const UsageError& e) {
         std::fprintf(stderr, "femrad: %s\n\n%s", e.what(), kUsage);
         return kExitUsage;

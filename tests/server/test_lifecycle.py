@@ -68,6 +68,20 @@ class Lifecycle(ServiceTest):
         self.assertEqual(self.server.request("GET", "/openapi.json").body["info"]["version"],
                          binary)
 
+    def test_help_after_a_command(self):
+        # --help or -h after any command prints the usage and succeeds; an unknown
+        # option is still a usage error.
+        for command in ("mesh", "solve", "serve", "scenes"):
+            for flag in ("--help", "-h"):
+                r = subprocess.run([self.server.binary, command, flag], capture_output=True,
+                                   text=True)
+                self.assertEqual(r.returncode, 0, f"{command} {flag}: {r.stderr}")
+                self.assertIn("usage: femrad", r.stdout)
+        r = subprocess.run([self.server.binary, "mesh", "--bogus"], capture_output=True,
+                           text=True)
+        self.assertEqual(r.returncode, 2)
+        self.assertIn("unknown option '--bogus'", r.stderr)
+
     def test_scenes(self):
         r = self.server.request("GET", "/v1/scenes")
         self.assertEqual(r.status, 200, r)
