@@ -4,6 +4,7 @@ add_library(femrad_io STATIC
   src/io/job_json.cpp
   src/io/json_util.cpp
   src/io/mesh_json.cpp
+  src/io/model_export.cpp
   src/io/obj_import.cpp
   src/io/reference_cache.cpp
   src/io/scene_json.cpp

@@ -15,6 +15,7 @@
 #include <femrad/image.hpp>
 #include <femrad/io/job_json.hpp>
 #include <femrad/io/mesh_json.hpp>
+#include <femrad/io/model_export.hpp>
 #include <femrad/io/reference_cache.hpp>
 #include <femrad/io/scene_json.hpp>
 #include <femrad/job.hpp>
@@ -31,6 +32,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <map>
@@ -61,7 +63,7 @@ const char* kUsage =
     "      mesh as JSON, --svg draws one receiver (default \"floor\") with its segments\n"
     "  solve [JOB.json] [--scene NAME|FILE] [-o RESULT.json] [--render out.exr]\n"
     "       [--png out.png] [--floor floor.exr] [--exposure STOPS] [--no-mesh]\n"
-    "       [--reference-cache DIR]\n"
+    "       [--reference-cache DIR] [--export model.glb|model.ply]\n"
     "      run a radiosity job (docs/jobs.md; --scene alone: the defaults on that "
     "scene,\n"
     "      a built-in name or a .json/.obj file; with a job: in place of its scene; a\n"
@@ -69,7 +71,8 @@ const char* kUsage =
     "      (stdout without -o), the camera view as 32-bit float OpenEXR and/or a\n"
     "      tone-mapped PNG, and the floor's radiosity as an orthographic EXR; a job\n"
     "      that measures its error (\"error\" block) keeps its references in\n"
-    "      --reference-cache DIR\n"
+    "      --reference-cache DIR; --export writes the solved model as glTF binary or\n"
+    "      PLY with the radiosity at its vertices\n"
     "  serve [--host 127.0.0.1] [--port 8080] [--data ./var] [--workers 1]\n"
     "        [--max-queue 16] [--http-threads 16] [--max-body BYTES]\n"
     "        [--max-connections 512] [--idle-timeout 5] [--header-timeout 10]\n"
@@ -340,7 +343,7 @@ nlohmann::json read_json_file(const std::string& path) {
 int cmd_solve(int argc, char** argv) {
     const bool has_job = argc >= 3 && argv[2][0] != '-';
     const Args args(argc, argv, has_job ? 3 : 2,
-                    {"-o", "--render", "--png", "--floor", "--exposure",
+                    {"-o", "--render", "--png", "--floor", "--exposure", "--export",
                      "--reference-cache", "--scene"},
                     {"--no-mesh"});
     const auto scene = args.get("--scene");
@@ -384,6 +387,18 @@ int cmd_solve(int argc, char** argv) {
             throw femrad::InputError("job", "", "cannot write " + *out);
     } else {
         std::cout << text << "\n";
+    }
+    if (const auto model = args.get("--export")) {
+        // The solved model for other tools, by its extension (docs/results.md).
+        const std::string ext = std::filesystem::path(*model).extension().string();
+        if (ext != ".glb" && ext != ".ply")
+            throw UsageError("--export " + *model +
+                             ": the file must end in .glb or .ply");
+        std::ofstream f(*model, std::ios::binary);
+        f << (ext == ".glb" ? femrad::io::result_to_glb(result)
+                            : femrad::io::result_to_ply(result));
+        if (!f)
+            throw femrad::InputError("job", "", "cannot write " + *model);
     }
     if (args.has("--render") || args.has("--png")) {
         if (!job.scene.camera)

@@ -8,6 +8,11 @@ if(FEMRAD_NODE)
             $<TARGET_FILE:femrad> ${CMAKE_CURRENT_BINARY_DIR}/artifacts)
   set_tests_properties(browser.viewer PROPERTIES
     LABELS browser SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE)
+  # The exported glTF against the Khronos validator (npm gltf-validator).
+  add_test(NAME export.gltf_validator
+    COMMAND ${FEMRAD_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/gltf.test.mjs $<TARGET_FILE:femrad>)
+  set_tests_properties(export.gltf_validator PROPERTIES
+    LABELS unit SKIP_RETURN_CODE 77 TIMEOUT 120)
 else()
   message(STATUS "node not found: the browser test browser.viewer is not added")
 endif()

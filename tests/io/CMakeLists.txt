@@ -1,5 +1,6 @@
 add_executable(io_tests
   job_json_test.cpp
+  model_export_test.cpp
   model_job_test.cpp
   obj_import_test.cpp
   reference_cache_test.cpp
