@@ -389,7 +389,8 @@ int cmd_solve(int argc, char** argv) {
         std::cout << text << "\n";
     }
     if (const auto model = args.get("--export")) {
-        // The solved model for other tools, by its extension (docs/results.md).
+        // The solved model for other tools, by its extension (docs/jobs.md, "Exported
+        // models").
         const std::string ext = std::filesystem::path(*model).extension().string();
         if (ext != ".glb" && ext != ".ply")
             throw UsageError("--export " + *model +

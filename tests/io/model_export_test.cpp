@@ -5,12 +5,12 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
-#include <type_traits>
 #include <string>
+#include <type_traits>
 #include <vector>
 
-#include <glm/geometric.hpp>
 #include <gtest/gtest.h>
+#include <glm/geometric.hpp>
 #include <nlohmann/json.hpp>
 
 #include "femrad/io/model_export.hpp"
@@ -99,8 +99,8 @@ TEST(ModelExport, GlbReadBackGivesTheMeshAndTheRadiosity) {
         for (std::size_t k = 0; k < col.size(); ++k) {
             EXPECT_GE(shown[k], 0.0f);
             EXPECT_LE(shown[k], 1.0f);
-            EXPECT_NEAR(static_cast<double>(shown[k] * scale), static_cast<double>(col[k]),
-                        1e-6 * static_cast<double>(scale));
+            EXPECT_NEAR(static_cast<double>(shown[k] * scale),
+                        static_cast<double>(col[k]), 1e-6 * static_cast<double>(scale));
         }
         const auto idx = accessor<std::uint32_t>(g, prim["indices"].get<int>());
         const std::size_t elements = r.mesh.elements.size();
@@ -121,14 +121,18 @@ TEST(ModelExport, GlbReadBackGivesTheMeshAndTheRadiosity) {
         for (std::size_t t = 0; t < idx.size(); t += 3) {
             ASSERT_LT(idx[t + 2], vertices);
             auto at = [&](std::size_t k) {
-                return Vec3(pos[3 * idx[t + k]], pos[3 * idx[t + k] + 1], pos[3 * idx[t + k] + 2]);
+                return Vec3(pos[3 * idx[t + k]], pos[3 * idx[t + k] + 1],
+                            pos[3 * idx[t + k] + 2]);
             };
             const Vec3 n = glm::cross(at(1) - at(0), at(2) - at(0));
             area += 0.5 * glm::length(n);
             // The element of the triangle: degree 0 writes them in element order.
-            const std::size_t e = p == 0 ? t / 3 : t / (3 * static_cast<std::size_t>(p * p));
+            const std::size_t e =
+                p == 0 ? t / 3 : t / (3 * static_cast<std::size_t>(p * p));
             const int surface = r.mesh.elements[e].surface;
-            backwards += glm::dot(n, r.mesh.surface_normals[static_cast<std::size_t>(surface)]) <= 0.0;
+            backwards +=
+                glm::dot(n, r.mesh.surface_normals[static_cast<std::size_t>(surface)]) <=
+                0.0;
         }
         EXPECT_NEAR(area, mesh_area(r.mesh), 1e-5 * mesh_area(r.mesh)) << "p=" << p;
         EXPECT_EQ(backwards, 0) << "p=" << p;
@@ -159,8 +163,10 @@ TEST(ModelExport, PlyReadBackGivesTheSameMesh) {
     EXPECT_EQ(header.rfind("ply\nformat binary_little_endian 1.0\n", 0), 0u);
     const ExportMesh m = export_mesh(r);
     const std::size_t n = m.positions.size() / 3, faces = m.indices.size() / 3;
-    EXPECT_NE(header.find("element vertex " + std::to_string(n) + "\n"), std::string::npos);
-    EXPECT_NE(header.find("element face " + std::to_string(faces) + "\n"), std::string::npos);
+    EXPECT_NE(header.find("element vertex " + std::to_string(n) + "\n"),
+              std::string::npos);
+    EXPECT_NE(header.find("element face " + std::to_string(faces) + "\n"),
+              std::string::npos);
     const std::size_t body = end + std::strlen("end_header\n");
     EXPECT_EQ(ply.size() - body, n * 24 + faces * 13);
     for (std::size_t v = 0; v < n; v += 97) {

@@ -6,6 +6,7 @@ Usage: test_lifecycle.py BINARY SCHEMA_DIR (see service.py).
 """
 import json
 import pathlib
+import struct
 import subprocess
 import sys
 import time
@@ -18,6 +19,7 @@ from service import (EXR_MAGIC, LONG_JOB, PHASES, PNG_MAGIC, SMALL_JOB, TINY_JOB
 
 ROUTES = ["/v1/jobs", "/v1/jobs:validate", "/v1/jobs/{id}", "/v1/jobs/{id}/result",
           "/v1/jobs/{id}/render.exr", "/v1/jobs/{id}/render.png", "/v1/jobs/{id}/floor.exr",
+          "/v1/jobs/{id}/model.glb", "/v1/jobs/{id}/model.ply",
           "/v1/jobs/{id}:cancel", "/v1/scenes", "/healthz", "/openapi.json",
           "/schemas/{name}.json"]
 BUILTIN = {"cornell", "fig1", "furnace", "plates", "perpendicular"}
@@ -102,7 +104,25 @@ class Lifecycle(ServiceTest):
         for route in ROUTES:
             self.assertIn(route, doc["paths"], route)
         local = json.loads((pathlib.Path(service.SCHEMA_DIR) / "openapi.json").read_text())
-        self.assertEqual(doc, local, "the served OpenAPI document is not schema/openapi.json")
+        # The file's references resolve beside it in the repository; served, they point
+        # under /schemas/.
+        for ref in refs(local):
+            self.assertTrue(ref.startswith("#") or
+                            (pathlib.Path(service.SCHEMA_DIR) / ref.split("#")[0]).is_file(),
+                            f"schema/openapi.json: {ref} does not resolve in the repository")
+
+        def prefixed(node):
+            if isinstance(node, dict):
+                return {k: ("schemas/" + v if k == "$ref" and isinstance(v, str) and
+                            not v.startswith("#") else prefixed(v)) for k, v in node.items()}
+            if isinstance(node, list):
+                return [prefixed(v) for v in node]
+            return node
+        self.assertEqual(doc, prefixed(local),
+                         "the served OpenAPI document is not schema/openapi.json")
+        operations = [op["operationId"] for item in doc["paths"].values()
+                      for op in item.values() if isinstance(op, dict) and "operationId" in op]
+        self.assertEqual(len(operations), len(set(operations)), "an operationId repeats")
         # Every schema the document refers to is served next to it.
         served = set()
         for ref in refs(doc):
@@ -211,6 +231,30 @@ class Lifecycle(ServiceTest):
             self.assertEqual(service.media_type(img.headers), media, image)
             self.assertTrue(img.raw.startswith(magic), f"{image}: {img.raw[:8]!r}")
             self.assertGreater(len(img.raw), 100, image)
+
+        # The solved model: glTF binary with one vertex per node (degree >= 1) and the
+        # nodal radiosity as _RADIOSITY; PLY with the same vertices.
+        self.assertEqual(final["links"].get("model.glb"), f"/v1/jobs/{job_id}/model.glb")
+        glb = s.request("GET", f"/v1/jobs/{job_id}/model.glb")
+        self.assertEqual(glb.status, 200, glb)
+        self.assertEqual(service.media_type(glb.headers), "model/gltf-binary")
+        raw = glb.raw
+        self.assertEqual(raw[:4], b"glTF")
+        self.assertEqual(struct.unpack_from("<II", raw, 4), (2, len(raw)))
+        (json_length,) = struct.unpack_from("<I", raw, 12)
+        gltf = json.loads(raw[20:20 + json_length])
+        prim = gltf["meshes"][0]["primitives"][0]
+        count = gltf["accessors"][prim["attributes"]["_RADIOSITY"]]["count"]
+        self.assertEqual(count, n)
+        view = gltf["bufferViews"][gltf["accessors"][prim["attributes"]["_RADIOSITY"]]["bufferView"]]
+        bin_at = 20 + json_length + 8
+        first = struct.unpack_from("<3f", raw, bin_at + view["byteOffset"])
+        for got, want in zip(first, result["nodes"]["radiosity"][0]):
+            self.assertAlmostEqual(got, want, delta=1e-6 * max(1.0, abs(want)))
+        ply = s.request("GET", f"/v1/jobs/{job_id}/model.ply")
+        self.assertEqual(ply.status, 200, ply)
+        self.assertTrue(ply.raw.startswith(b"ply\nformat binary_little_endian 1.0\n"))
+        self.assertIn(f"element vertex {n}\n".encode(), ply.raw[:1000])
 
         # A finished job cannot be cancelled.
         c = s.request("POST", f"/v1/jobs/{job_id}:cancel")

@@ -32,8 +32,9 @@ void append_value(std::string& out, T value) {
 // The local node at lattice point (i, j) of a degree-p element: barycentric
 // (i/p, j/p, 1 − (i+j)/p) in node_barycentric's order.
 std::vector<std::vector<int>> lattice_nodes(int p) {
-    std::vector<std::vector<int>> at(static_cast<std::size_t>(p + 1),
-                                     std::vector<int>(static_cast<std::size_t>(p + 1), -1));
+    std::vector<std::vector<int>> at(
+        static_cast<std::size_t>(p + 1),
+        std::vector<int>(static_cast<std::size_t>(p + 1), -1));
     for (int k = 0; k < nodes_per_element(p); ++k) {
         const std::array<double, 3> b = node_barycentric(p, k);
         const int i = static_cast<int>(std::lround(b[0] * p));
@@ -59,8 +60,9 @@ ExportMesh export_mesh(const Result& result) {
     const int p = mesh.degree;
     if (p == 0) {
         for (int e = 0; e < static_cast<int>(mesh.elements.size()); ++e) {
-            const Rgb& b = result.nodes[static_cast<std::size_t>(mesh.element_nodes(e)[0])]
-                               .radiosity;
+            const Rgb& b =
+                result.nodes[static_cast<std::size_t>(mesh.element_nodes(e)[0])]
+                    .radiosity;
             for (const Vec3& x : mesh.elements[static_cast<std::size_t>(e)].vertices)
                 out.indices.push_back(vertex(x, b));
         }
@@ -74,9 +76,8 @@ ExportMesh export_mesh(const Result& result) {
     for (int e = 0; e < static_cast<int>(mesh.elements.size()); ++e) {
         const auto nodes = mesh.element_nodes(e);
         auto node = [&](int i, int j) {
-            return static_cast<std::uint32_t>(
-                nodes[static_cast<std::size_t>(at[static_cast<std::size_t>(i)]
-                                                 [static_cast<std::size_t>(j)])]);
+            return static_cast<std::uint32_t>(nodes[static_cast<std::size_t>(
+                at[static_cast<std::size_t>(i)][static_cast<std::size_t>(j)])]);
         };
         for (int i = 0; i < p; ++i)
             for (int j = 0; i + j < p; ++j) {
@@ -84,8 +85,9 @@ ExportMesh export_mesh(const Result& result) {
                 out.indices.insert(out.indices.end(),
                                    {node(i + 1, j), node(i, j + 1), node(i, j)});
                 if (i + j + 2 <= p)
-                    out.indices.insert(out.indices.end(),
-                                       {node(i + 1, j), node(i + 1, j + 1), node(i, j + 1)});
+                    out.indices.insert(
+                        out.indices.end(),
+                        {node(i + 1, j), node(i + 1, j + 1), node(i, j + 1)});
             }
     }
     return out;
@@ -138,13 +140,13 @@ std::string result_to_glb(const Result& result) {
         {"scenes", json::array({{{"nodes", {0}}}})},
         {"nodes", json::array({{{"mesh", 0}, {"name", result.scene_name}}})},
         {"meshes",
-         json::array({{{"name", result.scene_name},
-                       {"primitives", json::array({{{"attributes",
-                                                     {{"POSITION", 0},
-                                                      {"COLOR_0", 1},
-                                                      {"_RADIOSITY", 2}}},
-                                                    {"indices", 3},
-                                                    {"mode", 4}}})}}})},
+         json::array(
+             {{{"name", result.scene_name},
+               {"primitives",
+                json::array({{{"attributes",
+                               {{"POSITION", 0}, {"COLOR_0", 1}, {"_RADIOSITY", 2}}},
+                              {"indices", 3},
+                              {"mode", 4}}})}}})},
         {"buffers", json::array({{{"byteLength", bin.size()}}})},
         {"bufferViews",
          json::array({{{"buffer", 0},
@@ -163,19 +165,24 @@ std::string result_to_glb(const Result& result) {
                        {"byteOffset", index_offset},
                        {"byteLength", m.indices.size() * sizeof(std::uint32_t)},
                        {"target", 34963}}})},
-        {"accessors",
-         json::array({{{"bufferView", 0},
-                       {"componentType", 5126},
-                       {"count", n},
-                       {"type", "VEC3"},
-                       {"min", lo},
-                       {"max", hi}},
-                      {{"bufferView", 1}, {"componentType", 5126}, {"count", n}, {"type", "VEC3"}},
-                      {{"bufferView", 2}, {"componentType", 5126}, {"count", n}, {"type", "VEC3"}},
-                      {{"bufferView", 3},
-                       {"componentType", 5125},
-                       {"count", m.indices.size()},
-                       {"type", "SCALAR"}}})},
+        {"accessors", json::array({{{"bufferView", 0},
+                                    {"componentType", 5126},
+                                    {"count", n},
+                                    {"type", "VEC3"},
+                                    {"min", lo},
+                                    {"max", hi}},
+                                   {{"bufferView", 1},
+                                    {"componentType", 5126},
+                                    {"count", n},
+                                    {"type", "VEC3"}},
+                                   {{"bufferView", 2},
+                                    {"componentType", 5126},
+                                    {"count", n},
+                                    {"type", "VEC3"}},
+                                   {{"bufferView", 3},
+                                    {"componentType", 5125},
+                                    {"count", m.indices.size()},
+                                    {"type", "SCALAR"}}})},
     };
     std::string text = doc.dump();
     while (text.size() % 4 != 0)
@@ -198,16 +205,16 @@ std::string result_to_glb(const Result& result) {
 std::string result_to_ply(const Result& result) {
     const ExportMesh m = export_mesh(result);
     const std::size_t n = m.positions.size() / 3;
-    std::string out = "ply\nformat binary_little_endian 1.0\ncomment femrad: " +
-                      result.scene_name +
-                      "; red green blue are the linear radiosity B at the vertex, in the "
-                      "scene's units\nelement vertex " +
-                      std::to_string(n) +
-                      "\nproperty float x\nproperty float y\nproperty float z\n"
-                      "property float red\nproperty float green\nproperty float blue\n"
-                      "element face " +
-                      std::to_string(m.indices.size() / 3) +
-                      "\nproperty list uchar uint vertex_indices\nend_header\n";
+    std::string out =
+        "ply\nformat binary_little_endian 1.0\ncomment femrad: " + result.scene_name +
+        "; red green blue are the linear radiosity B at the vertex, in the "
+        "scene's units\nelement vertex " +
+        std::to_string(n) +
+        "\nproperty float x\nproperty float y\nproperty float z\n"
+        "property float red\nproperty float green\nproperty float blue\n"
+        "element face " +
+        std::to_string(m.indices.size() / 3) +
+        "\nproperty list uchar uint vertex_indices\nend_header\n";
     for (std::size_t v = 0; v < n; ++v) {
         append(out, &m.positions[3 * v], 3 * sizeof(float));
         append(out, &m.radiosity[3 * v], 3 * sizeof(float));

@@ -357,7 +357,35 @@ constexpr const char* kValidatePath = "/v1/jobs:validate";
 constexpr const char* kJobPath = "/v1/jobs/([^/:]+)";
 constexpr const char* kCancelPath = "/v1/jobs/([^/:]+):cancel";
 constexpr const char* kJobFilePath =
-    "/v1/jobs/([^/:]+)/(job|result|render\\.exr|render\\.png|floor\\.exr)";
+    "/v1/jobs/([^/:]+)/"
+    "(job|result|render\\.exr|render\\.png|floor\\.exr|model\\.glb|model\\.ply)";
+
+// schema/openapi.json refers to the schemas beside it ("job.schema.json"), so that its
+// references resolve in the repository; served at /openapi.json, they are at
+// /schemas/, so each reference to another file gets that prefix.
+void prefix_file_refs(nlohmann::json& node) {
+    if (node.is_object()) {
+        for (auto& [key, value] : node.items()) {
+            if (key == "$ref" && value.is_string() && !value.get<std::string>().empty() &&
+                value.get<std::string>()[0] != '#')
+                value = "schemas/" + value.get<std::string>();
+            else
+                prefix_file_refs(value);
+        }
+    } else if (node.is_array()) {
+        for (auto& value : node)
+            prefix_file_refs(value);
+    }
+}
+
+std::optional<std::string> served_openapi() {
+    const std::string* doc = embedded_schema("openapi.json");
+    if (!doc)
+        return std::nullopt;
+    nlohmann::json j = nlohmann::json::parse(*doc);
+    prefix_file_refs(j);
+    return j.dump(2);
+}
 
 struct Route {
     const char* method;  // "GET" (HEAD comes with it), "POST" or "DELETE"
@@ -462,11 +490,11 @@ void add_routes(httplib::Server& svr, JobManager& jobs, RequestMemory& memory) {
          })},
         {"GET", kOpenApiPath,
          guarded([](const httplib::Request&, httplib::Response& res) {
-             const std::string* doc = embedded_schema("openapi.json");
-             if (!doc)
+             static const std::optional<std::string> served = served_openapi();
+             if (!served)
                  throw not_found("this build has no OpenAPI document");
              res.status = 200;
-             res.set_content(*doc, "application/json");
+             res.set_content(*served, "application/json");
          })},
         {"GET", kSchemaPath,
          guarded([](const httplib::Request& req, httplib::Response& res) {

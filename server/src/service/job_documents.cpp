@@ -119,6 +119,10 @@ json JobManager::status_locked(const Job& job) const {
     }
     if (job.has_floor)
         links["floor.exr"] = self + "/floor.exr";
+    if (job.has_model) {
+        links["model.glb"] = self + "/model.glb";
+        links["model.ply"] = self + "/model.ply";
+    }
     if (!finished(job.state))
         links["cancel"] = self + ":cancel";
     return {{"id", job.id},
@@ -177,6 +181,11 @@ JobFile JobManager::file(const std::string& id, const std::string& name) const {
                 throw not_found("job " + id + " has no " + name + ": " +
                                 job->no_render_reason);
             content_type = name == kRenderPng ? "image/png" : "image/x-exr";
+        } else if (name == kModelGlb || name == kModelPly) {
+            if (!job->has_model)
+                throw not_found("job " + id + " has no " + name + ": it has no result");
+            content_type =
+                name == kModelGlb ? "model/gltf-binary" : "application/octet-stream";
         } else if (name == kFloorExr) {
             if (!job->has_floor)
                 throw not_found("job " + id + " has no " + name + ": " +

@@ -6,6 +6,7 @@
 #include <femrad/error.hpp>
 #include <femrad/image.hpp>
 #include <femrad/io/job_json.hpp>
+#include <femrad/io/model_export.hpp>
 #include <femrad/names.hpp>
 
 #include <algorithm>
@@ -359,7 +360,7 @@ void JobManager::run(const std::shared_ptr<Job>& job) {
     JobState outcome = JobState::kFailed;
     json error;
     bool requeue = false;
-    bool has_result = false, has_render = false, has_floor = false;
+    bool has_result = false, has_render = false, has_floor = false, has_model = false;
     std::string no_render = "the scene has no camera",
                 no_floor = "the scene has no surface named \"floor\"";
     const JobSpec& spec = *job->spec;
@@ -372,6 +373,9 @@ void JobManager::run(const std::shared_ptr<Job>& job) {
         io::prepend_warnings(light, job->read_warnings);
         m_store.write(job->id, kResultNoMeshFile, light.dump());
         has_result = true;
+        m_store.write(job->id, kModelGlb, io::result_to_glb(result));
+        m_store.write(job->id, kModelPly, io::result_to_ply(result));
+        has_model = true;
         // The images a scene allows: its camera's view, and its floor from above.
         const std::filesystem::path dir = m_store.dir() / "jobs" / job->id;
         auto write_image = [&](const char* name, auto&& writer) {
@@ -447,6 +451,7 @@ void JobManager::run(const std::shared_ptr<Job>& job) {
             job->has_result = has_result;
             job->has_render = has_render;
             job->has_floor = has_floor;
+            job->has_model = has_model;
             job->no_render_reason = no_render;
             job->no_floor_reason = no_floor;
             job->spec.reset();

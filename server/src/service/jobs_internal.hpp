@@ -33,6 +33,9 @@ inline constexpr const char* kResultNoMeshFile = "result.nomesh.json";
 inline constexpr const char* kRenderExr = "render.exr";
 inline constexpr const char* kRenderPng = "render.png";
 inline constexpr const char* kFloorExr = "floor.exr";
+// The solved model for other tools (io/model_export.hpp).
+inline constexpr const char* kModelGlb = "model.glb";
+inline constexpr const char* kModelPly = "model.ply";
 
 // One job. Its fields are guarded by JobManager::m_mutex, except the atomics, which the
 // engine's threads update through JobProgress.
@@ -64,7 +67,7 @@ struct Job {
     bool has_result = false;
     std::string no_render_reason = "the job has not produced images";
     std::string no_floor_reason = "the job has not produced images";
-    bool has_render = false, has_floor = false;
+    bool has_render = false, has_floor = false, has_model = false;
 
     std::mutex io;  // orders this job's status writes
 };

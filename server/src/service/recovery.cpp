@@ -104,6 +104,8 @@ void JobManager::load() {
             job->has_render =
                 m_store.exists(id, kRenderExr) && m_store.exists(id, kRenderPng);
             job->has_floor = m_store.exists(id, kFloorExr);
+            job->has_model =
+                m_store.exists(id, kModelGlb) && m_store.exists(id, kModelPly);
             job->no_render_reason = "the scene has no camera";
             job->no_floor_reason = "the scene has no surface named \"floor\"";
             if (*state != JobState::kSucceeded)

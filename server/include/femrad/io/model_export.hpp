@@ -1,5 +1,5 @@
 // femrad::io — a solved model for other tools: glTF 2.0 binary and PLY, with the
-// radiosity at the vertices (docs/results.md, "Exported models").
+// radiosity at the vertices (docs/jobs.md, "Exported models").
 #pragma once
 
 #include <cstdint>
@@ -17,8 +17,8 @@ namespace femrad::io {
 // are the mesh's nodes, shared where the mesh shares them. For degree 0 each element is
 // one triangle with its three corners coloured by its one node.
 struct ExportMesh {
-    std::vector<float> positions;  // x y z per vertex
-    std::vector<float> radiosity;  // r g b per vertex, linear, the scene's units
+    std::vector<float> positions;        // x y z per vertex
+    std::vector<float> radiosity;        // r g b per vertex, linear, the scene's units
     std::vector<std::uint32_t> indices;  // three per triangle, counter-clockwise
 };
 ExportMesh export_mesh(const Result& result);
