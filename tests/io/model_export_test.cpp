@@ -2,9 +2,11 @@
 // specifications (not the writer's code): for every degree, the vertex count, the
 // triangles tiling the mesh with its own orientation, and the colours being the nodal
 // radiosity (luminance to 1e-6).
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <optional>
 #include <string>
 #include <type_traits>
 #include <vector>
@@ -16,6 +18,7 @@
 #include "femrad/io/model_export.hpp"
 #include "femrad/job.hpp"
 #include "femrad/metrics.hpp"
+#include "femrad/radiosity.hpp"
 
 namespace femrad::io {
 namespace {
@@ -99,15 +102,21 @@ TEST(ModelExport, GlbReadBackGivesTheMeshAndTheRadiosity) {
         for (std::size_t k = 0; k < col.size(); ++k) {
             EXPECT_GE(shown[k], 0.0f);
             EXPECT_LE(shown[k], 1.0f);
+            // Clamped at 0 where B̃ of degree ≥ 2 overshoots below zero.
             EXPECT_NEAR(static_cast<double>(shown[k] * scale),
-                        static_cast<double>(col[k]), 1e-6 * static_cast<double>(scale));
+                        std::max(0.0, static_cast<double>(col[k])),
+                        1e-6 * static_cast<double>(scale));
         }
         const auto idx = accessor<std::uint32_t>(g, prim["indices"].get<int>());
         const std::size_t elements = r.mesh.elements.size();
         const std::size_t vertices = pos.size() / 3;
-        EXPECT_EQ(vertices, p == 0 ? 3 * elements : r.nodes.size()) << "p=" << p;
-        EXPECT_EQ(idx.size(), 3 * elements * static_cast<std::size_t>(std::max(1, p * p)))
+        const auto k = static_cast<std::size_t>(export_subdivision(p));
+        EXPECT_EQ(k, p <= 1 ? 1u : 2u * static_cast<std::size_t>(p));
+        EXPECT_EQ(vertices, p == 0   ? 3 * elements
+                            : p == 1 ? r.nodes.size()
+                                     : elements * (k + 1) * (k + 2) / 2)
             << "p=" << p;
+        EXPECT_EQ(idx.size(), 3 * elements * k * k) << "p=" << p;
         // Bounds as the specification requires them on POSITION.
         const json& acc = g.doc["accessors"][prim["attributes"]["POSITION"].get<int>()];
         for (std::size_t v = 0; v < vertices; ++v)
@@ -126,9 +135,8 @@ TEST(ModelExport, GlbReadBackGivesTheMeshAndTheRadiosity) {
             };
             const Vec3 n = glm::cross(at(1) - at(0), at(2) - at(0));
             area += 0.5 * glm::length(n);
-            // The element of the triangle: degree 0 writes them in element order.
-            const std::size_t e =
-                p == 0 ? t / 3 : t / (3 * static_cast<std::size_t>(p * p));
+            // The element of the triangle: they are written in element order.
+            const std::size_t e = t / (3 * k * k);
             const int surface = r.mesh.elements[e].surface;
             backwards +=
                 glm::dot(n, r.mesh.surface_normals[static_cast<std::size_t>(surface)]) <=
@@ -136,19 +144,39 @@ TEST(ModelExport, GlbReadBackGivesTheMeshAndTheRadiosity) {
         }
         EXPECT_NEAR(area, mesh_area(r.mesh), 1e-5 * mesh_area(r.mesh)) << "p=" << p;
         EXPECT_EQ(backwards, 0) << "p=" << p;
-        // Colours: the nodal radiosity, luminance to 1e-6.
-        double worst = 0.0;
+        // Colours: the nodal radiosity where the vertex is a node, else the
+        // reconstruction B̃ at the vertex (its barycentric coordinates in its element,
+        // from its written position); luminance to 1e-6.
+        double worst = 0.0, peak = 0.0;
+        for (const NodeResult& node : r.nodes)
+            peak = std::max(peak, luminance(node.radiosity));
         for (std::size_t v = 0; v < vertices; ++v) {
             const Rgb got{col[3 * v], col[3 * v + 1], col[3 * v + 2]};
             Rgb want{};
             if (p == 0) {
                 const auto node = r.mesh.element_nodes(static_cast<int>(v / 3))[0];
                 want = r.nodes[static_cast<std::size_t>(node)].radiosity;
-            } else {
+            } else if (p == 1) {
                 want = r.nodes[v].radiosity;
+            } else {
+                const std::size_t e = v / ((k + 1) * (k + 2) / 2);
+                const auto& tri = r.mesh.elements[e].vertices;
+                const Vec3 x(pos[3 * v], pos[3 * v + 1], pos[3 * v + 2]);
+                const Vec3 n = glm::cross(tri[1] - tri[0], tri[2] - tri[0]);
+                const double a = glm::dot(n, n);
+                const double l0 = glm::dot(glm::cross(tri[1] - x, tri[2] - x), n) / a;
+                const double l1 = glm::dot(glm::cross(tri[2] - x, tri[0] - x), n) / a;
+                ASSERT_GT(l0, -1e-5);
+                ASSERT_GT(l1, -1e-5);
+                ASSERT_LT(l0 + l1, 1 + 1e-5);
+                want = reconstruct(r.mesh, r.nodes, static_cast<int>(e),
+                                   {l0, l1, 1 - l0 - l1});
             }
+            // Relative to the value, or to 1e-3 of the brightest node where B̃ is near
+            // zero (a float's rounding is relative to the values it is made of).
             const double l = luminance(want);
-            worst = std::max(worst, std::abs(luminance(got) - l) / std::max(l, 1e-30));
+            worst = std::max(
+                worst, std::abs(luminance(got) - l) / std::max(std::abs(l), 1e-3 * peak));
         }
         EXPECT_LT(worst, 1e-6) << "p=" << p;
     }
@@ -173,7 +201,7 @@ TEST(ModelExport, PlyReadBackGivesTheSameMesh) {
         float rgb[3];
         std::memcpy(rgb, ply.data() + body + v * 24 + 12, 12);
         for (int c = 0; c < 3; ++c)
-            EXPECT_EQ(rgb[c], static_cast<float>(r.nodes[v].radiosity[c]));
+            EXPECT_EQ(rgb[c], m.radiosity[3 * v + static_cast<std::size_t>(c)]);
     }
     std::uint8_t count = 0;
     std::uint32_t first[3];

@@ -29,22 +29,11 @@ void append_value(std::string& out, T value) {
     append(out, &value, sizeof value);
 }
 
-// The local node at lattice point (i, j) of a degree-p element: barycentric
-// (i/p, j/p, 1 − (i+j)/p) in node_barycentric's order.
-std::vector<std::vector<int>> lattice_nodes(int p) {
-    std::vector<std::vector<int>> at(
-        static_cast<std::size_t>(p + 1),
-        std::vector<int>(static_cast<std::size_t>(p + 1), -1));
-    for (int k = 0; k < nodes_per_element(p); ++k) {
-        const std::array<double, 3> b = node_barycentric(p, k);
-        const int i = static_cast<int>(std::lround(b[0] * p));
-        const int j = static_cast<int>(std::lround(b[1] * p));
-        at[static_cast<std::size_t>(i)][static_cast<std::size_t>(j)] = k;
-    }
-    return at;
-}
-
 }  // namespace
+
+int export_subdivision(int degree) {
+    return degree <= 1 ? 1 : 2 * degree;
+}
 
 ExportMesh export_mesh(const Result& result) {
     const Mesh& mesh = result.mesh;
@@ -68,26 +57,55 @@ ExportMesh export_mesh(const Result& result) {
         }
         return out;
     }
-    for (const NodeResult& n : result.nodes)
-        (void)vertex(n.position, n.radiosity);
-    const std::vector<std::vector<int>> at = lattice_nodes(p);
-    // A lattice triangle's corners in the element's own orientation: corner 0 is
-    // barycentric (1, 0, 0), corner 1 (0, 1, 0), corner 2 (0, 0, 1), counter-clockwise.
+    // Degree 1: the nodes themselves, shared. Degree ≥ 2: per element, the points
+    // (i, j)/k of a k-subdivision with the reconstruction B̃ = Σ N_l B_l there.
+    const int k = export_subdivision(p);
+    if (p == 1)
+        for (const NodeResult& n : result.nodes)
+            (void)vertex(n.position, n.radiosity);
+    std::vector<double> N(static_cast<std::size_t>(nodes_per_element(p)));
+    std::vector<std::uint32_t> at(static_cast<std::size_t>((k + 1) * (k + 1)));
     for (int e = 0; e < static_cast<int>(mesh.elements.size()); ++e) {
+        const Element& el = mesh.elements[static_cast<std::size_t>(e)];
         const auto nodes = mesh.element_nodes(e);
-        auto node = [&](int i, int j) {
-            return static_cast<std::uint32_t>(nodes[static_cast<std::size_t>(
-                at[static_cast<std::size_t>(i)][static_cast<std::size_t>(j)])]);
+        // Sub-vertex (i, j): barycentric (i/k, j/k, 1 − (i + j)/k) of the element's
+        // vertices 0, 1, 2.
+        for (int i = 0; i <= k; ++i)
+            for (int j = 0; i + j <= k; ++j) {
+                const std::array<double, 3> L{static_cast<double>(i) / k,
+                                              static_cast<double>(j) / k,
+                                              static_cast<double>(k - i - j) / k};
+                std::uint32_t id = 0;
+                if (p == 1) {
+                    // A corner of the element: its node (the nodes are its vertices).
+                    for (std::size_t l = 0; l < 3; ++l)
+                        if (L[l] == 1.0)
+                            id = static_cast<std::uint32_t>(nodes[l]);
+                } else {
+                    shape_functions(p, L, N);
+                    Rgb b{};
+                    for (std::size_t l = 0; l < N.size(); ++l)
+                        for (int c = 0; c < 3; ++c)
+                            b[c] +=
+                                N[l] * result.nodes[static_cast<std::size_t>(nodes[l])]
+                                           .radiosity[c];
+                    id = vertex(L[0] * el.vertices[0] + L[1] * el.vertices[1] +
+                                    L[2] * el.vertices[2],
+                                b);
+                }
+                at[static_cast<std::size_t>(i * (k + 1) + j)] = id;
+            }
+        auto sub = [&](int i, int j) {
+            return at[static_cast<std::size_t>(i * (k + 1) + j)];
         };
-        for (int i = 0; i < p; ++i)
-            for (int j = 0; i + j < p; ++j) {
-                // Upward (i, j), (i+1, j), (i, j+1) and, inside, downward ones.
+        // Counter-clockwise as the element: (1, 0, 0), (0, 1, 0), (0, 0, 1) is.
+        for (int i = 0; i < k; ++i)
+            for (int j = 0; i + j < k; ++j) {
                 out.indices.insert(out.indices.end(),
-                                   {node(i + 1, j), node(i, j + 1), node(i, j)});
-                if (i + j + 2 <= p)
-                    out.indices.insert(
-                        out.indices.end(),
-                        {node(i + 1, j), node(i + 1, j + 1), node(i, j + 1)});
+                                   {sub(i + 1, j), sub(i, j + 1), sub(i, j)});
+                if (i + j + 2 <= k)
+                    out.indices.insert(out.indices.end(),
+                                       {sub(i + 1, j), sub(i + 1, j + 1), sub(i, j + 1)});
             }
     }
     return out;
