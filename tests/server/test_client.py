@@ -157,6 +157,17 @@ class ClientTest(service.ServiceTest):
         r = self.cli("render", job_id, "-o", out + "/c.png")
         self.assertEqual(r.returncode, 0, r.stderr)
         self.assertTrue(pathlib.Path(out, "c.png").read_bytes().startswith(service.PNG_MAGIC))
+        # The output's extension picks the file: an .exr is the EXR (it was a PNG), a
+        # .glb the solved model; a format that contradicts the extension is refused.
+        r = self.cli("render", job_id, "-o", out + "/c.exr")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertTrue(pathlib.Path(out, "c.exr").read_bytes().startswith(service.EXR_MAGIC))
+        r = self.cli("render", job_id, "-o", out + "/m.glb")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        self.assertEqual(pathlib.Path(out, "m.glb").read_bytes()[:4], b"glTF")
+        r = self.cli("render", job_id, "-o", out + "/x.exr", "--format", "png")
+        self.assertEqual(r.returncode, 2, r.stderr)
+        self.assertIn("writes a .png file", r.stderr)
         r = self.cli("status", job_id)
         self.assertEqual(json.loads(r.stdout)["status"], "succeeded")
         r = self.cli("list", "--all")

@@ -246,9 +246,10 @@ class Client:
         return raw
 
     def image(self, job_id: str, name: str = "render.png") -> bytes:
-        """"render.png", "render.exr" or "floor.exr"."""
-        if name not in ("render.png", "render.exr", "floor.exr"):
-            raise ValueError(f"no image named {name!r}")
+        """"render.png", "render.exr", "floor.exr", or the solved model "model.glb" or
+        "model.ply" (docs/jobs.md, "Exported models")."""
+        if name not in ("render.png", "render.exr", "floor.exr", "model.glb", "model.ply"):
+            raise ValueError(f"no image or model named {name!r}")
         _, _, raw = self._request("GET", f"/v1/jobs/{_id(job_id)}/{name}")
         return raw
 

@@ -16,6 +16,7 @@ import csv
 import io
 import json
 import math
+import pathlib
 import sys
 import time
 from typing import Any, Dict, List, Optional
@@ -128,9 +129,22 @@ def cmd_result(c: Client, a: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+RENDER_FILES = {"png": "render.png", "exr": "render.exr", "floor": "floor.exr",
+                "glb": "model.glb", "ply": "model.ply"}
+# What an output file's extension asks for when --format is not given.
+BY_EXTENSION = {".png": "png", ".exr": "exr", ".glb": "glb", ".ply": "ply"}
+
+
 def cmd_render(c: Client, a: argparse.Namespace) -> int:
-    name = {"png": "render.png", "exr": "render.exr", "floor": "floor.exr"}[a.format]
-    _write(a.output, c.image(a.id, name))
+    ext = pathlib.Path(a.output).suffix.lower()
+    fmt = a.format or BY_EXTENSION.get(ext)
+    if fmt is None:
+        raise ValueError(f"{a.output}: give --format, or an output ending in "
+                         + ", ".join(BY_EXTENSION))
+    want = ".exr" if fmt == "floor" else "." + fmt
+    if ext and ext != want and ext in BY_EXTENSION:
+        raise ValueError(f"{a.output}: --format {fmt} writes a {want} file")
+    _write(a.output, c.image(a.id, RENDER_FILES[fmt]))
     return EXIT_OK
 
 
@@ -297,12 +311,15 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--no-mesh", action="store_true", help="leave out the geometry")
     s.set_defaults(func=cmd_result)
 
-    s = sub.add_parser("render", parents=[common], help="fetch a job's image")
+    s = sub.add_parser("render", parents=[common],
+                       help="fetch a job's image or its solved model")
     s.add_argument("id")
-    s.add_argument("-o", "--output", required=True)
-    s.add_argument("--format", choices=["png", "exr", "floor"], default="png",
+    s.add_argument("-o", "--output", required=True,
+                   help="the file; its extension (.png, .exr, .glb, .ply) picks the "
+                        "format unless --format is given")
+    s.add_argument("--format", choices=list(RENDER_FILES), default=None,
                    help="png: tone-mapped camera view; exr: the same in float; "
-                        "floor: the floor's radiosity (EXR)")
+                        "floor: the floor's radiosity (EXR); glb, ply: the solved model")
     s.set_defaults(func=cmd_render)
 
     s = sub.add_parser("list", parents=[common], help="list jobs, newest first")
