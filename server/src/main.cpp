@@ -302,13 +302,23 @@ class TerminalProgress : public femrad::ProgressSink {
         if (m_tty && m_bar_shown)
             std::fputs("\n", stderr);
         m_bar_shown = false;
+        m_last_percent = -1;  // a new phase counts from the start (a reference solve)
         std::fprintf(stderr, "femrad: %s\n", femrad::to_string(p).c_str());
     }
     void hemicubes(std::size_t done, std::size_t total) override {
-        if (!m_tty || total == 0)
+        if (total == 0)
             return;
         const int percent = static_cast<int>(100 * done / total);
         std::lock_guard lock(m_mutex);
+        if (!m_tty) {
+            // A log: one line per tenth done.
+            if (percent / 10 > m_last_percent / 10 || (done == total && m_last_percent < 100)) {
+                m_last_percent = percent;
+                std::fprintf(stderr, "femrad:   %3d%%  %zu/%zu hemicubes\n", percent, done,
+                             total);
+            }
+            return;
+        }
         if (percent == m_last_percent && done != total)
             return;
         m_last_percent = percent;
