@@ -238,13 +238,17 @@ int cmd_mesh(const Args& args) {
         o.target_elements = 0;
         nodes_per_degree.push_back(static_cast<int>(femrad::mesh_for(o).nodes.size()));
     }
+    // The node counts at the other degrees mesh the scene three times more.
+    const double all_seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
     if (args.has("--json")) {
         nlohmann::json j = {{"scene", scene.name},
                             {"type", type},
                             {"stats", femrad::io::mesh_stats_to_json(st)},
                             {"nodes_per_degree", nodes_per_degree},
-                            {"mesh_seconds", seconds}};
+                            {"mesh_seconds", seconds},
+                            {"total_seconds", all_seconds}};
         if (mesh.discontinuity)
             j["discontinuity"] = femrad::io::discontinuity_to_json(*mesh.discontinuity);
         for (const auto& w : warnings)
@@ -289,7 +293,8 @@ int cmd_mesh(const Args& args) {
         std::printf("stages     segments %.3f s, triangulation %.3f s\n", d.segments_s,
                     d.triangulation_s);
     }
-    std::printf("time       %.3f s\n", seconds);
+    std::printf("time       %.3f s to mesh; %.3f s with the other degrees' node counts\n",
+                seconds, all_seconds);
     return 0;
 }
 
@@ -312,10 +317,11 @@ class TerminalProgress : public femrad::ProgressSink {
         std::lock_guard lock(m_mutex);
         if (!m_tty) {
             // A log: one line per tenth done.
-            if (percent / 10 > m_last_percent / 10 || (done == total && m_last_percent < 100)) {
+            if (percent / 10 > m_last_percent / 10 ||
+                (done == total && m_last_percent < 100)) {
                 m_last_percent = percent;
-                std::fprintf(stderr, "femrad:   %3d%%  %zu/%zu hemicubes\n", percent, done,
-                             total);
+                std::fprintf(stderr, "femrad:   %3d%%  %zu/%zu hemicubes\n", percent,
+                             done, total);
             }
             return;
         }
