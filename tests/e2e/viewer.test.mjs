@@ -189,7 +189,7 @@ function greenish(s) {
 function launchServer(store, web) {
   return new Promise((resolve, reject) => {
     const args = ['serve', '--port', '0', '--data', store, '--workers', '1'];
-    if (web) args.push('--web', webDir);
+    if (web) args.push('--web', web === true ? webDir : web);
     const child = spawn(binary, args, {
       stdio: ['ignore', 'pipe', 'pipe'],
     });
@@ -534,6 +534,27 @@ async function main() {
     }
 
     check('no script errors on the page', pageErrors.length === 0, pageErrors.join(' | '));
+
+    // --- A viewer without three.js says it cannot start, and so does the server ---------
+    const bare = fs.mkdtempSync(path.join(os.tmpdir(), 'femrad-web-'));
+    const bareStore = fs.mkdtempSync(path.join(os.tmpdir(), 'femrad-viewer-bare-'));
+    fs.symlinkSync(path.join(webDir, 'public'), path.join(bare, 'public'));
+    const broken = await launchServer(bareStore, bare);
+    try {
+      const page2 = await browser.newPage();
+      await page2.goto(broken.url + '/');
+      const said = await page2
+        .waitForSelector('#jobs-empty[data-state="broken"]', { timeout: 15000 })
+        .then((h) => h.textContent())
+        .catch(() => null);
+      check('without three.js the page says the viewer cannot start', Boolean(said && /could not start/.test(said)), said || 'it said nothing');
+      check('and the server says so when it starts', broken.stderr().includes('needs three.js'), broken.stderr());
+      await page2.close();
+    } finally {
+      await stopServer(broken);
+      fs.rmSync(bare, { recursive: true, force: true });
+      fs.rmSync(bareStore, { recursive: true, force: true });
+    }
   } finally {
     if (browser) await browser.close().catch(() => {});
     await stopServer(server);

@@ -370,6 +370,7 @@ function renderJobs(list) {
     previous = row;
     jobMeta(s.id);
   }
+  $('jobs-empty').textContent = 'No jobs yet.';
   $('jobs-empty').hidden = sorted.length > 0;
 }
 
