@@ -33,6 +33,9 @@
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
 #include <ImfOutputFile.h>
+#include <ImfStandardAttributes.h>
+#include <ImfStringAttribute.h>
+#include <ImfVecAttribute.h>
 #include <png.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -49,6 +52,11 @@
 
 namespace femrad {
 namespace {
+
+// The EXR header attributes of an image's PixelFrame (docs/images.md).
+constexpr const char* kFrameOrigin = "femradOrigin";
+constexpr const char* kFrameStepX = "femradStepX";
+constexpr const char* kFrameStepY = "femradStepY";
 
 // Near plane, relative to the mesh's bounding-box diagonal.
 constexpr double kNearRelative = 1e-9;
@@ -318,6 +326,8 @@ Image orthographic(const Mesh& mesh, const std::vector<NodeResult>& nodes, int s
     const double du = ext_u / width, dv = ext_v / height;
 
     Image image(width, height);
+    image.frame = PixelFrame{locator.origin() + umin * locator.u() + vmax * locator.v(),
+                             du * locator.u(), -dv * locator.v()};
     tbb::parallel_for(tbb::blocked_range<int>(0, height), [&](const auto& rows) {
         for (int y = rows.begin(); y < rows.end(); ++y) {
             const double pv = vmax - (y + 0.5) * dv;
@@ -349,6 +359,19 @@ struct FramedMesh {
     std::vector<NodeResult> nodes;
     SceneFrame frame;
 };
+
+// An image drawn in a frame, with its pixel frame moved back to the scene's units.
+Image in_world(Image image, const SceneFrame& f) {
+    if (image.frame) {
+        PixelFrame& p = *image.frame;
+        p.origin = f.point_to_world(p.origin);
+        p.step_x =
+            Vec3(f.to_world(p.step_x.x), f.to_world(p.step_x.y), f.to_world(p.step_x.z));
+        p.step_y =
+            Vec3(f.to_world(p.step_y.x), f.to_world(p.step_y.y), f.to_world(p.step_y.z));
+    }
+    return image;
+}
 
 std::optional<FramedMesh> framed(const Mesh& mesh, const std::vector<NodeResult>& nodes) {
     const SceneFrame frame = mesh_frame(mesh);
@@ -471,7 +494,8 @@ Image render_surface_orthographic(const Mesh& mesh, const std::vector<NodeResult
                                   int surface, int width) {
     FEMRAD_CHECK_EQ(nodes.size(), mesh.nodes.size());
     if (const auto f = framed(mesh, nodes))
-        return orthographic(f->mesh, f->nodes, surface, width, Vec3(0.0));
+        return in_world(orthographic(f->mesh, f->nodes, surface, width, Vec3(0.0)),
+                        f->frame);
     // u along the first edge of the surface's first element: the locator's default.
     return orthographic(mesh, nodes, surface, width, Vec3(0.0));
 }
@@ -485,9 +509,10 @@ Image render_surface_orthographic(const Scene& scene, const Mesh& mesh,
     const auto& v = scene.surfaces[surface].vertices;
     // Only the direction of the first edge matters: scaled by the frame, it stays one.
     if (const auto f = framed(mesh, nodes))
-        return orthographic(
-            f->mesh, f->nodes, surface, width,
-            f->frame.point_to_local(v[1]) - f->frame.point_to_local(v[0]));
+        return in_world(
+            orthographic(f->mesh, f->nodes, surface, width,
+                         f->frame.point_to_local(v[1]) - f->frame.point_to_local(v[0])),
+            f->frame);
     return orthographic(mesh, nodes, surface, width, v[1] - v[0]);
 }
 
@@ -507,6 +532,20 @@ void write_exr(const std::string& path, const Image& image) {
     try {
         Imf::Header header(image.width, image.height);  // data window from (0, 0)
         header.compression() = Imf::ZIP_COMPRESSION;
+        if (image.frame) {
+            const auto v3 = [](const Vec3& x) {
+                return Imf::V3dAttribute({x.x, x.y, x.z});
+            };
+            header.insert(kFrameOrigin, v3(image.frame->origin));
+            header.insert(kFrameStepX, v3(image.frame->step_x));
+            header.insert(kFrameStepY, v3(image.frame->step_y));
+            header.insert(
+                "femradPixelFrame",
+                Imf::StringAttribute(
+                    "the centre of pixel (x, y) is the scene point femradOrigin + "
+                    "(x + 0.5) femradStepX + (y + 0.5) femradStepY; values are "
+                    "radiosity in the scene's units"));
+        }
         Imf::FrameBuffer frame;
         // OpenEXR's slices take a non-const base even for writing; it only reads.
         char* base = reinterpret_cast<char*>(const_cast<float*>(image.rgb.data()));
@@ -552,6 +591,13 @@ Image read_exr(const std::string& path) {
                                                     window, x_stride, y_stride));
         file.setFrameBuffer(frame);
         file.readPixels(window.min.y, window.max.y);
+        const auto* o = file.header().findTypedAttribute<Imf::V3dAttribute>(kFrameOrigin);
+        const auto* sx = file.header().findTypedAttribute<Imf::V3dAttribute>(kFrameStepX);
+        const auto* sy = file.header().findTypedAttribute<Imf::V3dAttribute>(kFrameStepY);
+        if (o && sx && sy) {
+            const auto v3 = [](const Imath::V3d& x) { return Vec3(x.x, x.y, x.z); };
+            image.frame = PixelFrame{v3(o->value()), v3(sx->value()), v3(sy->value())};
+        }
         return image;
     } catch (const InputError&) {
         throw;

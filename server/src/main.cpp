@@ -436,7 +436,7 @@ int cmd_solve(int argc, char** argv) {
             throw femrad::InputError("job", "/scene/surfaces",
                                      "the scene has no surface named floor");
         femrad::write_exr(*floor, femrad::render_surface_orthographic(
-                                      result.mesh, result.nodes, s, 512));
+                                      job.scene, result.mesh, result.nodes, s, 512));
     }
     std::fprintf(
         stderr, "femrad: %lld nodes, %lld hemicubes, %s %s in %d iterations, %.3f s\n",

@@ -5,6 +5,7 @@
 // of nodal values, or barycentrics interpolated in screen space, would miss by far more.
 #include <femrad/error.hpp>
 #include <femrad/image.hpp>
+#include <femrad/job.hpp>
 #include <femrad/mesher.hpp>
 
 #include <gtest/gtest.h>
@@ -475,6 +476,57 @@ TEST(Image, OrthographicViewShowsTheFieldInTheSurfacePlane) {
                 ASSERT_NEAR(own.at(x, y, c), expected[c], float_tolerance(expected[c]))
                     << "pixel (" << x << ", " << y << ") channel " << c;
         }
+}
+
+// The image says where its pixels are: the frame's pixel centres are the points the
+// pixels show, for a tilted rectangle and for the same scaled by 2^600 (drawn in the
+// scene's frame, its pixel frame moved back to the scene's units); the EXR file keeps
+// the frame, and the camera's image has none.
+TEST(Image, OrthographicViewCarriesWherePixelsAre) {
+    const Vec3 a = glm::normalize(Vec3(1.0, 0.5, 0.2));
+    const Vec3 b = glm::normalize(glm::cross(Vec3(0.1, 0.3, 1.0), a));
+    for (const double k : {1.0, std::ldexp(1.0, 600)}) {
+        const Vec3 V0 = k * Vec3(0.1, 0.2, 0.3);
+        Scene scene;
+        scene.surfaces.push_back(
+            quad("tilted", {V0, V0 + 2.0 * k * a, V0 + 2.0 * k * a + k * b, V0 + k * b}));
+        JobSpec job;  // mesh_for meshes in the scene's frame, as a solve does
+        job.scene = scene;
+        job.max_edge = 0.3 * k;
+        const Mesh mesh = mesh_for(job);
+        std::vector<NodeResult> nodes;
+        for (const Node& n : mesh.nodes) {
+            const Vec3 d = (n.position - V0) / k;
+            nodes.push_back(
+                {n.position, n.surface, {glm::dot(d, a), glm::dot(d, b), 1.0}});
+        }
+        const Image image = render_surface_orthographic(scene, mesh, nodes, 0, 32);
+        ASSERT_TRUE(image.frame.has_value());
+        const PixelFrame& f = *image.frame;
+        // Compared in units of k (a length of 2^600 units squares out of range).
+        EXPECT_NEAR(glm::length(f.origin / k - (V0 / k + b)), 0.0, 1e-12);  // top left
+        EXPECT_NEAR(glm::length(f.step_x / k - (2.0 / 32) * a), 0.0, 1e-12);
+        EXPECT_NEAR(glm::length(f.step_y / k + (1.0 / 16) * b), 0.0, 1e-12);
+        for (int y = 0; y < image.height; ++y)
+            for (int x = 0; x < image.width; ++x) {
+                const Vec3 q =
+                    f.origin / k + (x + 0.5) * f.step_x / k + (y + 0.5) * f.step_y / k;
+                const Vec3 d = q - V0 / k;
+                ASSERT_NEAR(image.at(x, y, 0), glm::dot(d, a), 1e-5) << x << " " << y;
+                ASSERT_NEAR(image.at(x, y, 1), glm::dot(d, b), 1e-5) << x << " " << y;
+            }
+        const std::string path = temp_path("framed.exr");
+        write_exr(path, image);
+        const Image back = read_exr(path);
+        ASSERT_TRUE(back.frame.has_value());
+        EXPECT_EQ(back.frame->origin, f.origin);
+        EXPECT_EQ(back.frame->step_x, f.step_x);
+        EXPECT_EQ(back.frame->step_y, f.step_y);
+    }
+    Image plain(2, 2);
+    const std::string path = temp_path("unframed.exr");
+    write_exr(path, plain);
+    EXPECT_FALSE(read_exr(path).frame.has_value());
 }
 
 TEST(Image, OrthographicViewIsZeroOutsideAConcaveSurface) {

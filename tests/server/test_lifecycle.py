@@ -231,6 +231,11 @@ class Lifecycle(ServiceTest):
             self.assertEqual(service.media_type(img.headers), media, image)
             self.assertTrue(img.raw.startswith(magic), f"{image}: {img.raw[:8]!r}")
             self.assertGreater(len(img.raw), 100, image)
+        # The floor's image says where its pixels are (docs/images.md), the camera's not.
+        floor = s.request("GET", f"/v1/jobs/{job_id}/floor.exr").raw
+        for attribute in (b"femradOrigin\0v3d\0", b"femradStepX\0v3d\0", b"femradStepY\0v3d\0"):
+            self.assertIn(attribute, floor[:4096])
+        self.assertNotIn(b"femradOrigin", s.request("GET", f"/v1/jobs/{job_id}/render.exr").raw[:4096])
 
         # The solved model: glTF binary with one vertex per node (degree >= 1) and the
         # nodal radiosity as _RADIOSITY; PLY with the same vertices.

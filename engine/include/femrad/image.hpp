@@ -8,10 +8,20 @@
 #include <femrad/radiosity.hpp>
 #include <femrad/scene.hpp>
 
+#include <optional>
 #include <string>
 #include <vector>
 
 namespace femrad {
+
+// Where an image's pixels lie in the scene (an orthographic view's): the centre of pixel
+// (x, y) is the world point origin + (x + ½)·step_x + (y + ½)·step_y. write_exr stores
+// it as header attributes and read_exr reads it back (docs/images.md).
+struct PixelFrame {
+    Vec3 origin{0.0};  // the image's top-left corner
+    Vec3 step_x{0.0};  // one column to the right
+    Vec3 step_y{0.0};  // one row down
+};
 
 // An RGB float image: `rgb` holds 3 floats per pixel (R, G, B), row-major, row 0 at the
 // top, column 0 at the left; rgb.size() == 3 · width · height. The values are
@@ -21,6 +31,7 @@ struct Image {
     int width = 0;
     int height = 0;
     std::vector<float> rgb;
+    std::optional<PixelFrame> frame;  // set for an orthographic view
 
     Image() = default;
     Image(int w, int h)

@@ -1832,10 +1832,11 @@ int serve(const ServeOptions& options) {
             svr.set_mount_point("/vendor/three",
                                 (web / "node_modules" / "three").string());
         else
-            std::fprintf(stderr,
-                         "femrad: the viewer needs three.js at %s/node_modules/three (make "
-                         "web-deps): the page will say it cannot start\n",
-                         options.web.c_str());
+            std::fprintf(
+                stderr,
+                "femrad: the viewer needs three.js at %s/node_modules/three (make "
+                "web-deps): the page will say it cannot start\n",
+                options.web.c_str());
         // The sweep's plots (docs/sweep), shown by the viewer: DIR/../../docs/sweep.
         const std::filesystem::path sweep = web / ".." / ".." / "docs" / "sweep";
         if (std::filesystem::is_directory(sweep))

@@ -393,8 +393,8 @@ void JobManager::run(const std::shared_ptr<Job>& job) {
             has_render = true;
         }
         if (const int floor = find_surface(spec.scene, "floor"); floor >= 0) {
-            const Image image = render_surface_orthographic(result.mesh, result.nodes,
-                                                            floor, kFloorWidth);
+            const Image image = render_surface_orthographic(
+                spec.scene, result.mesh, result.nodes, floor, kFloorWidth);
             write_image(kFloorExr, [&](const std::string& p) { write_exr(p, image); });
             has_floor = true;
         }
