@@ -112,7 +112,10 @@ TEST(ModelJob, ImportOptionsAreCheckedAtTheirPointers) {
     EXPECT_EQ(
         refusal(with({{"emission", "watts"}})),
         "/scene/import/emission: \"watts\" is not one of \"radiance\", \"radiosity\"");
-    EXPECT_EQ(refusal(with({{"unit", 1}})), "/scene/import/unit: unknown field \"unit\"");
+    EXPECT_EQ(refusal(with({{"unit", 0}})),
+              "/scene/import/unit: 0 is not a positive number");
+    EXPECT_EQ(refusal(with({{"units", 1}})),
+              "/scene/import/units: unknown field \"units\"");
     EXPECT_EQ(refusal(with({{"ambient_as_emission", 1}})),
               "/scene/import/ambient_as_emission: expected true or false, got number");
     json both = with(nullptr);

@@ -693,6 +693,24 @@ TEST(ObjImport, CoplanarFacesMergeIntoOneSurface) {
     EXPECT_EQ(import_obj_text("ring.obj", ring.str(), {}).surfaces.size(), 8u);
 }
 
+// The file's length unit: coordinates multiplied by it, and reported.
+TEST(ObjImport, UnitScalesTheCoordinatesAndIsReported) {
+    const std::string quad =
+        "v 0 0 0\nv 1000 0 0\nv 1000 2000 0\nv 0 2000 0\nf 1 2 3 4\n";
+    ObjImportOptions mm;
+    mm.unit = 0.001;
+    std::vector<SceneWarning> w;
+    const Scene s = import_obj_text("mm.obj", quad, {}, mm, &w);
+    ASSERT_EQ(s.surfaces.size(), 1u);
+    EXPECT_EQ(s.surfaces[0].vertices[2], Vec3(1.0, 2.0, 0.0));
+    EXPECT_TRUE(any_warning(w, "", "coordinates multiplied by 0.001 (import.unit)"));
+    std::vector<SceneWarning> none;
+    (void)import_obj_text("mm.obj", quad, {}, {}, &none);
+    EXPECT_FALSE(any_warning(none, "", "import.unit"));
+    mm.unit = -1.0;
+    EXPECT_THROW(import_obj_text("mm.obj", quad, {}, mm), InputError);
+}
+
 TEST(ObjImport, RejectsFileWithoutFaces) {
     const std::string path = write_temp("points.obj", "v 0 0 0\nv 1 0 0\nl 1 2\n");
     expect_rejected(path, "", path + ": the file has no polygonal faces");

@@ -135,6 +135,10 @@ ObjImportOptions read_import(const json& j, const Pointer& p) {
             o.planarity = kReader.read_number(value, at);
             if (!(o.planarity >= 0.0))
                 fail(at, value.dump() + " is not a number ≥ 0");
+        } else if (key == "unit") {
+            o.unit = kReader.read_number(value, at);
+            if (!(o.unit > 0.0))
+                fail(at, value.dump() + " is not a positive number");
         } else if (key == "emission") {
             const std::string v = kReader.read_string(value, at);
             if (v == "radiance")

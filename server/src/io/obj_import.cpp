@@ -707,6 +707,8 @@ Scene import(const std::string& path, const std::string& text, const std::string
              const ObjImportOptions& options, std::vector<SceneWarning>* warnings) {
     if (!(options.planarity >= 0.0 && std::isfinite(options.planarity)))
         throw InputError("scene", "", "import.planarity must be a finite number ≥ 0");
+    if (!(options.unit > 0.0 && std::isfinite(options.unit)))
+        throw InputError("scene", "", "import.unit must be a positive finite number");
     PrePass checked = check_statements(path, text);
 
     tinyobj::attrib_t attrib;
@@ -779,9 +781,10 @@ Scene import(const std::string& path, const std::string& text, const std::string
                                          std::to_string(vertex_count) + "]");
                 const auto v = static_cast<std::size_t>(vi);
                 piece_of_face.ids.push_back(vi);
-                s.vertices.push_back({static_cast<double>(attrib.vertices[3 * v]),
-                                      static_cast<double>(attrib.vertices[3 * v + 1]),
-                                      static_cast<double>(attrib.vertices[3 * v + 2])});
+                s.vertices.push_back(
+                    options.unit * Vec3(static_cast<double>(attrib.vertices[3 * v]),
+                                        static_cast<double>(attrib.vertices[3 * v + 1]),
+                                        static_cast<double>(attrib.vertices[3 * v + 2])));
             }
             first += n;
             if (has_material) {
@@ -851,6 +854,14 @@ Scene import(const std::string& path, const std::string& text, const std::string
     std::iota(renumbered.begin(), renumbered.end(), std::size_t{0});
     if (options.merge_coplanar)
         renumbered = merge_coplanar(scene, origins, pieces);
+    if (warnings && options.unit != 1.0) {
+        std::ostringstream os;
+        os.precision(6);
+        os << path << ": coordinates multiplied by " << options.unit
+           << " (import.unit); the scene's bounding-box diagonal is "
+           << scene_diagonal(scene);
+        warnings->push_back({"", os.str()});
+    }
     if (warnings)
         for (const auto& [surface, message] : notes)
             warnings->push_back(

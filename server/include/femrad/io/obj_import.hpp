@@ -29,6 +29,10 @@ struct ObjImportOptions {
     // triangles, a floor of 200 quads) are merged into one surface, so that the mesh
     // follows the model rather than its export.
     bool merge_coplanar = true;
+    // The file's length unit in the scene's units: every coordinate is multiplied by it
+    // (0.001 reads a file in millimetres as metres). Other than 1 it is reported, as a
+    // warning at "", with the scene's resulting extent.
+    double unit = 1.0;
 };
 // Kd at or above 1 reflects all light: such a component is clamped to this, with a
 // warning.
