@@ -4,6 +4,7 @@
 // and 1: warnings for their quirks, non-negative radiosity, and the power balance
 // within 2 % where they have a light.
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -14,6 +15,7 @@
 #include <gtest/gtest.h>
 
 #include "femrad/error.hpp"
+#include "femrad/image.hpp"
 #include "femrad/io/job_json.hpp"
 #include "femrad/io/obj_import.hpp"
 #include "femrad/job.hpp"
@@ -184,6 +186,17 @@ TEST(ModelJob, RealModelsSolve) {
                 EXPECT_GT(highest, 0.0) << what;
                 for (int c = 0; c < 3; ++c)
                     EXPECT_LT(r.energy.imbalance[c], 0.02) << what << " channel " << c;
+                // The floor's image (as the service's floor.exr) is not blank.
+                const int floor = find_surface(job.scene, "floor");
+                ASSERT_GE(floor, 0) << what;
+                const Image image =
+                    render_surface_orthographic(job.scene, r.mesh, r.nodes, floor, 64);
+                int lit = 0;
+                for (float v : image.rgb) {
+                    ASSERT_TRUE(std::isfinite(v) && v >= 0.0f) << what;
+                    lit += v > 0.0f;
+                }
+                EXPECT_GT(lit, static_cast<int>(image.rgb.size() / 2)) << what;
             } else {
                 EXPECT_EQ(highest, 0.0) << what;
             }

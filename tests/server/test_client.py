@@ -98,6 +98,26 @@ class ClientTest(service.ServiceTest):
         self.assertTrue(all(x < 0.02 for x in r["energy"]["imbalance"]), r["energy"])
         self.assertGreaterEqual(min(min(b) for b in r["nodes"]["radiosity"]), 0.0)
         self.assertGreater(max(max(b) for b in r["nodes"]["radiosity"]), 0.0)
+        # The other two real models, as they are: Embree's box (its light given as Ka)
+        # and the Blender sphere box (no emitter at all).
+        for name, options, quirk, lit in [
+                ("cornell_box.obj", {"ambient_as_emission": True},
+                 "Ka is taken as its emission", True),
+                ("CornellBox-Sphere.obj", None, "no surface emits light", False)]:
+            st = self.client.submit(job(model.parent / name, degree=0, hemicube=60,
+                                        import_options=options))
+            self.assertEqual(self.client.wait(st["id"], poll=0.05)["status"], "succeeded",
+                             name)
+            other = self.client.result(st["id"], mesh=False)
+            self.assertTrue(any(quirk in w for w in other["warnings"]), other["warnings"])
+            brightest = max(max(b) for b in other["nodes"]["radiosity"])
+            self.assertGreaterEqual(min(min(b) for b in other["nodes"]["radiosity"]), 0.0)
+            if lit:
+                self.assertGreater(brightest, 0.0, name)
+                self.assertTrue(all(x < 0.02 for x in other["energy"]["imbalance"]),
+                                (name, other["energy"]))
+            else:
+                self.assertEqual(brightest, 0.0, name)
         with self.assertRaises(ProblemError) as refused:
             self.client.submit(job(model, import_options={"planarity": "refuse"}))
         self.assertTrue(refused.exception.problem.get("pointer", "").startswith(
