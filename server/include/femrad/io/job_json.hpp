@@ -19,8 +19,9 @@ namespace femrad::io {
 // InputError(field, reason), which job_pointer places. "scene" is either the name of a
 // built-in scene (femrad::builtin_scenes) or an inline scene document (scene_from_json);
 // errors inside an inline scene carry pointers under "/scene"
-// ("/scene/surfaces/2/reflectance/0"). A job never names a file: a name that is not
-// built-in is an error at "/scene", so a server never opens a path a client chose. Scene
+// ("/scene/surfaces/2/reflectance/0"). Without options.base_dir a job never names a
+// file: a name that is not built-in is an error at "/scene", so a server never opens a
+// path a client chose. Scene
 // warnings are appended to `*warnings` as "<pointer>: <message>" when `warnings` is not
 // null.
 //
