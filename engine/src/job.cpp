@@ -12,11 +12,11 @@
 #include <femrad/quadrature.hpp>
 
 #include "energy.hpp"
+#include "format.hpp"
 
 #include <glm/geometric.hpp>
 
 #include <algorithm>
-#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -34,12 +34,11 @@ double seconds_since(Clock::time_point t) {
     return std::chrono::duration<double>(Clock::now() - t).count();
 }
 
-// A value as a reader would have written it: the shortest decimal that reads back as
-// the same double.
-std::string format_value(double x) {
-    char buf[32];
-    const auto r = std::to_chars(buf, buf + sizeof buf, x);
-    return std::string(buf, r.ptr);
+using detail::shortest;
+
+// A seed as check_value takes it: int64, saturated (any seed above kMaxSeed is refused).
+std::int64_t seed_value(std::uint64_t seed) {
+    return static_cast<std::int64_t>(std::min<std::uint64_t>(seed, INT64_MAX));
 }
 
 // The range of a numeric field (docs/jobs.md, schema/job.schema.json). An integer field
@@ -131,16 +130,16 @@ void check_value(JobField field, double value) {
     const Range r = range_of(field);
     if (r.integer) {
         if (!(std::floor(value) == value))
-            throw InputError(field, "expected an integer, got " + format_value(value));
+            throw InputError(field, "expected an integer, got " + shortest(value));
         check_value(field, static_cast<std::int64_t>(std::clamp(value, -9.2e18, 9.2e18)));
         return;
     }
     if (std::isinf(r.hi)) {
         if (!(value > r.lo && std::isfinite(value)))
-            throw InputError(field, format_value(value) + " is not a positive number");
+            throw InputError(field, shortest(value) + " is not a positive number");
     } else if (!(value > r.lo && value < r.hi)) {
-        throw InputError(field, format_value(value) + " is not in (" +
-                                    format_value(r.lo) + ", " + format_value(r.hi) + ")");
+        throw InputError(field, shortest(value) + " is not in (" + shortest(r.lo) + ", " +
+                                    shortest(r.hi) + ")");
     }
 }
 
@@ -167,8 +166,7 @@ void check_parameters(const JobSpec& job) {
     const FormFactorOptions& ff = job.form_factors;
     check_value(JobField::kResolution, std::int64_t{ff.resolution});
     check_value(JobField::kThreads, std::int64_t{ff.threads});
-    check_value(JobField::kSeed,
-                static_cast<std::int64_t>(std::min<std::uint64_t>(job.seed, INT64_MAX)));
+    check_value(JobField::kSeed, seed_value(job.seed));
     check_value(JobField::kTolerance, job.solver.tolerance);
     check_value(JobField::kMaxIterations, std::int64_t{job.solver.max_iterations});
 
@@ -181,9 +179,7 @@ void check_parameters(const JobSpec& job) {
                              r.method, JobField::kReferencePrecision, r.precision);
         check_value(JobField::kReferenceResolution, std::int64_t{r.resolution});
         check_value(JobField::kReferenceSolves, std::int64_t{r.solves});
-        check_value(
-            JobField::kReferenceSeed,
-            static_cast<std::int64_t>(std::min<std::uint64_t>(r.seed, INT64_MAX)));
+        check_value(JobField::kReferenceSeed, seed_value(r.seed));
     }
     if (given(err.sampling.spacing))
         check_value(JobField::kSampleSpacing, err.sampling.spacing);

@@ -20,6 +20,7 @@
 #include "femrad/error.hpp"
 #include "femrad/mesher.hpp"
 #include "femrad/scene.hpp"
+#include "format.hpp"
 
 namespace femrad {
 namespace {
@@ -32,12 +33,9 @@ constexpr int kMaxImageSide = 16384;
 // direction (1e-6 rad ≈ 5.7e-5°); below it the image's roll is undefined.
 constexpr double kMinUpSine = 1e-6;
 
-// An input value, in the shortest decimal form that reads back to the same double
-// ("1.2", "0.99999999999", "nan"): the user sees exactly the number they gave.
+// An input value as the user gave it (detail::shortest).
 std::string fmt(double x) {
-    char buf[32];
-    const auto res = std::to_chars(buf, buf + sizeof buf, x);
-    return std::string(buf, res.ptr);
+    return detail::shortest(x);
 }
 
 // A derived quantity (distance, area, tolerance) to 6 significant digits.

@@ -370,14 +370,11 @@ int cmd_solve(int argc, char** argv) {
     nlohmann::json document =
         has_job ? read_json_file(argv[2]) : nlohmann::json::object();
     femrad::io::JobReadOptions read;
-    read.base_dir = has_job ? std::filesystem::path(argv[2]).parent_path().string() : ".";
-    if (read.base_dir->empty())
-        read.base_dir = ".";
-    if (scene) {
+    read.base_dir = ".";  // --scene's path is the caller's
+    if (scene)
         document["scene"] = *scene;
-        if (has_job)
-            read.base_dir = ".";  // the flag's path is the caller's, not the job's
-    }
+    else if (const auto dir = std::filesystem::path(argv[2]).parent_path(); !dir.empty())
+        read.base_dir = dir.string();
     // The reader's warnings (a model's import, the scene's validation) and the solve's.
     std::vector<std::string> read_warnings;
     const femrad::JobSpec job = femrad::io::job_from_json(document, &read_warnings, read);

@@ -20,21 +20,16 @@
 #include "femrad/io/obj_import.hpp"
 #include "femrad/job.hpp"
 
+#include "models.hpp"
+
 namespace femrad::io {
 namespace {
 
 using nlohmann::json;
 namespace fs = std::filesystem;
 
-fs::path models_dir() {
-    const char* env = std::getenv("FEMRAD_OBJ_MODELS");
-    return env && *env ? fs::path(env) : fs::path(FEMRAD_OBJ_MODELS_DIR);
-}
-
-std::string text_of(const fs::path& path) {
-    std::ifstream in(path, std::ios::binary);
-    return std::string(std::istreambuf_iterator<char>(in), {});
-}
+using test::models_dir;
+using test::text_of;
 
 // The upload form of a model of the shared folder.
 json upload(const std::string& obj, const std::string& mtl, json import = nullptr) {

@@ -20,6 +20,8 @@
 
 #include "femrad/error.hpp"
 
+#include "models.hpp"
+
 namespace femrad::io {
 namespace {
 
@@ -397,15 +399,8 @@ TEST(ObjImport, AcceptsTheNumberAndIndexFormsOfRealFiles) {
     EXPECT_EQ(c[2], Vec3(1, -1, 0)) << "vertex 6 is defined below the face";
 }
 
-fs::path models_dir() {
-    const char* env = std::getenv("FEMRAD_OBJ_MODELS");
-    return env && *env ? fs::path(env) : fs::path(FEMRAD_OBJ_MODELS_DIR);
-}
-
-std::string text_of(const fs::path& path) {
-    std::ifstream in(path, std::ios::binary);
-    return std::string(std::istreambuf_iterator<char>(in), {});
-}
+using test::models_dir;
+using test::text_of;
 
 bool any_warning(const std::vector<SceneWarning>& w, const std::string& pointer,
                  const std::string& part) {

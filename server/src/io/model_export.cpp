@@ -7,9 +7,7 @@
 #include <algorithm>
 #include <array>
 #include <cstdint>
-#include <cstring>
 #include <limits>
-#include <map>
 #include <string>
 
 #include <nlohmann/json.hpp>
