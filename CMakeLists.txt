@@ -26,6 +26,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenEXR REQUIRED)
 find_package(PNG REQUIRED)
 find_package(CGAL REQUIRED)
+find_package(embree 3 REQUIRED)
 
 enable_testing()
 

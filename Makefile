@@ -10,7 +10,7 @@ WERROR ?= $(if $(CI),ON,OFF)
 # Debian 12 packages the build and the tests need.
 DEB_PACKAGES := cmake g++ make pkg-config clang-format \
 	libglm-dev nlohmann-json3-dev libtinyobjloader-dev libeigen3-dev libtbb-dev \
-	libcpp-httplib-dev libopenexr-dev libcgal-dev libgmp-dev libpng-dev \
+	libcpp-httplib-dev libopenexr-dev libcgal-dev libgmp-dev libpng-dev libembree-dev \
 	libgtest-dev libbenchmark-dev python3-jsonschema \
 	python3-venv python3-setuptools python3-pip python3-numpy python3-matplotlib \
 	chromium

@@ -16,6 +16,7 @@ add_library(femrad_engine STATIC
   src/mesher.cpp
   src/triangulate.cpp
   src/quadrature.cpp
+  src/raycast.cpp
   src/reconstruct.cpp
   src/scene.cpp
   src/scenes.cpp
@@ -24,4 +25,4 @@ add_library(femrad_engine STATIC
 )
 add_library(femrad::engine ALIAS femrad_engine)
 target_include_directories(femrad_engine PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(femrad_engine PUBLIC glm::glm PRIVATE TBB::tbb Eigen3::Eigen CGAL::CGAL OpenEXR::OpenEXR PNG::PNG femrad_warnings)
+target_link_libraries(femrad_engine PUBLIC glm::glm PRIVATE embree TBB::tbb Eigen3::Eigen CGAL::CGAL OpenEXR::OpenEXR PNG::PNG femrad_warnings)

@@ -16,6 +16,7 @@ add_executable(engine_tests
   engine/mesher_test.cpp
   engine/metrics_test.cpp
   engine/quadrature_test.cpp
+  engine/raycast_test.cpp
   engine/robustness_test.cpp
   engine/scene_test.cpp
   engine/scenes_test.cpp

@@ -99,7 +99,11 @@ FormFactorRows form_factor_rows(const Mesh& mesh, std::span<const FormFactorPoin
     std::shared_ptr<const HemicubeCells> cells;
     if (options.kernel == FormFactorKernel::kHemicube)
         cells = hemicube_cells(options.resolution, options.cells);
-    const HemicubeScene scene(mesh);
+    const HemicubeScene scene(
+        mesh, options.kernel == FormFactorKernel::kHemicube
+                  ? choose_hemicube_kernel(options.hemicube_kernel, mesh.elements.size(),
+                                           options.resolution)
+                  : HemicubeKernel::kRaster);
     const int per = mesh.nodes_per_element();
     const std::span<const double> C = shape_monomial_coefficients(mesh.degree);
 

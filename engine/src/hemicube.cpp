@@ -24,6 +24,7 @@
 #include <femrad/error.hpp>
 
 #include "random.hpp"
+#include "raycast.hpp"
 
 #include <glm/geometric.hpp>
 
@@ -50,9 +51,6 @@ constexpr double kNearRelative = 1e-14;
 // Two surfaces are coplanar when their normals agree to this and their planes are this
 // close, relative to the scene's size.
 constexpr double kCoplanarCos = 1e-12;
-// Depths within this relative difference are the same depth, where a front face wins
-// over a back face (Hemicube::rasterize).
-constexpr double kDepthTie = 1e-9;
 constexpr double kCoplanarDistance = 1e-9;
 
 std::vector<double> exact_cells(int N, int rows, double t0, bool top) {
@@ -220,7 +218,8 @@ double hemicube_total(int N, CellFormFactors mode) {
     return totals.try_emplace(N, total).first->second;
 }
 
-HemicubeScene::HemicubeScene(const Mesh& mesh) {
+HemicubeScene::HemicubeScene(const Mesh& mesh, HemicubeKernel kernel) {
+    FEMRAD_CHECK(kernel != HemicubeKernel::kAuto);
     // Scene size and coplanar surface groups.
     Vec3 lo(std::numeric_limits<double>::infinity()), hi(-lo);
     for (const Element& e : mesh.elements)
@@ -272,7 +271,11 @@ HemicubeScene::HemicubeScene(const Mesh& mesh) {
         it.dual2 = glm::cross(c, e1) / c2;
         it.plane_group = surface_plane_group[e.surface];
     }
+    if (kernel == HemicubeKernel::kRaycast)
+        rays = std::make_unique<detail::RayScene>(*this);
 }
+
+HemicubeScene::~HemicubeScene() = default;
 
 Hemicube::Hemicube(const HemicubeScene& scene, std::shared_ptr<const HemicubeCells> cells)
     : m_scene(scene), m_cells(std::move(cells)) {
@@ -281,6 +284,14 @@ Hemicube::Hemicube(const HemicubeScene& scene, std::shared_ptr<const HemicubeCel
         static_cast<size_t>(N) * N + 4 * static_cast<size_t>(N) * (N / 2);
     m_depth.assign(total, 0.0);
     m_item.assign(total, -1);
+}
+
+HemicubeKernel choose_hemicube_kernel(HemicubeKernel kernel, std::size_t elements,
+                                      int resolution) {
+    if (kernel != HemicubeKernel::kAuto)
+        return kernel;
+    (void)resolution;
+    return elements >= 2000 ? HemicubeKernel::kRaycast : HemicubeKernel::kRaster;
 }
 
 double hemicube_rotation(std::uint64_t seed, std::uint64_t index) {
@@ -316,6 +327,10 @@ void Hemicube::render(const Vec3& eye, const Vec3& normal, double rotation,
     m_v = glm::cross(m_n, m_u);
     m_eye = eye;
     m_near = kNearRelative * m_scene.scale;
+    if (m_scene.rays) {
+        cast_rays(exclude_plane_group);
+        return;
+    }
 
     std::array<Vec3, 3> local;
     for (int i = 0; i < static_cast<int>(m_scene.items.size()); ++i) {
@@ -338,6 +353,51 @@ void Hemicube::render(const Vec3& eye, const Vec3& normal, double rotation,
             continue;  // wholly below the tangent plane
         for (int f = 0; f < 5; ++f)
             rasterize(f, i, item, local);
+    }
+}
+
+// The ray-cast kernel: the cell-centre ray of every cell (the directions
+// for_each_sample makes, depth component 1), its first hit by the rasterizer's rules
+// (raycast.hpp), the depth stored as 1/t as the z-buffer stores it.
+void Hemicube::cast_rays(int exclude_plane_group) {
+    const int N = m_cells->resolution;
+    const double delta = 2.0 / N;
+    const detail::RayScene& rays = *m_scene.rays;
+    // Packets of 4 × 4 neighbouring cells (fewer at a face's edge).
+    constexpr int kTile = 4;
+    static_assert(kTile * kTile == detail::RayScene::kPacket);
+    std::array<Vec3, detail::RayScene::kPacket> dirs;
+    std::array<std::size_t, detail::RayScene::kPacket> cells;
+    std::array<detail::RayHit, detail::RayScene::kPacket> hits;
+    size_t base = 0;
+    for (int f = 0; f < 5; ++f) {
+        const int rows = f == 0 ? N : N / 2;
+        const double t0 = f == 0 ? -1.0 : 0.0;
+        const detail::FaceAxes& ax = detail::kHemicubeFaces[f];
+        for (int r0 = 0; r0 < rows; r0 += kTile)
+            for (int c0 = 0; c0 < N; c0 += kTile) {
+                int n = 0;
+                for (int r = r0; r < std::min(rows, r0 + kTile); ++r)
+                    for (int c = c0; c < std::min(N, c0 + kTile); ++c) {
+                        // The cell-centre ray of for_each_sample.
+                        Vec3 dir_local(0.0);
+                        dir_local[ax.d] = ax.d_sign;
+                        dir_local[ax.s] = -1.0 + (c + 0.5) * delta;
+                        dir_local[ax.t] = t0 + (r + 0.5) * delta;
+                        dirs[n] =
+                            dir_local.x * m_u + dir_local.y * m_v + dir_local.z * m_n;
+                        cells[n++] = base + static_cast<size_t>(r) * N + c;
+                    }
+                rays.cast(m_eye, dirs.data(), n, m_near, exclude_plane_group,
+                          hits.data());
+                for (int i = 0; i < n; ++i) {
+                    if (hits[i].element < 0)
+                        continue;
+                    m_item[cells[i]] = hits[i].front ? hits[i].element : kOccluder;
+                    m_depth[cells[i]] = 1.0 / hits[i].t;
+                }
+            }
+        base += static_cast<size_t>(rows) * N;
     }
 }
 
@@ -451,7 +511,7 @@ void Hemicube::rasterize(int f, int element, int item, const std::array<Vec3, 3>
     // polygon triangulated another way, must not hide it by rounding.
     auto draw = [&](size_t cell, double inv_depth) {
         const bool front = item != kOccluder, was_front = m_item[cell] >= 0;
-        const double tie = kDepthTie * m_depth[cell];
+        const double tie = detail::kDepthTie * m_depth[cell];
         const bool nearer = front && !was_front   ? inv_depth >= m_depth[cell] - tie
                             : !front && was_front ? inv_depth > m_depth[cell] + tie
                                                   : inv_depth > m_depth[cell];

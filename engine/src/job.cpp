@@ -880,6 +880,11 @@ Result solve_local(const JobSpec& job, ProgressSink& progress, const CancelToken
                 "and A disagree and even a uniform radiosity is not reproduced exactly"));
     FormFactorOptions ff = job.form_factors;
     ff.seed = job.seed;
+    if (ff.kernel == FormFactorKernel::kHemicube) {
+        ff.hemicube_kernel = choose_hemicube_kernel(ff.hemicube_kernel,
+                                                    mesh.elements.size(), ff.resolution);
+        result.hemicube_kernel = ff.hemicube_kernel;
+    }
     const std::size_t total_rows = static_cast<std::size_t>(
         galerkin ? galerkin_points(mesh, precision) : collocation_points(mesh));
     FormFactorHooks hooks;

@@ -8,7 +8,9 @@
 // members (the `slow` CTest variant runs 8×).
 #include <femrad/analytic.hpp>
 #include <femrad/job.hpp>
+#include <femrad/names.hpp>
 
+#include "solids.hpp"
 #include "support.hpp"
 
 #include <gtest/gtest.h>
@@ -24,34 +26,15 @@
 namespace femrad {
 namespace {
 
+using test::convex_hull;
+using test::members;
+using test::newell;
+using test::Polygon;
+using test::prism;
+
 using test::no_progress;
 
 constexpr double kPi = std::numbers::pi;
-using Polygon = std::vector<Vec3>;
-
-int members(int base) {
-    const char* s = std::getenv("FEMRAD_PROPERTY_SCALE");
-    const int scale = s ? std::max(1, std::atoi(s)) : 1;
-    return base * scale;
-}
-
-Vec3 newell(const Polygon& p) {
-    Vec3 n(0.0);
-    for (size_t i = 0; i < p.size(); ++i) {
-        const Vec3& a = p[i];
-        const Vec3& b = p[(i + 1) % p.size()];
-        n += Vec3((a.y - b.y) * (a.z + b.z), (a.z - b.z) * (a.x + b.x),
-                  (a.x - b.x) * (a.y + b.y));
-    }
-    return glm::normalize(n);
-}
-
-// Every face's front toward `inside` (a point strictly inside a convex solid).
-void face_inward(std::vector<Polygon>& faces, const Vec3& inside) {
-    for (Polygon& f : faces)
-        if (glm::dot(newell(f), inside - f[0]) < 0.0)
-            std::reverse(f.begin(), f.end());
-}
 
 // The largest dihedral angle below 180° that any two faces sharing an edge make inside
 // the solid, and the smallest (degrees).
@@ -94,82 +77,36 @@ void expect_furnace(const std::vector<Polygon>& faces, double size,
                     const std::string& what) {
     const double rho = 0.9, exact = 1.0 / (1.0 - rho);
     const auto [lo, hi] = interior_dihedral_range(faces);
-    for (int p = 0; p <= 3; ++p)
-        for (Method method : {Method::kCollocation, Method::kGalerkin}) {
-            JobSpec job;
-            job.scene = furnace_scene(faces, rho);
-            job.max_edge = 0.45 * size;
-            job.degree = p;
-            job.method = method;
-            job.form_factors.resolution = 16;
-            job.solver.tolerance = 1e-12;
-            job.solver.max_iterations = 100000;
-            CancelToken cancel;
-            const Result r = solve(job, no_progress(), cancel);
-            double worst = 0.0;
-            Vec3 where(0.0);
-            for (const NodeResult& n : r.nodes) {
-                const double e = std::abs(n.radiosity[0] - exact) / exact;
-                if (e > worst) {
-                    worst = e;
-                    where = n.position;
+    for (HemicubeKernel kernel : {HemicubeKernel::kRaster, HemicubeKernel::kRaycast})
+        for (int p = 0; p <= 3; ++p)
+            for (Method method : {Method::kCollocation, Method::kGalerkin}) {
+                JobSpec job;
+                job.scene = furnace_scene(faces, rho);
+                job.form_factors.hemicube_kernel = kernel;
+                job.max_edge = 0.45 * size;
+                job.degree = p;
+                job.method = method;
+                job.form_factors.resolution = 16;
+                job.solver.tolerance = 1e-12;
+                job.solver.max_iterations = 100000;
+                CancelToken cancel;
+                const Result r = solve(job, no_progress(), cancel);
+                double worst = 0.0;
+                Vec3 where(0.0);
+                for (const NodeResult& n : r.nodes) {
+                    const double e = std::abs(n.radiosity[0] - exact) / exact;
+                    if (e > worst) {
+                        worst = e;
+                        where = n.position;
+                    }
                 }
+                EXPECT_LT(worst, 1e-6)
+                    << what << ": " << to_string(kernel) << ", p=" << p << " "
+                    << (method == Method::kGalerkin ? "galerkin" : "collocation")
+                    << ", interior dihedral angles " << lo << "°–" << hi
+                    << "°, worst node at (" << where.x << ", " << where.y << ", "
+                    << where.z << ")";
             }
-            EXPECT_LT(worst, 1e-6)
-                << what << ": p=" << p << " "
-                << (method == Method::kGalerkin ? "galerkin" : "collocation")
-                << ", interior dihedral angles " << lo << "°–" << hi
-                << "°, worst node at (" << where.x << ", " << where.y << ", " << where.z
-                << ")";
-        }
-}
-
-// The convex hull of points in general position, as inward-facing triangles (brute
-// force: a triple is a face when every other point lies on one side of its plane).
-std::vector<Polygon> convex_hull(const std::vector<Vec3>& pts) {
-    std::vector<Polygon> faces;
-    Vec3 centre(0.0);
-    for (const Vec3& p : pts)
-        centre += p / static_cast<double>(pts.size());
-    const size_t n = pts.size();
-    for (size_t a = 0; a < n; ++a)
-        for (size_t b = a + 1; b < n; ++b)
-            for (size_t c = b + 1; c < n; ++c) {
-                const Vec3 nrm = glm::cross(pts[b] - pts[a], pts[c] - pts[a]);
-                int pos = 0, neg = 0;
-                for (size_t d = 0; d < n; ++d) {
-                    if (d == a || d == b || d == c)
-                        continue;
-                    const double s = glm::dot(nrm, pts[d] - pts[a]);
-                    pos += s > 0.0;
-                    neg += s < 0.0;
-                }
-                if (pos == 0 || neg == 0)
-                    faces.push_back({pts[a], pts[b], pts[c]});
-            }
-    face_inward(faces, centre);
-    return faces;
-}
-
-// A prism over a planar polygon `base` (counter-clockwise in the xy plane), extruded by
-// `axis` (any direction with a positive z): sides are parallelograms.
-std::vector<Polygon> prism(const std::vector<Vec3>& base, const Vec3& axis) {
-    std::vector<Polygon> faces;
-    Polygon bottom = base, top;
-    for (const Vec3& v : base)
-        top.push_back(v + axis);
-    std::reverse(top.begin(), top.end());
-    faces.push_back(bottom);  // counter-clockwise from above: normal +z, inward
-    faces.push_back(top);
-    for (size_t i = 0; i < base.size(); ++i) {
-        const Vec3& p = base[i];
-        const Vec3& q = base[(i + 1) % base.size()];
-        // Inward for a counter-clockwise base: the normal (q − p) × axis points left.
-        faces.push_back({p, q, q + axis, p + axis});
-        if (glm::dot(newell(faces.back()), glm::cross(Vec3(0, 0, 1), q - p)) < 0.0)
-            std::reverse(faces.back().begin(), faces.back().end());
-    }
-    return faces;
 }
 
 // The identity on random convex polyhedra: hulls of 5 to 9 random points.

@@ -5,6 +5,7 @@
 #include <femrad/formfactor.hpp>
 #include <femrad/hemicube.hpp>
 #include <femrad/mesher.hpp>
+#include <femrad/names.hpp>
 
 #include <gtest/gtest.h>
 #include <glm/geometric.hpp>
@@ -93,9 +94,19 @@ TEST(Hemicube, RotationIsSeededAndInRange) {
     }
 }
 
+// The closed forms and identities below hold for both hemicube kernels.
+class EveryKernel : public testing::TestWithParam<HemicubeKernel> {
+  protected:
+    FormFactorOptions options() const {
+        FormFactorOptions o;
+        o.hemicube_kernel = GetParam();
+        return o;
+    }
+};
+
 // A receiver point below a small tilted emitter: the hemicube's error against the
 // point-to-polygon formula, RMS over random rotations, must fall at least as N^-1.
-TEST(Hemicube, ErrorFallsWithResolution) {
+TEST_P(EveryKernel, ErrorFallsWithResolution) {
     Scene s;
     s.surfaces.push_back(quad("floor", {{-2, 0, -2}, {-2, 0, 2}, {2, 0, 2}, {2, 0, -2}}));
     s.surfaces.push_back(quad(
@@ -113,7 +124,7 @@ TEST(Hemicube, ErrorFallsWithResolution) {
         double sq = 0.0;
         const int trials = 24;
         for (int t = 0; t < trials; ++t) {
-            FormFactorOptions o;
+            FormFactorOptions o = options();
             o.resolution = N;
             o.seed = 1000 + t;  // fixed seeds: 24 independent rotations
             const FormFactorPoint pt{x, home};
@@ -137,11 +148,11 @@ TEST(Hemicube, ErrorFallsWithResolution) {
     EXPECT_LE(sxy / sxx, -1.0) << "RMS error at N=314: " << std::exp(logE.back());
 }
 
-TEST(Hemicube, UnitCubeFaceCentre) {
+TEST_P(EveryKernel, UnitCubeFaceCentre) {
     const Scene s = builtin_scene("furnace");
     const Mesh m = mesh_of(s, 0, 100.0);
     const FormFactorPoint pt{{0.5, 0.0, 0.5}, element_on(m, 0)};  // centre of the bottom
-    FormFactorOptions o;
+    FormFactorOptions o = options();
     o.resolution = 100;
     const auto rows = form_factor_rows(m, {&pt, 1}, o, true);
     EXPECT_NEAR(surface_total(m, rows.element[0], 1), 0.2394564705, 0.01 * 0.2394564705);
@@ -152,7 +163,7 @@ TEST(Hemicube, UnitCubeFaceCentre) {
     EXPECT_NEAR(rows.element[0].sum(), 1.0, 1e-12);
 }
 
-TEST(Hemicube, FootOfALargeWallSeesHalf) {
+TEST_P(EveryKernel, FootOfALargeWallSeesHalf) {
     Scene s;
     s.surfaces.push_back(quad("floor", {{0, 0, 0}, {0, 0, 1}, {1, 0, 1}, {1, 0, 0}}));
     // A wall at x = 0, 1000 units high and 2000 wide, facing +x.
@@ -162,7 +173,7 @@ TEST(Hemicube, FootOfALargeWallSeesHalf) {
     const int home = element_on(m, 0);
     for (double offset : {1e-3, 1e-6, 0.0}) {
         const FormFactorPoint pt{{offset, 0.0, 0.5}, home};
-        FormFactorOptions o;
+        FormFactorOptions o = options();
         o.resolution = 100;
         o.rotation = HemicubeRotation::kNone;
         const auto r0 = form_factor_rows(m, {&pt, 1}, o, true);
@@ -173,12 +184,12 @@ TEST(Hemicube, FootOfALargeWallSeesHalf) {
     }
 }
 
-TEST(Hemicube, ClosedBoxRowsSumToOneAtEveryNode) {
+TEST_P(EveryKernel, ClosedBoxRowsSumToOneAtEveryNode) {
     const Scene s = builtin_scene("furnace");
     for (int p = 0; p <= 3; ++p) {
         const Mesh m = mesh_of(s, p, 0.5);
         const auto points = node_points(m);
-        FormFactorOptions o;
+        FormFactorOptions o = options();
         o.resolution = 50;
         const auto rows = form_factor_rows(m, points, o);
         double worst = 0.0;
@@ -188,13 +199,13 @@ TEST(Hemicube, ClosedBoxRowsSumToOneAtEveryNode) {
     }
 }
 
-TEST(Hemicube, BasisRowsSumToTheElementRow) {
+TEST_P(EveryKernel, BasisRowsSumToTheElementRow) {
     const Scene s = builtin_scene("fig1");
     for (int p = 0; p <= 3; ++p) {
         const Mesh m = mesh_of(s, p, 0.3);
         std::vector<FormFactorPoint> points = node_points(m);
         points.resize(std::min<size_t>(points.size(), 40));
-        FormFactorOptions o;
+        FormFactorOptions o = options();
         o.resolution = 64;
         const auto rows = form_factor_rows(m, points, o, true);
         for (size_t i = 0; i < points.size(); ++i)
@@ -214,13 +225,13 @@ Scene plates_with(std::optional<double> blocker_height) {
     return s;
 }
 
-TEST(Hemicube, BlockerBetweenRemovesTheEmitter) {
+TEST_P(EveryKernel, BlockerBetweenRemovesTheEmitter) {
     const Scene open = plates_with(std::nullopt), blocked = plates_with(0.5);
     ASSERT_LT(polygon_frame(blocked.surfaces[2].vertices).normal.y, 0.0);
     const Mesh m0 = mesh_of(open, 1, 0.5), m1 = mesh_of(blocked, 1, 0.5);
     const FormFactorPoint pt{{0.4, 0.0, 0.6}, element_on(m0, 1)};
     ASSERT_EQ(element_on(m0, 1), element_on(m1, 1));
-    FormFactorOptions o;
+    FormFactorOptions o = options();
     const auto r0 = form_factor_rows(m0, {&pt, 1}, o, true);
     const auto r1 = form_factor_rows(m1, {&pt, 1}, o, true);
     EXPECT_GT(surface_total(m0, r0.element[0], 0), 0.1);
@@ -228,11 +239,11 @@ TEST(Hemicube, BlockerBetweenRemovesTheEmitter) {
     EXPECT_GT(surface_total(m1, r1.element[0], 2), 0.5);
 }
 
-TEST(Hemicube, BlockerBehindTheEmitterChangesNothing) {
+TEST_P(EveryKernel, BlockerBehindTheEmitterChangesNothing) {
     const Scene open = plates_with(std::nullopt), behind = plates_with(2.0);
     const Mesh m0 = mesh_of(open, 2, 0.5), m1 = mesh_of(behind, 2, 0.5);
     const FormFactorPoint pt{{0.4, 0.0, 0.6}, element_on(m0, 1)};
-    FormFactorOptions o;
+    FormFactorOptions o = options();
     const auto r0 = form_factor_rows(m0, {&pt, 1}, o);
     const auto r1 = form_factor_rows(m1, {&pt, 1}, o);
     // Emitter nodes come first in both meshes (surface 0): identical entries.
@@ -255,10 +266,10 @@ TEST(Hemicube, BlockerBehindTheEmitterChangesNothing) {
     }
 }
 
-TEST(Hemicube, DeterministicForSeedAndThreads) {
+TEST_P(EveryKernel, DeterministicForSeedAndThreads) {
     const Mesh m = mesh_of(builtin_scene("cornell"), 2, 120.0);
     const auto points = node_points(m);
-    FormFactorOptions o;
+    FormFactorOptions o = options();
     o.resolution = 32;
     o.seed = 42;
     o.threads = 1;
@@ -287,6 +298,13 @@ TEST(Hemicube, CancelStopsTheComputation) {
     hooks.cancel = &cancel;
     EXPECT_THROW(form_factor_rows(m, points, {}, false, hooks), Cancelled);
 }
+
+INSTANTIATE_TEST_SUITE_P(Hemicube, EveryKernel,
+                         testing::Values(HemicubeKernel::kRaster,
+                                         HemicubeKernel::kRaycast),
+                         [](const testing::TestParamInfo<HemicubeKernel>& info) {
+                             return std::string(to_string(info.param));
+                         });
 
 }  // namespace
 }  // namespace femrad

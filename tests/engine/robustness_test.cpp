@@ -5,6 +5,7 @@
 #include <femrad/job.hpp>
 #include <femrad/mesher.hpp>
 #include <femrad/metrics.hpp>
+#include <femrad/names.hpp>
 
 #include "support.hpp"
 
@@ -420,43 +421,47 @@ Scene lit_cube_with_plate(int kind, double gap, std::uint64_t seed) {
 // what a wall of two surfaces 1e-7 apart gives, for random orientations, every degree and
 // both methods, and the power balances as well as with a one-sided plate.
 TEST(Robustness, TwoSidedWallsOfCoincidentSurfaces) {
-    for (std::uint64_t seed : {1u, 2u})
-        for (int degree : {0, 1, 2})
-            for (Method method : {Method::kCollocation, Method::kGalerkin}) {
-                JobSpec job;
-                job.max_edge = 0.25;
-                job.degree = degree;
-                job.method = method;
-                job.form_factors.resolution = 32;
-                job.seed = seed;
-                job.scene = lit_cube_with_plate(1, 0.0, seed);
-                const Result wall = run(job);
-                job.scene = lit_cube_with_plate(2, 1e-7, seed);
-                const Result apart = run(job);
-                const std::string what =
-                    "seed " + std::to_string(seed) + ", degree " +
-                    std::to_string(degree) + ", " +
-                    (method == Method::kGalerkin ? "galerkin" : "collocation");
-                ASSERT_EQ(wall.nodes.size(), apart.nodes.size()) << what;
-                double worst = 0.0, largest = 0.0;
-                size_t at = 0;
-                for (size_t i = 0; i < wall.nodes.size(); ++i) {
-                    largest = std::max(largest, apart.nodes[i].radiosity[0]);
-                    const double d = std::abs(wall.nodes[i].radiosity[0] -
-                                              apart.nodes[i].radiosity[0]);
-                    if (d > worst)
-                        worst = d, at = i;
+    for (HemicubeKernel kernel : {HemicubeKernel::kRaster, HemicubeKernel::kRaycast})
+        for (std::uint64_t seed : {1u, 2u})
+            for (int degree : {0, 1, 2})
+                for (Method method : {Method::kCollocation, Method::kGalerkin}) {
+                    JobSpec job;
+                    job.form_factors.hemicube_kernel = kernel;
+                    job.max_edge = 0.25;
+                    job.degree = degree;
+                    job.method = method;
+                    job.form_factors.resolution = 32;
+                    job.seed = seed;
+                    job.scene = lit_cube_with_plate(1, 0.0, seed);
+                    const Result wall = run(job);
+                    job.scene = lit_cube_with_plate(2, 1e-7, seed);
+                    const Result apart = run(job);
+                    const std::string what =
+                        std::string(to_string(kernel)) + ", seed " +
+                        std::to_string(seed) + ", degree " + std::to_string(degree) +
+                        ", " + (method == Method::kGalerkin ? "galerkin" : "collocation");
+                    ASSERT_EQ(wall.nodes.size(), apart.nodes.size()) << what;
+                    double worst = 0.0, largest = 0.0;
+                    size_t at = 0;
+                    for (size_t i = 0; i < wall.nodes.size(); ++i) {
+                        largest = std::max(largest, apart.nodes[i].radiosity[0]);
+                        const double d = std::abs(wall.nodes[i].radiosity[0] -
+                                                  apart.nodes[i].radiosity[0]);
+                        if (d > worst)
+                            worst = d, at = i;
+                    }
+                    std::cout << what << ": largest change " << worst / largest
+                              << " of the largest B, on surface "
+                              << wall.nodes[at].surface << "; power escaped "
+                              << wall.energy.escaped[0] << "\n";
+                    EXPECT_LT(
+                        glm::length(wall.nodes[at].position - apart.nodes[at].position),
+                        1e-6)
+                        << what;
+                    EXPECT_LT(worst, 1e-3 * largest) << what;
+                    EXPECT_LT(wall.energy.escaped[0], 1e-6) << what;
+                    EXPECT_LT(wall.energy.imbalance[0], 0.01) << what;
                 }
-                std::cout << what << ": largest change " << worst / largest
-                          << " of the largest B, on surface " << wall.nodes[at].surface
-                          << "; power escaped " << wall.energy.escaped[0] << "\n";
-                EXPECT_LT(glm::length(wall.nodes[at].position - apart.nodes[at].position),
-                          1e-6)
-                    << what;
-                EXPECT_LT(worst, 1e-3 * largest) << what;
-                EXPECT_LT(wall.energy.escaped[0], 1e-6) << what;
-                EXPECT_LT(wall.energy.imbalance[0], 0.01) << what;
-            }
 }
 
 // The warnings about surfaces too close to be solved right (docs/scenes.md), in the lit

@@ -4,7 +4,18 @@
 
 #include <femrad/job.hpp>
 
+#include <algorithm>
+#include <cstdlib>
+
 namespace femrad::test {
+
+// The number of members of a property test's family: `base`, times
+// FEMRAD_PROPERTY_SCALE when it is set (the `slow` variant runs 8×).
+inline int members(int base) {
+    const char* s = std::getenv("FEMRAD_PROPERTY_SCALE");
+    const int scale = s ? std::max(1, std::atoi(s)) : 1;
+    return base * scale;
+}
 
 inline ProgressSink& no_progress() {
     static ProgressSink sink;

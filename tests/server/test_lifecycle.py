@@ -393,7 +393,7 @@ class Lifecycle(ServiceTest):
             self.assertIn(field, job)
         self.assertEqual(job["mesh"], {"type": "uniform", "target_elements": 50})
         self.assertEqual(job["hemicube"], {"resolution": 16, "rotation": "random",
-                                           "cells": "exact"})
+                                           "cells": "exact", "kernel": "auto"})
         self.assertEqual(job["basis"], {"degree": 1})
         self.assertNotIn("precision", job)
         est = r.body["estimate"]

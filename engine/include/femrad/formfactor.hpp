@@ -27,6 +27,7 @@ enum class HemicubeRotation { kRandom, kNone };
 struct FormFactorOptions {
     FormFactorKernel kernel = FormFactorKernel::kHemicube;
     int resolution = 100;  // N: top face N × N, sides N × N/2
+    HemicubeKernel hemicube_kernel = HemicubeKernel::kAuto;  // z-buffer or rays
     HemicubeRotation rotation = HemicubeRotation::kRandom;
     CellFormFactors cells = CellFormFactors::kExact;
     std::uint64_t seed = 1;  // rotation of point i drawn from (seed, i)

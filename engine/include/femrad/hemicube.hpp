@@ -57,8 +57,30 @@ std::size_t hemicube_cells_cached_bytes();
 constexpr double kExactHemicubeTotalBound = 1.0 + 1e-12;
 double hemicube_total(int resolution, CellFormFactors mode);
 
-// Per-element data the rasterizer needs, derived from a mesh once and shared by every
-// hemicube (and every thread).
+// How a hemicube finds the element seen through each cell (docs/formfactors.md,
+// "Kernels"). Both give the same element and point for every cell centre, up to ties
+// decided by rounding.
+enum class HemicubeKernel {
+    kRaster,   // z-buffer: every element drawn on every hemicube (cost ∝ elements)
+    kRaycast,  // one ray per cell centre through an Embree BVH (cost ∝ cells · log)
+    kAuto,     // the faster for the mesh and N (choose_hemicube_kernel)
+};
+
+// The kernel kAuto stands for, from the measured crossover (docs/performance.md): the
+// rasterizer's time per hemicube grows with the elements, the ray caster's with the
+// cells. A kernel other than kAuto is returned as it is.
+HemicubeKernel choose_hemicube_kernel(HemicubeKernel kernel, std::size_t elements,
+                                      int resolution);
+
+namespace detail {
+class RayScene;
+// Depths within this relative difference are the same depth, where a front face wins
+// over a back face (Hemicube::rasterize and the ray caster alike).
+inline constexpr double kDepthTie = 1e-9;
+}  // namespace detail
+
+// Per-element data the kernels need, derived from a mesh once and shared by every
+// hemicube (and every thread): for the ray caster also its BVH.
 struct HemicubeScene {
     struct Item {
         std::array<Vec3, 3> v;  // corners
@@ -68,9 +90,15 @@ struct HemicubeScene {
     };
     std::vector<Item> items;  // one per mesh element, same index
     std::vector<int> surface_plane_group;
-    double scale = 1.0;  // the scene's bounding-box diagonal
+    double scale = 1.0;                      // the scene's bounding-box diagonal
+    std::unique_ptr<detail::RayScene> rays;  // set for HemicubeKernel::kRaycast
 
-    explicit HemicubeScene(const Mesh& mesh);
+    // `kernel` is kRaster or kRaycast (kAuto resolved by choose_hemicube_kernel).
+    explicit HemicubeScene(const Mesh& mesh,
+                           HemicubeKernel kernel = HemicubeKernel::kRaster);
+    ~HemicubeScene();
+    HemicubeScene(const HemicubeScene&) = delete;  // the BVH refers to `items`
+    HemicubeScene& operator=(const HemicubeScene&) = delete;
 };
 
 // One visible cell after rendering: the element seen through it, the barycentric
@@ -101,7 +129,9 @@ class Hemicube {
 
     // Renders the scene from `eye` with unit normal `normal`, the hemicube turned by
     // `rotation` radians about the normal. Elements in `exclude_plane_group` (the
-    // eye's own plane) are never drawn; back faces occlude but yield no samples.
+    // eye's own plane) are never drawn; back faces occlude but yield no samples. The
+    // scene's kernel does the work: the z-buffer, or a ray per cell centre when the
+    // scene has a BVH.
     void render(const Vec3& eye, const Vec3& normal, double rotation,
                 int exclude_plane_group);
 
@@ -119,6 +149,7 @@ class Hemicube {
     // contribution.
     static constexpr int kOccluder = -2;
     void rasterize(int face, int element, int item, const std::array<Vec3, 3>& local);
+    void cast_rays(int exclude_plane_group);
 
     const HemicubeScene& m_scene;
     std::shared_ptr<const HemicubeCells> m_cells;

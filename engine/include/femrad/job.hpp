@@ -243,6 +243,9 @@ struct Result {
     Method method = Method::kCollocation;
     int degree = 1;
     int precision = 0;  // Galerkin precision used (0 for collocation)
+    // The hemicube kernel the rows were computed with (kAuto resolved); none for the
+    // analytic kernel.
+    std::optional<HemicubeKernel> hemicube_kernel;
     Mesh mesh;
     std::vector<NodeResult> nodes;  // nodal radiosity B_i
     Counts counts;

@@ -22,6 +22,7 @@ enum class JobField {
     kResolution,      // FormFactorOptions::resolution
     kRotation,        // FormFactorOptions::rotation
     kCells,           // FormFactorOptions::cells
+    kHemicubeKernel,  // FormFactorOptions::hemicube_kernel
     kThreads,         // FormFactorOptions::threads
     kSeed,            // JobSpec::seed
     kSolver,          // SolverOptions as a whole (a solve that did not converge)
@@ -75,6 +76,8 @@ constexpr std::string_view name(JobField f) {
             return "form_factors.rotation";
         case JobField::kCells:
             return "form_factors.cells";
+        case JobField::kHemicubeKernel:
+            return "form_factors.hemicube_kernel";
         case JobField::kThreads:
             return "form_factors.threads";
         case JobField::kSeed:

@@ -31,6 +31,10 @@ inline constexpr EnumName<HemicubeRotation> kRotationNames[] = {
     {HemicubeRotation::kRandom, "random"}, {HemicubeRotation::kNone, "none"}};
 inline constexpr EnumName<CellFormFactors> kCellNames[] = {
     {CellFormFactors::kExact, "exact"}, {CellFormFactors::kMidpoint, "midpoint"}};
+inline constexpr EnumName<HemicubeKernel> kHemicubeKernelNames[] = {
+    {HemicubeKernel::kRaster, "raster"},
+    {HemicubeKernel::kRaycast, "raycast"},
+    {HemicubeKernel::kAuto, "auto"}};
 inline constexpr EnumName<SamplePattern> kPatternNames[] = {
     {SamplePattern::kCentred, "centred"}, {SamplePattern::kJittered, "jittered"}};
 inline constexpr EnumName<SolverKind> kSolverKindNames[] = {
@@ -63,6 +67,9 @@ constexpr std::span<const EnumName<HemicubeRotation>> names(HemicubeRotation) {
 }
 constexpr std::span<const EnumName<CellFormFactors>> names(CellFormFactors) {
     return kCellNames;
+}
+constexpr std::span<const EnumName<HemicubeKernel>> names(HemicubeKernel) {
+    return kHemicubeKernelNames;
 }
 constexpr std::span<const EnumName<SamplePattern>> names(SamplePattern) {
     return kPatternNames;

@@ -337,6 +337,11 @@ const FieldRow kFields[] = {
          s.form_factors.cells = read_enum<CellFormFactors>(j, p);
      },
      [](S s) -> json { return name_of(s.form_factors.cells); }},
+    {"/hemicube/kernel", JobField::kHemicubeKernel,
+     [](J j, P p, JobSpec& s) {
+         s.form_factors.hemicube_kernel = read_enum<HemicubeKernel>(j, p);
+     },
+     [](S s) -> json { return name_of(s.form_factors.hemicube_kernel); }},
     {"/solver", JobField::kSolver, nullptr, none},
     {"/solver/kind", JobField::kSolverKind,
      [](J j, P p, JobSpec& s) { s.solver.kind = read_enum<SolverKind>(j, p); },
@@ -763,6 +768,8 @@ json result_to_json(const Result& r, bool include_mesh) {
         {"method", name_of(r.method)},
         {"degree", r.degree},
         {"precision", r.precision},
+        {"hemicube_kernel",
+         r.hemicube_kernel ? json(name_of(*r.hemicube_kernel)) : json(nullptr)},
         {"nodes", std::move(nodes)},
         {"counts",
          {{"elements", k.elements},

@@ -1,0 +1,83 @@
+// Closed solids for the engine's property tests: convex hulls of random points and
+// prisms over polygons, every face pointing inward.
+#pragma once
+
+#include <femrad/mesh.hpp>
+
+#include <glm/geometric.hpp>
+
+#include <algorithm>
+#include <vector>
+
+namespace femrad::test {
+
+using Polygon = std::vector<Vec3>;
+
+// The unit normal of a planar polygon by Newell's method.
+inline Vec3 newell(const Polygon& p) {
+    Vec3 n(0.0);
+    for (size_t i = 0; i < p.size(); ++i) {
+        const Vec3& a = p[i];
+        const Vec3& b = p[(i + 1) % p.size()];
+        n += Vec3((a.y - b.y) * (a.z + b.z), (a.z - b.z) * (a.x + b.x),
+                  (a.x - b.x) * (a.y + b.y));
+    }
+    return glm::normalize(n);
+}
+
+// Every face's front toward `inside` (a point strictly inside a convex solid).
+inline void face_inward(std::vector<Polygon>& faces, const Vec3& inside) {
+    for (Polygon& f : faces)
+        if (glm::dot(newell(f), inside - f[0]) < 0.0)
+            std::reverse(f.begin(), f.end());
+}
+
+// The convex hull of points in general position, as inward-facing triangles (brute
+// force: a triple is a face when every other point lies on one side of its plane).
+inline std::vector<Polygon> convex_hull(const std::vector<Vec3>& pts) {
+    std::vector<Polygon> faces;
+    Vec3 centre(0.0);
+    for (const Vec3& p : pts)
+        centre += p / static_cast<double>(pts.size());
+    const size_t n = pts.size();
+    for (size_t a = 0; a < n; ++a)
+        for (size_t b = a + 1; b < n; ++b)
+            for (size_t c = b + 1; c < n; ++c) {
+                const Vec3 nrm = glm::cross(pts[b] - pts[a], pts[c] - pts[a]);
+                int pos = 0, neg = 0;
+                for (size_t d = 0; d < n; ++d) {
+                    if (d == a || d == b || d == c)
+                        continue;
+                    const double s = glm::dot(nrm, pts[d] - pts[a]);
+                    pos += s > 0.0;
+                    neg += s < 0.0;
+                }
+                if (pos == 0 || neg == 0)
+                    faces.push_back({pts[a], pts[b], pts[c]});
+            }
+    face_inward(faces, centre);
+    return faces;
+}
+
+// A prism over a planar polygon `base` (counter-clockwise in the xy plane), extruded by
+// `axis` (any direction with a positive z): sides are parallelograms.
+inline std::vector<Polygon> prism(const std::vector<Vec3>& base, const Vec3& axis) {
+    std::vector<Polygon> faces;
+    Polygon bottom = base, top;
+    for (const Vec3& v : base)
+        top.push_back(v + axis);
+    std::reverse(top.begin(), top.end());
+    faces.push_back(bottom);  // counter-clockwise from above: normal +z, inward
+    faces.push_back(top);
+    for (size_t i = 0; i < base.size(); ++i) {
+        const Vec3& p = base[i];
+        const Vec3& q = base[(i + 1) % base.size()];
+        // Inward for a counter-clockwise base: the normal (q − p) × axis points left.
+        faces.push_back({p, q, q + axis, p + axis});
+        if (glm::dot(newell(faces.back()), glm::cross(Vec3(0, 0, 1), q - p)) < 0.0)
+            std::reverse(faces.back().begin(), faces.back().end());
+    }
+    return faces;
+}
+
+}  // namespace femrad::test
