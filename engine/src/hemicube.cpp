@@ -29,6 +29,7 @@
 #include <glm/geometric.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -286,12 +287,30 @@ Hemicube::Hemicube(const HemicubeScene& scene, std::shared_ptr<const HemicubeCel
     m_item.assign(total, -1);
 }
 
+// The element count above which the ray caster renders a hemicube faster than the
+// rasterizer, measured at resolutions N on the Cornell box (docs/performance.md,
+// "Kernels"): the rasterizer's time grows with the elements (about (35 + 0.65 N) ns
+// each), the ray caster's with the cells (about 60–500 ns a ray, growing slowly with
+// the elements). Between the measured N the crossover is interpolated log–log; below
+// the smallest it is kept at that one's value, above the largest it is extrapolated
+// along the last segment (the rasterizer's cost per element keeps growing with N).
+constexpr std::array<std::pair<double, double>, 5> kKernelCrossover = {
+    {{16, 400}, {32, 2'500}, {64, 25'000}, {100, 80'000}, {200, 250'000}}};
+
 HemicubeKernel choose_hemicube_kernel(HemicubeKernel kernel, std::size_t elements,
                                       int resolution) {
     if (kernel != HemicubeKernel::kAuto)
         return kernel;
-    (void)resolution;
-    return elements >= 2000 ? HemicubeKernel::kRaycast : HemicubeKernel::kRaster;
+    const double n = std::log(std::max<double>(resolution, kKernelCrossover[0].first));
+    size_t k = 0;
+    while (k + 2 < kKernelCrossover.size() && n > std::log(kKernelCrossover[k + 1].first))
+        ++k;
+    const auto [n0, e0] = kKernelCrossover[k];
+    const auto [n1, e1] = kKernelCrossover[k + 1];
+    const double t = (n - std::log(n0)) / (std::log(n1) - std::log(n0));
+    const double crossover = std::exp(std::log(e0) + t * (std::log(e1) - std::log(e0)));
+    return static_cast<double>(elements) > crossover ? HemicubeKernel::kRaycast
+                                                     : HemicubeKernel::kRaster;
 }
 
 double hemicube_rotation(std::uint64_t seed, std::uint64_t index) {

@@ -237,6 +237,26 @@ TEST(Raycast, SolvesEqualTheRasterizers) {
 }
 
 TEST(Raycast, AutoChoosesByTheMeasuredCrossover) {
+    // The measured points (docs/performance.md, "Kernels").
+    for (auto [N, crossover] : {std::pair{32, 2'500}, {100, 80'000}, {200, 250'000}}) {
+        EXPECT_EQ(choose_hemicube_kernel(HemicubeKernel::kAuto, crossover * 9 / 10, N),
+                  HemicubeKernel::kRaster)
+            << N;
+        EXPECT_EQ(choose_hemicube_kernel(HemicubeKernel::kAuto, crossover * 11 / 10, N),
+                  HemicubeKernel::kRaycast)
+            << N;
+    }
+    // The crossover grows with N: a mesh the ray caster is chosen for at some N is
+    // ray cast at every smaller N.
+    for (std::size_t e : {100u, 5'000u, 60'000u, 1'000'000u}) {
+        bool raycast = true;
+        for (int N = kMinHemicubeResolution; N <= kMaxHemicubeResolution; N += 2) {
+            const bool now = choose_hemicube_kernel(HemicubeKernel::kAuto, e, N) ==
+                             HemicubeKernel::kRaycast;
+            EXPECT_TRUE(raycast || !now) << e << " elements, N=" << N;
+            raycast = now;
+        }
+    }
     // Explicit kernels are kept; kAuto is the rasterizer on small meshes and the ray
     // caster on large ones, at every resolution.
     for (int N : {kMinHemicubeResolution, 100, kMaxHemicubeResolution}) {
@@ -246,7 +266,7 @@ TEST(Raycast, AutoChoosesByTheMeasuredCrossover) {
                   HemicubeKernel::kRaycast);
         EXPECT_EQ(choose_hemicube_kernel(HemicubeKernel::kAuto, 10, N),
                   HemicubeKernel::kRaster);
-        EXPECT_EQ(choose_hemicube_kernel(HemicubeKernel::kAuto, 10'000'000, N),
+        EXPECT_EQ(choose_hemicube_kernel(HemicubeKernel::kAuto, 100'000'000, N),
                   HemicubeKernel::kRaycast);
     }
     JobSpec job;

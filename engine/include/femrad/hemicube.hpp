@@ -66,9 +66,11 @@ enum class HemicubeKernel {
     kAuto,     // the faster for the mesh and N (choose_hemicube_kernel)
 };
 
-// The kernel kAuto stands for, from the measured crossover (docs/performance.md): the
-// rasterizer's time per hemicube grows with the elements, the ray caster's with the
-// cells. A kernel other than kAuto is returned as it is.
+// The kernel kAuto stands for, from the measured crossover (docs/performance.md,
+// "Kernels"): the rasterizer's time per hemicube grows with the elements, the ray
+// caster's with the cells, so the ray caster is chosen above an element count that
+// grows with N (about 2,500 at N = 32, 80,000 at N = 100, 250,000 at N = 200). A
+// kernel other than kAuto is returned as it is.
 HemicubeKernel choose_hemicube_kernel(HemicubeKernel kernel, std::size_t elements,
                                       int resolution);
 
