@@ -23,7 +23,7 @@
 namespace femrad {
 namespace {
 
-// Stacks sparse rows into one CSR matrix (moving their contents).
+// Stacks sparse rows into one CSR matrix, freeing each row once it is copied.
 CsrMatrix to_csr(std::vector<SparseRow>& rows) {
     CsrMatrix m;
     m.n = static_cast<int>(rows.size());
@@ -31,14 +31,12 @@ CsrMatrix to_csr(std::vector<SparseRow>& rows) {
     for (size_t i = 0; i < rows.size(); ++i)
         m.row_start[i + 1] =
             m.row_start[i] + static_cast<std::int64_t>(rows[i].index.size());
-    m.col.resize(static_cast<size_t>(m.row_start.back()));
-    m.val.resize(static_cast<size_t>(m.row_start.back()));
-    for (size_t i = 0; i < rows.size(); ++i) {
-        std::copy(rows[i].index.begin(), rows[i].index.end(),
-                  m.col.begin() + m.row_start[i]);
-        std::copy(rows[i].value.begin(), rows[i].value.end(),
-                  m.val.begin() + m.row_start[i]);
-        rows[i] = SparseRow{};
+    m.col.reserve(static_cast<size_t>(m.row_start.back()));
+    m.val.reserve(static_cast<size_t>(m.row_start.back()));
+    for (SparseRow& row : rows) {
+        m.col.append(row.index.data(), row.index.size());
+        m.val.append(row.value.data(), row.value.size());
+        row = SparseRow{};
     }
     return m;
 }
@@ -80,7 +78,28 @@ RadiositySystem assemble_collocation(const Scene& scene, const Mesh& mesh,
     RadiositySystem sys;
     sys.A_is_identity = true;
     const std::vector<FormFactorPoint> points = node_points(mesh);
-    FormFactorRows rows = form_factor_rows(mesh, points, options, false, hooks);
+    // [TM93, EQ 7] K_ij = ρ_{s(i)} F_j(x_i): each node's row appended to F as it comes,
+    // so that F is the only copy of the rows (PodArray grows without copying).
+    std::vector<double> row_sum(points.size(), 0.0);
+    sys.F.n = static_cast<int>(points.size());
+    sys.F.row_start.assign(1, 0);
+    sys.F.row_start.reserve(points.size() + 1);
+    double appending = 0.0;
+    form_factor_rows(
+        mesh, points, options, false,
+        [&](std::size_t i, SparseRow& row, SparseRow&) {
+            const auto a0 = std::chrono::steady_clock::now();
+            row_sum[i] = row.sum();
+            sys.F.col.append(row.index.data(), row.index.size());
+            sys.F.val.append(row.value.data(), row.value.size());
+            sys.F.row_start.push_back(static_cast<std::int64_t>(sys.F.col.size()));
+            appending +=
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - a0)
+                    .count();
+        },
+        hooks);
+    sys.F.col.shrink_to_fit();
+    sys.F.val.shrink_to_fit();
     sys.hemicubes = static_cast<std::int64_t>(points.size());
     const auto t0 = std::chrono::steady_clock::now();
 
@@ -93,13 +112,14 @@ RadiositySystem assemble_collocation(const Scene& scene, const Mesh& mesh,
                 continue;  // quadratic vertices carry no weight
             sys.energy_points.push_back(
                 {e, node_barycentric(mesh.degree, static_cast<int>(k)),
-                 mesh.elements[e].area * V[k], rows.basis[ids[k]].sum()});
+                 mesh.elements[e].area * V[k], row_sum[ids[k]]});
             sys.energy_node.push_back(ids[k]);
         }
     }
-    sys.F = to_csr(rows.basis);  // [TM93, EQ 7] K_ij = ρ_{s(i)} F_j(x_i)
     fill_surface_data(scene, mesh, sys, true);
+    // The appending, done while the rows were computed, counts as assembly.
     sys.assembly_seconds =
+        appending +
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return sys;
 }

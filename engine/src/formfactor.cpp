@@ -12,13 +12,13 @@
 
 #include "sparse_accumulator.hpp"
 
-#include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
-#include <tbb/parallel_for.h>
+#include <tbb/parallel_pipeline.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <array>
+#include <mutex>
 
 namespace femrad {
 namespace {
@@ -93,9 +93,9 @@ std::vector<FormFactorPoint> node_points(const Mesh& mesh) {
     return points;
 }
 
-FormFactorRows form_factor_rows(const Mesh& mesh, std::span<const FormFactorPoint> points,
-                                const FormFactorOptions& options, bool element_rows,
-                                const FormFactorHooks& hooks) {
+void form_factor_rows(const Mesh& mesh, std::span<const FormFactorPoint> points,
+                      const FormFactorOptions& options, bool element_rows,
+                      const FormFactorSink& sink, const FormFactorHooks& hooks) {
     std::shared_ptr<const HemicubeCells> cells;
     if (options.kernel == FormFactorKernel::kHemicube)
         cells = hemicube_cells(options.resolution, options.cells);
@@ -106,11 +106,6 @@ FormFactorRows form_factor_rows(const Mesh& mesh, std::span<const FormFactorPoin
                   : HemicubeKernel::kRaster);
     const int per = mesh.nodes_per_element();
     const std::span<const double> C = shape_monomial_coefficients(mesh.degree);
-
-    FormFactorRows rows;
-    rows.basis.resize(points.size());
-    if (element_rows)
-        rows.element.resize(points.size());
 
     tbb::enumerable_thread_specific<Worker> workers([&] {
         Worker w;
@@ -128,7 +123,8 @@ FormFactorRows form_factor_rows(const Mesh& mesh, std::span<const FormFactorPoin
     });
     std::atomic<std::size_t> done{0};
 
-    auto one_point = [&](Worker& w, size_t i) {
+    auto one_point = [&](Worker& w, size_t i, SparseRow& basis_row,
+                         SparseRow& element_row) {
         const FormFactorPoint& pt = points[i];
         const int home = pt.element;
         FEMRAD_CHECK(home >= 0 && home < static_cast<int>(mesh.elements.size()));
@@ -188,31 +184,82 @@ FormFactorRows form_factor_rows(const Mesh& mesh, std::span<const FormFactorPoin
                     w.elements.add(e, total);
             }
         }
-        w.nodes.take(rows.basis[i]);
+        w.nodes.take(basis_row);
         if (element_rows)
-            w.elements.take(rows.element[i]);
+            w.elements.take(element_row);
     };
 
     const int threads =
         options.threads > 0 ? options.threads : tbb::this_task_arena::max_concurrency();
+    // A pipeline: points taken in order, their rows computed in parallel, handed to the
+    // sink in order. Rows in flight: at most kFormFactorRowsInFlight per thread, each
+    // reusing the memory of a row handed over before it.
+    struct Item {
+        std::size_t point = 0;
+        SparseRow basis, element;
+    };
+    const std::size_t tokens =
+        static_cast<std::size_t>(kFormFactorRowsInFlight) * threads;
+    std::vector<Item> items(tokens);
+    std::vector<Item*> free_items;
+    for (Item& it : items)
+        free_items.push_back(&it);
+    std::mutex free_mutex;
+    std::size_t next = 0;
     tbb::task_arena arena(threads);
     arena.execute([&] {
-        tbb::parallel_for(
-            tbb::blocked_range<size_t>(0, points.size(), 1),
-            [&](const tbb::blocked_range<size_t>& range) {
-                Worker& w = workers.local();
-                for (size_t i = range.begin(); i != range.end(); ++i) {
-                    if (hooks.cancel && hooks.cancel->load(std::memory_order_relaxed))
-                        return;
-                    one_point(w, i);
-                    const std::size_t d = ++done;
-                    if (hooks.progress)
-                        hooks.progress(d);
-                }
-            });
+        tbb::parallel_pipeline(
+            tokens,
+            tbb::make_filter<void, Item*>(
+                tbb::filter_mode::serial_in_order,
+                [&](tbb::flow_control& fc) -> Item* {
+                    if (next == points.size() ||
+                        (hooks.cancel && hooks.cancel->load(std::memory_order_relaxed))) {
+                        fc.stop();
+                        return nullptr;
+                    }
+                    std::lock_guard lock(free_mutex);
+                    Item* it = free_items.back();
+                    free_items.pop_back();
+                    it->point = next++;
+                    return it;
+                }) &
+                tbb::make_filter<Item*, Item*>(tbb::filter_mode::parallel,
+                                               [&](Item* it) {
+                                                   Worker& w = workers.local();
+                                                   one_point(w, it->point, it->basis,
+                                                             it->element);
+                                                   const std::size_t d = ++done;
+                                                   if (hooks.progress)
+                                                       hooks.progress(d);
+                                                   return it;
+                                               }) &
+                tbb::make_filter<Item*, void>(tbb::filter_mode::serial_in_order,
+                                              [&](Item* it) {
+                                                  sink(it->point, it->basis, it->element);
+                                                  std::lock_guard lock(free_mutex);
+                                                  free_items.push_back(it);
+                                              }));
     });
     if (hooks.cancel && hooks.cancel->load())
         throw Cancelled();
+}
+
+FormFactorRows form_factor_rows(const Mesh& mesh, std::span<const FormFactorPoint> points,
+                                const FormFactorOptions& options, bool element_rows,
+                                const FormFactorHooks& hooks) {
+    FormFactorRows rows;
+    rows.basis.resize(points.size());
+    if (element_rows)
+        rows.element.resize(points.size());
+    form_factor_rows(
+        mesh, points, options, element_rows,
+        [&](std::size_t i, SparseRow& basis, SparseRow& element) {
+            rows.basis[i] = std::move(basis);
+            if (element_rows)
+                rows.element[i] = std::move(element);
+        },
+        hooks);
     return rows;
 }
 

@@ -16,6 +16,9 @@
 
 #include <glm/geometric.hpp>
 
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -468,10 +471,11 @@ JobEstimate cost(const JobSpec& job, const MeshCounts& c) {
     // hold every node in front.
     const double per_element = nodes_per_element(job.degree);
     const std::vector<double> seen = visible_nodes(job.scene, c);
-    double k_entries = 0.0, point_entries = 0.0;
+    double k_entries = 0.0, point_entries = 0.0, largest_point = 0.0;
     for (size_t s = 0; s < seen.size(); ++s) {
         const double per_point =
             hemicube ? std::min(seen[s], cells * per_element) : seen[s];
+        largest_point = std::max(largest_point, per_point);
         const double per_row =
             galerkin ? std::min(seen[s], per_point * rule * kGalerkinValence) : per_point;
         k_entries += c.nodes[s] * per_row;
@@ -489,7 +493,9 @@ JobEstimate cost(const JobSpec& job, const MeshCounts& c) {
     // hemicube scene (an Item of 4 vectors and a group per element), the cell table,
     // each thread's hemicube buffers (a depth and an item per cell), accumulators (a
     // value and a mark per node and per element) and moments (per_element values per
-    // element); then every row, stored until K is assembled from them.
+    // element); then the rows: for Galerkin every Gauss point's, stored until K is
+    // assembled from them; for collocation only the few in flight per thread, each
+    // appended to K as it is done (assemble_collocation).
     const double threads = job.form_factors.threads > 0
                                ? job.form_factors.threads
                                : std::max(1u, std::thread::hardware_concurrency());
@@ -500,7 +506,10 @@ JobEstimate cost(const JobSpec& job, const MeshCounts& c) {
     const double per_thread = cells * (sizeof(double) + sizeof(int)) +
                               (nodes + elements) * (sizeof(double) + 1.0) +
                               elements * (per_element * sizeof(double) + 1.0);
-    const double rows_bytes = kEntryBytes * point_entries + kRowHeaderBytes * rows;
+    const double rows_bytes = galerkin
+                                  ? kEntryBytes * point_entries + kRowHeaderBytes * rows
+                                  : threads * kFormFactorRowsInFlight *
+                                        (kEntryBytes * largest_point + kRowHeaderBytes);
     est.memory_bytes = saturated_count(mesh_bytes + scene_bytes + table_bytes +
                                        threads * per_thread + rows_bytes + k_bytes);
     return est;
@@ -913,13 +922,25 @@ Result solve_local(const JobSpec& job, ProgressSink& progress, const CancelToken
     const size_t n = mesh.nodes.size();
     std::array<std::vector<double>, 3> B;
     result.solver.converged = true;
+    // The channels are independent systems: solved at once, one per thread (each
+    // sweeps the shared K; the answer does not depend on the thread count).
+    std::array<ChannelReport, 3> reports;
+    const int threads = job.form_factors.threads > 0
+                            ? job.form_factors.threads
+                            : tbb::this_task_arena::max_concurrency();
+    tbb::task_arena arena(std::min(threads, 3));
+    arena.execute([&] {
+        tbb::parallel_for(0, 3, [&](int c) {
+            // Start from the emission of each node's surface.
+            B[c].resize(n);
+            for (size_t i = 0; i < n; ++i)
+                B[c][i] = job.scene.surfaces[mesh.nodes[i].surface].emission[c];
+            reports[c] = solve_channel(sys.A, sys.A_is_identity, sys.F, sys.rho[c],
+                                       sys.E[c], B[c], job.solver, cancel.flag());
+        });
+    });
     for (int c = 0; c < 3; ++c) {
-        // Start from the emission of each node's surface.
-        B[c].resize(n);
-        for (size_t i = 0; i < n; ++i)
-            B[c][i] = job.scene.surfaces[mesh.nodes[i].surface].emission[c];
-        ChannelReport rep = solve_channel(sys.A, sys.A_is_identity, sys.F, sys.rho[c],
-                                          sys.E[c], B[c], job.solver, cancel.flag());
+        ChannelReport& rep = reports[c];
         result.solver.converged = result.solver.converged && rep.converged;
         result.solver.iterations = std::max(result.solver.iterations, rep.iterations);
         result.solver.residual = std::max(result.solver.residual, rep.residual);

@@ -59,6 +59,21 @@ struct FormFactorHooks {
     const std::atomic<bool>* cancel = nullptr;
 };
 
+// Called with each point's rows in the order of the points, from one thread at a time:
+// the basis row F_j(x_i) and (when asked for) the element row. The rows are the
+// caller's to read, or to swap with rows of its own, until it returns.
+using FormFactorSink =
+    std::function<void(std::size_t point, SparseRow& basis, SparseRow& element)>;
+
+// Rows for every point, in parallel over points, handed to `sink` in the points'
+// order as they are done: at most kFormFactorRowsInFlight rows per thread exist at
+// once (and their memory is reused), so a caller that packs them as they come holds
+// no second copy.
+constexpr int kFormFactorRowsInFlight = 4;
+void form_factor_rows(const Mesh& mesh, std::span<const FormFactorPoint> points,
+                      const FormFactorOptions& options, bool element_rows,
+                      const FormFactorSink& sink, const FormFactorHooks& hooks = {});
+
 // Rows for every point, in parallel over points. The result does not depend on the
 // thread count: each row depends only on the mesh, the options and its point's index.
 FormFactorRows form_factor_rows(const Mesh& mesh, std::span<const FormFactorPoint> points,

@@ -3,6 +3,8 @@
 #pragma once
 
 #include <atomic>
+#include <femrad/pod_array.hpp>
+
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -13,8 +15,8 @@ namespace femrad {
 struct CsrMatrix {
     int n = 0;
     std::vector<std::int64_t> row_start;  // n + 1 entries
-    std::vector<int> col;
-    std::vector<double> val;
+    PodArray<int> col;  // PodArray: appended row by row without a second copy
+    PodArray<double> val;
 
     std::size_t bytes() const {
         return row_start.size() * sizeof(std::int64_t) + col.size() * sizeof(int) +
