@@ -17,6 +17,7 @@ add_executable(engine_tests
   engine/metrics_test.cpp
   engine/quadrature_test.cpp
   engine/raycast_test.cpp
+  engine/kvalues_test.cpp
   engine/robustness_test.cpp
   engine/scene_test.cpp
   engine/scenes_test.cpp

@@ -23,19 +23,54 @@
 namespace femrad {
 namespace {
 
+// Appends a row's values to a CSR matrix, in its precision.
+void append_values(CsrMatrix& m, bool single, const SparseRow& row) {
+    if (!single) {
+        m.val.append(row.value.data(), row.value.size());
+        return;
+    }
+    const std::size_t at = m.val_single.size();
+    m.val_single.resize(at + row.value.size());
+    for (std::size_t k = 0; k < row.value.size(); ++k)
+        m.val_single[at + k] = static_cast<float>(row.value[k]);
+}
+
+// Whether F of `entries` non-zeros over n rows is stored in single precision.
+bool store_single(KValues k_values, std::size_t entries, std::size_t n,
+                  std::size_t single_above) {
+    const std::size_t double_bytes =
+        entries * (sizeof(int) + sizeof(double)) + (n + 1) * sizeof(std::int64_t);
+    return k_values == KValues::kFloat ||
+           (k_values == KValues::kAuto && double_bytes > single_above);
+}
+
+// Moves a double-precision matrix's values to single precision.
+void make_single(CsrMatrix& m) {
+    m.val_single.resize(m.val.size());
+    for (std::size_t k = 0; k < m.val.size(); ++k)
+        m.val_single[k] = static_cast<float>(m.val[k]);
+    m.val = PodArray<double>{};
+}
+
 // Stacks sparse rows into one CSR matrix, freeing each row once it is copied.
-CsrMatrix to_csr(std::vector<SparseRow>& rows) {
+CsrMatrix to_csr(std::vector<SparseRow>& rows, KValues k_values = KValues::kDouble,
+                 std::size_t single_above = kSingleKBytes) {
     CsrMatrix m;
     m.n = static_cast<int>(rows.size());
     m.row_start.resize(rows.size() + 1, 0);
     for (size_t i = 0; i < rows.size(); ++i)
         m.row_start[i + 1] =
             m.row_start[i] + static_cast<std::int64_t>(rows[i].index.size());
-    m.col.reserve(static_cast<size_t>(m.row_start.back()));
-    m.val.reserve(static_cast<size_t>(m.row_start.back()));
+    const auto entries = static_cast<size_t>(m.row_start.back());
+    const bool single = store_single(k_values, entries, rows.size(), single_above);
+    m.col.reserve(entries);
+    if (single)
+        m.val_single.reserve(entries);
+    else
+        m.val.reserve(entries);
     for (SparseRow& row : rows) {
         m.col.append(row.index.data(), row.index.size());
-        m.val.append(row.value.data(), row.value.size());
+        append_values(m, single, row);
         row = SparseRow{};
     }
     return m;
@@ -74,7 +109,8 @@ std::int64_t galerkin_points(const Mesh& mesh, int precision) {
 
 RadiositySystem assemble_collocation(const Scene& scene, const Mesh& mesh,
                                      const FormFactorOptions& options,
-                                     const FormFactorHooks& hooks) {
+                                     const FormFactorHooks& hooks, KValues k_values,
+                                     std::size_t single_above) {
     RadiositySystem sys;
     sys.A_is_identity = true;
     const std::vector<FormFactorPoint> points = node_points(mesh);
@@ -85,13 +121,21 @@ RadiositySystem assemble_collocation(const Scene& scene, const Mesh& mesh,
     sys.F.row_start.assign(1, 0);
     sys.F.row_start.reserve(points.size() + 1);
     double appending = 0.0;
+    bool single = false;
     form_factor_rows(
         mesh, points, options, false,
         [&](std::size_t i, SparseRow& row, SparseRow&) {
             const auto a0 = std::chrono::steady_clock::now();
             row_sum[i] = row.sum();
             sys.F.col.append(row.index.data(), row.index.size());
-            sys.F.val.append(row.value.data(), row.value.size());
+            // kAuto: double until F would pass kSingleKBytes, then single precision
+            // for all of it (the same values as single from the start).
+            if (!single &&
+                store_single(k_values, sys.F.col.size(), points.size(), single_above)) {
+                make_single(sys.F);
+                single = true;
+            }
+            append_values(sys.F, single, row);
             sys.F.row_start.push_back(static_cast<std::int64_t>(sys.F.col.size()));
             appending +=
                 std::chrono::duration<double>(std::chrono::steady_clock::now() - a0)
@@ -100,6 +144,7 @@ RadiositySystem assemble_collocation(const Scene& scene, const Mesh& mesh,
         hooks);
     sys.F.col.shrink_to_fit();
     sys.F.val.shrink_to_fit();
+    sys.F.val_single.shrink_to_fit();
     sys.hemicubes = static_cast<std::int64_t>(points.size());
     const auto t0 = std::chrono::steady_clock::now();
 
@@ -126,7 +171,8 @@ RadiositySystem assemble_collocation(const Scene& scene, const Mesh& mesh,
 
 RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int precision,
                                   const FormFactorOptions& options,
-                                  const FormFactorHooks& hooks) {
+                                  const FormFactorHooks& hooks, KValues k_values,
+                                  std::size_t single_above) {
     RadiositySystem sys;
     sys.A_is_identity = false;
     const TriangleRule& rule = triangle_rule(precision);
@@ -190,7 +236,7 @@ RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int prec
             });
     });
     rows = FormFactorRows{};  // the Gauss-point rows are no longer needed
-    sys.F = to_csr(F_rows);
+    sys.F = to_csr(F_rows, k_values, single_above);
 
     // [TM93, EQ 8, §4.2] A_ij = Σ_{e ∋ i, j} a_e M_kl, E_i = Σ_{e ∋ i} a_e V_k E_s.
     const auto M = reference_M(mesh.degree);

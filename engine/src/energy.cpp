@@ -28,7 +28,7 @@ Energy power_balance(const Scene& scene, const Mesh& mesh, const RadiositySystem
         std::vector<double> FB(n, 0.0);
         for (size_t i = 0; i < n; ++i)
             for (std::int64_t k = sys.F.row_start[i]; k < sys.F.row_start[i + 1]; ++k)
-                FB[i] += sys.F.val[k] * B[c][sys.F.col[k]];
+                FB[i] += sys.F.value(k) * B[c][sys.F.col[k]];
         double emitted = 0.0, absorbed = 0.0, escaped = 0.0;
         for (size_t s = 0; s < scene.surfaces.size(); ++s)
             emitted += scene.surfaces[s].emission[c] * surface_area[s];

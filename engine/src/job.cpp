@@ -443,6 +443,7 @@ std::vector<double> visible_nodes(const Scene& scene, const MeshCounts& c) {
 constexpr double kGalerkinValence = 8.0;
 // Bytes of one CSR entry (a 4-byte column and an 8-byte value) and of a row start.
 constexpr double kEntryBytes = 12.0;
+constexpr double kSingleEntryBytes = 8.0;  // a 4-byte column and a 4-byte value
 constexpr double kRowStartBytes = 8.0;
 // A SparseRow's two vector headers, per stored row.
 constexpr double kRowHeaderBytes = 48.0;
@@ -485,8 +486,13 @@ JobEstimate cost(const JobSpec& job, const MeshCounts& c) {
     // (the nodes of the elements around a node).
     const double a_entries =
         galerkin ? nodes * std::min(nodes, kGalerkinValence * per_element) : nodes;
-    const double k_bytes =
-        kEntryBytes * (k_entries + a_entries) + 2.0 * kRowStartBytes * (nodes + 1.0);
+    // K's values in single precision (solver.k_values) take 4 bytes, not 8.
+    const double k_double = kEntryBytes * k_entries + kRowStartBytes * (nodes + 1.0);
+    const bool single = job.solver.k_values == KValues::kFloat ||
+                        (job.solver.k_values == KValues::kAuto &&
+                         k_double > static_cast<double>(kSingleKBytes));
+    const double k_bytes = (single ? kSingleEntryBytes : kEntryBytes) * k_entries +
+                           kEntryBytes * a_entries + 2.0 * kRowStartBytes * (nodes + 1.0);
     est.k_bytes = saturated_count(k_bytes);
 
     // Peak memory of the form factors: the mesh and its node→element lists, the
@@ -901,9 +907,10 @@ Result solve_local(const JobSpec& job, ProgressSink& progress, const CancelToken
     hooks.progress = [&](std::size_t done) { progress.hemicubes(done, total_rows); };
     progress.phase(Phase::kFormFactors);
     t = Clock::now();
-    RadiositySystem sys = galerkin
-                              ? assemble_galerkin(job.scene, mesh, precision, ff, hooks)
-                              : assemble_collocation(job.scene, mesh, ff, hooks);
+    RadiositySystem sys =
+        galerkin ? assemble_galerkin(job.scene, mesh, precision, ff, hooks,
+                                     job.solver.k_values)
+                 : assemble_collocation(job.scene, mesh, ff, hooks, job.solver.k_values);
     // The rows (hemicubes) and the assembly after them, timed apart.
     result.timings.assembly_s = sys.assembly_seconds;
     result.timings.form_factors_s = seconds_since(t) - sys.assembly_seconds;
@@ -911,7 +918,8 @@ Result solve_local(const JobSpec& job, ProgressSink& progress, const CancelToken
     result.counts.elements = static_cast<std::int64_t>(mesh.elements.size());
     result.counts.nodes = static_cast<std::int64_t>(mesh.nodes.size());
     result.counts.hemicubes = sys.hemicubes;
-    result.counts.k_nonzeros = static_cast<std::int64_t>(sys.F.val.size());
+    result.counts.k_nonzeros = static_cast<std::int64_t>(sys.F.nonzeros());
+    result.counts.k_value_bytes = sys.F.single() ? 4 : 8;
     result.counts.k_bytes = static_cast<std::int64_t>(sys.F.bytes() + sys.A.bytes());
     if (cancel.cancelled())
         throw Cancelled();

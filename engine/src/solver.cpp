@@ -115,13 +115,20 @@ struct System {
     double b_norm;  // ‖b‖₂ > 0
 };
 
-// Σ_{k ∈ [begin, end)} M_k x_{col(k)}: part of a row of M times x.
-double row_dot(const CsrMatrix& M, std::int64_t begin, std::int64_t end,
+// Σ_{k ∈ [begin, end)} M_k x_{col(k)}: part of a row of M times x (summed in double
+// whichever precision M is stored in).
+template <typename T>
+double row_dot(const T* val, const int* col, std::int64_t begin, std::int64_t end,
                const double* x) {
     double sum = 0.0;
     for (std::int64_t k = begin; k < end; ++k)
-        sum += M.val[k] * x[M.col[k]];
+        sum += static_cast<double>(val[k]) * x[col[k]];
     return sum;
+}
+double row_dot(const CsrMatrix& M, std::int64_t begin, std::int64_t end,
+               const double* x) {
+    return M.single() ? row_dot(M.val_single.data(), M.col.data(), begin, end, x)
+                      : row_dot(M.val.data(), M.col.data(), begin, end, x);
 }
 
 // (S x)_i = (A x)_i − ρ_i (F x)_i.
@@ -155,7 +162,8 @@ void check_csr(const CsrMatrix& M, int n, CancelPoll& poll) {
     FEMRAD_CHECK_EQ(M.n, n);
     FEMRAD_CHECK_EQ(M.row_start.size(), static_cast<std::size_t>(n) + 1);
     FEMRAD_CHECK_EQ(M.row_start[0], std::int64_t{0});
-    FEMRAD_CHECK_EQ(M.col.size(), M.val.size());
+    FEMRAD_CHECK_EQ(M.col.size(), M.single() ? M.val_single.size() : M.val.size());
+    FEMRAD_CHECK(M.val.empty() || M.val_single.empty());
     FEMRAD_CHECK_EQ(static_cast<std::size_t>(M.row_start[n]), M.col.size());
     for (int i = 0; i < n; ++i) {
         const std::int64_t begin = M.row_start[i], end = M.row_start[i + 1];
@@ -175,7 +183,7 @@ std::pair<std::int64_t, double> split_at_diagonal(const CsrMatrix& M, int i) {
     const int* end = M.col.data() + M.row_start[i + 1];
     const std::int64_t split = std::lower_bound(begin, end, i) - M.col.data();
     const bool has_diagonal = split < M.row_start[i + 1] && M.col[split] == i;
-    return {split, has_diagonal ? M.val[split] : 0.0};
+    return {split, has_diagonal ? M.value(split) : 0.0};
 }
 
 std::string format(const char* fmt, double value) {
@@ -615,7 +623,7 @@ Attempt bicgstab(const System& s, const std::vector<double>& x0, double r0,
 
     // S = A − diag(ρ) F, row by row, merging the two sorted rows.
     const std::int64_t nnz_bound =
-        static_cast<std::int64_t>(s.F.val.size()) +
+        static_cast<std::int64_t>(s.F.nonzeros()) +
         (s.A_is_identity ? n : static_cast<std::int64_t>(s.A.val.size()));
     if (nnz_bound > std::numeric_limits<int>::max()) {
         at.verdict = Verdict::kBreakdown;
@@ -641,7 +649,7 @@ Attempt bicgstab(const System& s, const std::vector<double>& x0, double r0,
             if (ac == j)
                 value += a_val(a++);
             if (fc == j)
-                value -= s.rho[i] * s.F.val[f++];
+                value -= s.rho[i] * s.F.value(f++);
             S.insertBack(i, j) = value;
         }
         poll.work(row_nonzeros(s, i));

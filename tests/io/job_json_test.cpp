@@ -688,20 +688,23 @@ TEST(JobJson, RoundTrips) {
 
 TEST(JobJson, WritesEveryDefault) {
     const json w = job_to_json(job_from_json(minimal_job()));
-    const json expected = {
-        {"scene", scene_to_json(scene_from_json(lit_floor()))},
-        {"mesh", {{"type", "uniform"}}},
-        {"basis", {{"degree", 1}}},
-        {"method", "collocation"},
-        {"hemicube",
-         {{"resolution", 100},
-          {"rotation", "random"},
-          {"cells", "exact"},
-          {"kernel", "auto"}}},
-        {"form_factors", "hemicube"},
-        {"solver", {{"kind", "auto"}, {"tolerance", 1e-6}, {"max_iterations", 10000}}},
-        {"threads", 0},
-        {"seed", 1}};
+    const json expected = {{"scene", scene_to_json(scene_from_json(lit_floor()))},
+                           {"mesh", {{"type", "uniform"}}},
+                           {"basis", {{"degree", 1}}},
+                           {"method", "collocation"},
+                           {"hemicube",
+                            {{"resolution", 100},
+                             {"rotation", "random"},
+                             {"cells", "exact"},
+                             {"kernel", "auto"}}},
+                           {"form_factors", "hemicube"},
+                           {"solver",
+                            {{"kind", "auto"},
+                             {"tolerance", 1e-6},
+                             {"max_iterations", 10000},
+                             {"k_values", "auto"}}},
+                           {"threads", 0},
+                           {"seed", 1}};
     EXPECT_EQ(w, expected) << w.dump(2);
     EXPECT_FALSE(w.contains("precision")) << "collocation has no precision";
     EXPECT_EQ(job_to_json(job_from_json(w)), w) << "normalising is idempotent";
@@ -857,7 +860,8 @@ TEST(JobJson, ResultHasEveryKey) {
                                      {"nodes", n},
                                      {"hemicubes", 120},
                                      {"k_nonzeros", 3456},
-                                     {"k_bytes", 41472}}));
+                                     {"k_bytes", 41472},
+                                     {"k_value_bytes", 8}}));
         EXPECT_EQ(j["timings"], json({{"mesh_s", 0.001},
                                       {"form_factors_s", 0.25},
                                       {"assembly_s", 0.002},

@@ -40,16 +40,22 @@ struct RadiositySystem {
 };
 
 // Collocation [TM93, EQ 7]: one row per node, A = I, E_i = E_{s(i)}.
+// F is stored as `k_values` says (kAuto: in double until it would pass
+// `single_above` bytes, kSingleKBytes but for tests, then in single precision).
 RadiositySystem assemble_collocation(const Scene& scene, const Mesh& mesh,
                                      const FormFactorOptions& options,
-                                     const FormFactorHooks& hooks = {});
+                                     const FormFactorHooks& hooks = {},
+                                     KValues k_values = KValues::kAuto,
+                                     std::size_t single_above = kSingleKBytes);
 
 // Galerkin [TM93, EQ 8–9]: one row per Gauss point of the rule of degree `precision`
 // on every element, F_ij = Σ_{e ∋ i} Σ_g a_e w_g N_i(x_g) F_j(x_g); A and E from the
 // reference constants times the element areas, row by row through node adjacency.
 RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int precision,
                                   const FormFactorOptions& options,
-                                  const FormFactorHooks& hooks = {});
+                                  const FormFactorHooks& hooks = {},
+                                  KValues k_values = KValues::kAuto,
+                                  std::size_t single_above = kSingleKBytes);
 
 // Number of rows (hemicubes) each method needs, without computing them.
 std::int64_t collocation_points(const Mesh& mesh);

@@ -166,6 +166,7 @@ struct Counts {
     std::int64_t hemicubes = 0;  // form-factor rows computed (analytic rows included)
     std::int64_t k_nonzeros = 0;
     std::int64_t k_bytes = 0;
+    int k_value_bytes = 8;  // 4 when K is stored in single precision (KValues)
 };
 
 struct Timings {

@@ -29,6 +29,7 @@ enum class JobField {
     kSolverKind,      // SolverOptions::kind
     kTolerance,       // SolverOptions::tolerance
     kMaxIterations,   // SolverOptions::max_iterations
+    kKValues,         // SolverOptions::k_values
     kError,           // ErrorSpec as a whole
     kReference,       // ErrorSpec::reference, and the recipe as a whole
     kReferenceMeshType,
@@ -90,6 +91,8 @@ constexpr std::string_view name(JobField f) {
             return "solver.tolerance";
         case JobField::kMaxIterations:
             return "solver.max_iterations";
+        case JobField::kKValues:
+            return "solver.k_values";
         case JobField::kError:
             return "error";
         case JobField::kReference:

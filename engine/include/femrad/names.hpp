@@ -42,6 +42,8 @@ inline constexpr EnumName<SolverKind> kSolverKindNames[] = {
     {SolverKind::kGaussSeidel, "gauss-seidel"},
     {SolverKind::kMassIteration, "mass-iteration"},
     {SolverKind::kBiCGStab, "bicgstab"}};
+inline constexpr EnumName<KValues> kKValuesNames[] = {
+    {KValues::kAuto, "auto"}, {KValues::kFloat, "float"}, {KValues::kDouble, "double"}};
 inline constexpr EnumName<Phase> kPhaseNames[] = {{Phase::kMesh, "mesh"},
                                                   {Phase::kFormFactors, "form_factors"},
                                                   {Phase::kAssembly, "assembly"},
@@ -76,6 +78,9 @@ constexpr std::span<const EnumName<SamplePattern>> names(SamplePattern) {
 }
 constexpr std::span<const EnumName<SolverKind>> names(SolverKind) {
     return kSolverKindNames;
+}
+constexpr std::span<const EnumName<KValues>> names(KValues) {
+    return kKValuesNames;
 }
 constexpr std::span<const EnumName<Phase>> names(Phase) {
     return kPhaseNames;

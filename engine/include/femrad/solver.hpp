@@ -16,13 +16,33 @@ struct CsrMatrix {
     int n = 0;
     std::vector<std::int64_t> row_start;  // n + 1 entries
     PodArray<int> col;  // PodArray: appended row by row without a second copy
+    // The values: in `val`, or in `val_single` when the matrix is stored in single
+    // precision (single() — K of a large job, KValues); the other one is empty.
     PodArray<double> val;
+    PodArray<float> val_single;
 
+    bool single() const { return !val_single.empty(); }
+    std::size_t nonzeros() const { return col.size(); }
+    double value(std::int64_t k) const {
+        return single() ? static_cast<double>(val_single[static_cast<std::size_t>(k)])
+                        : val[static_cast<std::size_t>(k)];
+    }
     std::size_t bytes() const {
         return row_start.size() * sizeof(std::int64_t) + col.size() * sizeof(int) +
-               val.size() * sizeof(double);
+               val.size() * sizeof(double) + val_single.size() * sizeof(float);
     }
 };
+
+// How K's values are stored. A float keeps 24 bits: each entry is rounded by at most
+// 6e-8 of itself, far below the hemicube's sampling error of any row (docs/solver.md,
+// "K in single precision", measures the change of the solution).
+enum class KValues {
+    kAuto,    // double, and float once K in double would pass kSingleKBytes
+    kFloat,   // single precision (8 bytes an entry with its column, not 12)
+    kDouble,  // double precision
+};
+// The size of K in double precision above which kAuto stores it in single precision.
+constexpr std::size_t kSingleKBytes = std::size_t{1} << 30;
 
 enum class SolverKind {
     kAuto,         // Gauss–Seidel; for Galerkin p ≥ 2 or when it fails, the fallbacks
@@ -34,7 +54,8 @@ enum class SolverKind {
 struct SolverOptions {
     SolverKind kind = SolverKind::kAuto;
     double tolerance = 1e-6;  // relative residual ‖E − (A − K) B‖₂ / ‖E‖₂
-    int max_iterations = 10000;  // per channel
+    int max_iterations = 10000;         // per channel
+    KValues k_values = KValues::kAuto;  // K's storage, chosen by the assembly
 };
 
 // What happened in one channel's solve.

@@ -356,6 +356,9 @@ const FieldRow kFields[] = {
          s.solver.max_iterations = read_int(j, p, JobField::kMaxIterations);
      },
      [](S s) -> json { return s.solver.max_iterations; }},
+    {"/solver/k_values", JobField::kKValues,
+     [](J j, P p, JobSpec& s) { s.solver.k_values = read_enum<KValues>(j, p); },
+     [](S s) -> json { return name_of(s.solver.k_values); }},
     {"/threads", JobField::kThreads,
      [](J j, P p, JobSpec& s) {
          s.form_factors.threads = read_int(j, p, JobField::kThreads);
@@ -776,7 +779,8 @@ json result_to_json(const Result& r, bool include_mesh) {
           {"nodes", k.nodes},
           {"hemicubes", k.hemicubes},
           {"k_nonzeros", k.k_nonzeros},
-          {"k_bytes", k.k_bytes}}},
+          {"k_bytes", k.k_bytes},
+          {"k_value_bytes", k.k_value_bytes}}},
         {"timings",
          {{"mesh_s", num(t.mesh_s)},
           {"form_factors_s", num(t.form_factors_s)},
