@@ -29,8 +29,8 @@ double largest_change(const Result& a, const Result& b) {
     for (size_t i = 0; i < a.nodes.size(); ++i)
         for (int c = 0; c < 3; ++c) {
             const double B = std::max(std::abs(a.nodes[i].radiosity[c]), 1e-3 * largest);
-            worst = std::max(worst,
-                             std::abs(a.nodes[i].radiosity[c] - b.nodes[i].radiosity[c]) / B);
+            worst = std::max(
+                worst, std::abs(a.nodes[i].radiosity[c] - b.nodes[i].radiosity[c]) / B);
         }
     return worst;
 }
@@ -65,7 +65,8 @@ TEST(KValues, SinglePrecisionChangesTheSolutionFarBelowTheSamplingError) {
                 const std::string what = std::string(name) + " p=" + std::to_string(p) +
                                          (method == Method::kGalerkin ? " galerkin" : "");
                 EXPECT_LT(change, 1e-6) << what;
-                EXPECT_LT(change, 1e-3 * sampling) << what << ": seed change " << sampling;
+                EXPECT_LT(change, 1e-3 * sampling)
+                    << what << ": seed change " << sampling;
             }
 }
 
