@@ -29,10 +29,9 @@ void append_values(CsrMatrix& m, bool single, const SparseRow& row) {
         m.val.append(row.value.data(), row.value.size());
         return;
     }
-    const std::size_t at = m.val_single.size();
-    m.val_single.resize(at + row.value.size());
+    float* out = m.val_single.extend(row.value.size());
     for (std::size_t k = 0; k < row.value.size(); ++k)
-        m.val_single[at + k] = static_cast<float>(row.value[k]);
+        out[k] = static_cast<float>(row.value[k]);
 }
 
 // Whether F of `entries` non-zeros over n rows is stored in single precision.
@@ -46,9 +45,10 @@ bool store_single(KValues k_values, std::size_t entries, std::size_t n,
 
 // Moves a double-precision matrix's values to single precision.
 void make_single(CsrMatrix& m) {
-    m.val_single.resize(m.val.size());
+    m.val_single.reserve(m.val.size());
+    float* out = m.val_single.extend(m.val.size());
     for (std::size_t k = 0; k < m.val.size(); ++k)
-        m.val_single[k] = static_cast<float>(m.val[k]);
+        out[k] = static_cast<float>(m.val[k]);
     m.val = PodArray<double>{};
 }
 

@@ -66,9 +66,11 @@ class PodArray {
         if (n > m_capacity)
             reallocate(n);
     }
-    // Values added by growing are zero, as std::vector's.
+    // Values added by growing are zero, as std::vector's. Growth is geometric, as for
+    // append: resizing row by row costs O(n) in all.
     void resize(std::size_t n) {
-        reserve(n);
+        if (n > m_capacity)
+            grow(n);
         if (n > m_size)
             std::memset(static_cast<void*>(m_data + m_size), 0, (n - m_size) * sizeof(T));
         m_size = n;
@@ -85,6 +87,14 @@ class PodArray {
             grow(m_size + count);
         std::memcpy(static_cast<void*>(m_data + m_size), first, count * sizeof(T));
         m_size += count;
+    }
+    // Adds `count` values left for the caller to write; returns the first.
+    T* extend(std::size_t count) {
+        if (m_size + count > m_capacity)
+            grow(m_size + count);
+        T* first = m_data + m_size;
+        m_size += count;
+        return first;
     }
     // Gives back the capacity beyond the size.
     void shrink_to_fit() {
