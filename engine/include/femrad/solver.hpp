@@ -42,7 +42,8 @@ enum class KValues {
     kDouble,  // double precision
 };
 // The size of K in double precision above which kAuto stores it in single precision.
-constexpr std::size_t kSingleKBytes = std::size_t{1} << 30;
+// Low, because the switch holds K in double and its float copy at once (1.5× this).
+constexpr std::size_t kSingleKBytes = std::size_t{256} << 20;
 
 enum class SolverKind {
     kAuto,         // Gauss–Seidel; for Galerkin p ≥ 2 or when it fails, the fallbacks
