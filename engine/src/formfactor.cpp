@@ -18,7 +18,6 @@
 
 #include <algorithm>
 #include <array>
-#include <mutex>
 
 namespace femrad {
 namespace {
@@ -192,8 +191,10 @@ void form_factor_rows(const Mesh& mesh, std::span<const FormFactorPoint> points,
     const int threads =
         options.threads > 0 ? options.threads : tbb::this_task_arena::max_concurrency();
     // A pipeline: points taken in order, their rows computed in parallel, handed to the
-    // sink in order. Rows in flight: at most kFormFactorRowsInFlight per thread, each
-    // reusing the memory of a row handed over before it.
+    // sink in order. Rows in flight: at most kFormFactorRowsInFlight per thread, in a
+    // ring of items whose rows reuse their memory. Point p takes item p mod tokens:
+    // at most `tokens` points are in flight and they leave in order, so point
+    // p − tokens, its last user, has left.
     struct Item {
         std::size_t point = 0;
         SparseRow basis, element;
@@ -201,10 +202,6 @@ void form_factor_rows(const Mesh& mesh, std::span<const FormFactorPoint> points,
     const std::size_t tokens =
         static_cast<std::size_t>(kFormFactorRowsInFlight) * threads;
     std::vector<Item> items(tokens);
-    std::vector<Item*> free_items;
-    for (Item& it : items)
-        free_items.push_back(&it);
-    std::mutex free_mutex;
     std::size_t next = 0;
     tbb::task_arena arena(threads);
     arena.execute([&] {
@@ -218,9 +215,7 @@ void form_factor_rows(const Mesh& mesh, std::span<const FormFactorPoint> points,
                         fc.stop();
                         return nullptr;
                     }
-                    std::lock_guard lock(free_mutex);
-                    Item* it = free_items.back();
-                    free_items.pop_back();
+                    Item* it = &items[next % tokens];
                     it->point = next++;
                     return it;
                 }) &
@@ -234,12 +229,9 @@ void form_factor_rows(const Mesh& mesh, std::span<const FormFactorPoint> points,
                                                        hooks.progress(d);
                                                    return it;
                                                }) &
-                tbb::make_filter<Item*, void>(tbb::filter_mode::serial_in_order,
-                                              [&](Item* it) {
-                                                  sink(it->point, it->basis, it->element);
-                                                  std::lock_guard lock(free_mutex);
-                                                  free_items.push_back(it);
-                                              }));
+                tbb::make_filter<Item*, void>(
+                    tbb::filter_mode::serial_in_order,
+                    [&](Item* it) { sink(it->point, it->basis, it->element); }));
     });
     if (hooks.cancel && hooks.cancel->load())
         throw Cancelled();

@@ -398,13 +398,7 @@ void Hemicube::cast_rays(int exclude_plane_group) {
                 int n = 0;
                 for (int r = r0; r < std::min(rows, r0 + kTile); ++r)
                     for (int c = c0; c < std::min(N, c0 + kTile); ++c) {
-                        // The cell-centre ray of for_each_sample.
-                        Vec3 dir_local(0.0);
-                        dir_local[ax.d] = ax.d_sign;
-                        dir_local[ax.s] = -1.0 + (c + 0.5) * delta;
-                        dir_local[ax.t] = t0 + (r + 0.5) * delta;
-                        dirs[n] =
-                            dir_local.x * m_u + dir_local.y * m_v + dir_local.z * m_n;
+                        dirs[n] = cell_ray(ax, delta, t0, r, c);  // as for_each_sample
                         cells[n++] = base + static_cast<size_t>(r) * N + c;
                     }
                 rays.cast(m_eye, dirs.data(), n, m_near, exclude_plane_group,

@@ -152,6 +152,16 @@ class Hemicube {
     static constexpr int kOccluder = -2;
     void rasterize(int face, int element, int item, const std::array<Vec3, 3>& local);
     void cast_rays(int exclude_plane_group);
+    // The world direction through the centre of cell (r, c) of face `ax`, whose rows
+    // start at height t0, with depth component 1; delta = 2/N, the cell side.
+    Vec3 cell_ray(const detail::FaceAxes& ax, double delta, double t0, int r,
+                  int c) const {
+        Vec3 local(0.0);
+        local[ax.d] = ax.d_sign;
+        local[ax.s] = -1.0 + (c + 0.5) * delta;
+        local[ax.t] = t0 + (r + 0.5) * delta;
+        return local.x * m_u + local.y * m_v + local.z * m_n;
+    }
 
     const HemicubeScene& m_scene;
     std::shared_ptr<const HemicubeCells> m_cells;
@@ -179,12 +189,7 @@ void Hemicube::for_each_sample(Visit&& visit) const {
                 if (e < 0)
                     continue;
                 // The cell-centre ray, in world coordinates, with unit depth.
-                Vec3 dir_local(0.0);
-                dir_local[ax.d] = ax.d_sign;
-                dir_local[ax.s] = -1.0 + (c + 0.5) * delta;
-                dir_local[ax.t] = t0 + (r + 0.5) * delta;
-                const Vec3 dir =
-                    dir_local.x * m_u + dir_local.y * m_v + dir_local.z * m_n;
+                const Vec3 dir = cell_ray(ax, delta, t0, r, c);
                 const HemicubeScene::Item& it = m_scene.items[e];
                 const Vec3 y = m_eye + dir / m_depth[cell] - it.v[0];
                 const double L2 = glm::dot(it.dual1, y), L3 = glm::dot(it.dual2, y);
