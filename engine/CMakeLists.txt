@@ -21,6 +21,7 @@ add_library(femrad_engine STATIC
   src/scene.cpp
   src/scenes.cpp
   src/metrics.cpp
+  src/montecarlo.cpp
   src/solver.cpp
 )
 add_library(femrad::engine ALIAS femrad_engine)

@@ -15,6 +15,7 @@ add_executable(engine_tests
   engine/locate_test.cpp
   engine/mesher_test.cpp
   engine/metrics_test.cpp
+  engine/montecarlo_test.cpp
   engine/quadrature_test.cpp
   engine/raycast_test.cpp
   engine/kvalues_test.cpp

@@ -133,7 +133,9 @@ void element_occluded(const RTCOccludedFunctionNArguments*) {
     FEMRAD_CHECK(false);  // the kernel casts no shadow rays
 }
 
-RTCDevice device() {
+}  // namespace
+
+RTCDevice embree_device() {
     static RTCDevice d = [] {
         RTCDevice made = rtcNewDevice(nullptr);
         if (!made)
@@ -147,15 +149,13 @@ RTCDevice device() {
 
 // Embree reports errors per thread, to be asked for after each call that can fail.
 void check_embree(const char* what) {
-    const RTCError code = rtcGetDeviceError(device());
+    const RTCError code = rtcGetDeviceError(embree_device());
     if (code == RTC_ERROR_OUT_OF_MEMORY)
         throw std::bad_alloc();
     if (code != RTC_ERROR_NONE)
         throw InternalError(std::string("Embree: ") + what + " failed (error " +
                             std::to_string(static_cast<int>(code)) + ")");
 }
-
-}  // namespace
 
 RayScene::RayScene(const HemicubeScene& scene) : m_scene(scene) {
     Vec3 lo(std::numeric_limits<double>::infinity()), hi(-lo);
@@ -168,9 +168,9 @@ RayScene::RayScene(const HemicubeScene& scene) : m_scene(scene) {
         m_centre = (lo + hi) / 2.0;
         m_inverse_scale = 1.0 / scene.scale;
     }
-    m_bvh = rtcNewScene(device());
+    m_bvh = rtcNewScene(embree_device());
     rtcSetSceneBuildQuality(m_bvh, RTC_BUILD_QUALITY_HIGH);
-    RTCGeometry geometry = rtcNewGeometry(device(), RTC_GEOMETRY_TYPE_USER);
+    RTCGeometry geometry = rtcNewGeometry(embree_device(), RTC_GEOMETRY_TYPE_USER);
     rtcSetGeometryUserPrimitiveCount(geometry, static_cast<unsigned>(scene.items.size()));
     rtcSetGeometryUserData(geometry, this);
     rtcSetGeometryBoundsFunction(geometry, element_bounds, this);

@@ -8,6 +8,12 @@
 
 namespace femrad::detail {
 
+// The process's one Embree device (made on first use; InternalError if Embree has none).
+RTCDevice embree_device();
+// Embree reports errors per thread, to be asked for after each call that can fail:
+// std::bad_alloc for its out-of-memory, InternalError naming `what` for any other.
+void check_embree(const char* what);
+
 // The nearest element along a ray, as Hemicube::render_raster would find it through a
 // cell centre: `element` is −1 when nothing is hit, and `front` says whether the ray
 // meets the element's front (a sample) or its back (an occluder).

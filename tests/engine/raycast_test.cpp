@@ -107,42 +107,6 @@ TEST(Raycast, RowsEqualTheRasterizersOnEveryBuiltinScene) {
         }
 }
 
-// A random closed solid: a convex hull, a prism with an edge of a random dihedral
-// angle, or a star prism (reflex edges: faces hide faces).
-std::vector<test::Polygon> random_solid(std::mt19937_64& rng, std::string& what) {
-    std::uniform_real_distribution<double> u(0.0, 1.0);
-    switch (std::uniform_int_distribution<int>(0, 2)(rng)) {
-        case 0: {
-            std::vector<Vec3> pts(std::uniform_int_distribution<int>(5, 9)(rng));
-            for (Vec3& q : pts)
-                q = Vec3(2 * u(rng) - 1, 2 * u(rng) - 1, 0.6 * (2 * u(rng) - 1));
-            what = "convex hull of " + std::to_string(pts.size()) + " points";
-            return test::convex_hull(pts);
-        }
-        case 1: {
-            const double deg = 2.0 + 176.0 * u(rng), t = deg * kPi / 180.0;
-            const double a = 0.6 + 0.8 * u(rng), b = 0.6 + 0.8 * u(rng);
-            what = "prism with a " + std::to_string(deg) + "° edge";
-            return test::prism(
-                {Vec3(0, 0, 0), Vec3(a, 0, 0),
-                 Vec3(a + b * std::cos(t), b * std::sin(t), 0),
-                 Vec3(b * std::cos(t), b * std::sin(t), 0)},
-                Vec3(0.4 * (u(rng) - 0.5), 0.4 * (u(rng) - 0.5), 0.5 + u(rng)));
-        }
-        default: {
-            const int n = std::uniform_int_distribution<int>(3, 6)(rng);
-            std::vector<Vec3> base;
-            for (int k = 0; k < 2 * n; ++k) {
-                const double phi = 2.0 * kPi * (k + 0.3 * (u(rng) - 0.5)) / (2 * n);
-                const double r = k % 2 == 0 ? 1.0 + 0.3 * u(rng) : 0.25 + 0.2 * u(rng);
-                base.push_back(Vec3(r * std::cos(phi), r * std::sin(phi), 0.0));
-            }
-            what = std::to_string(n) + "-point star prism";
-            return test::prism(base, Vec3(0.1, -0.1, 0.7 + 0.5 * u(rng)));
-        }
-    }
-}
-
 // Closed solids of every kind, scaled by 2^k (|k| ≤ 60) and moved by up to 1000 times
 // their size: both kernels give the same rows, and every node's row sums to 1 (the
 // exact cells' total is 1 to 1e-12, and every cell sees a face's front). A solve first
@@ -154,7 +118,7 @@ TEST(Raycast, ClosedSolidsAnywhereAtAnyScale) {
     std::uniform_real_distribution<double> u(-1.0, 1.0);
     for (int m = 0; m < test::members(12); ++m) {
         std::string what;
-        std::vector<test::Polygon> faces = random_solid(rng, what);
+        std::vector<test::Polygon> faces = test::random_solid(rng, what);
         const int k = std::uniform_int_distribution<int>(-60, 60)(rng);
         const double scale = std::ldexp(1.0, k);
         const Vec3 shift = 1000.0 * scale * Vec3(u(rng), u(rng), u(rng));

@@ -7,6 +7,10 @@
 #include <glm/geometric.hpp>
 
 #include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <string>
 #include <vector>
 
 namespace femrad::test {
@@ -78,6 +82,42 @@ inline std::vector<Polygon> prism(const std::vector<Vec3>& base, const Vec3& axi
             std::reverse(faces.back().begin(), faces.back().end());
     }
     return faces;
+}
+
+// A random closed solid: a convex hull, a prism with an edge of a random dihedral
+// angle, or a star prism (reflex edges: faces hide faces).
+inline std::vector<Polygon> random_solid(std::mt19937_64& rng, std::string& what) {
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    switch (std::uniform_int_distribution<int>(0, 2)(rng)) {
+        case 0: {
+            std::vector<Vec3> pts(std::uniform_int_distribution<int>(5, 9)(rng));
+            for (Vec3& q : pts)
+                q = Vec3(2 * u(rng) - 1, 2 * u(rng) - 1, 0.6 * (2 * u(rng) - 1));
+            what = "convex hull of " + std::to_string(pts.size()) + " points";
+            return convex_hull(pts);
+        }
+        case 1: {
+            const double deg = 2.0 + 176.0 * u(rng), t = deg * std::numbers::pi / 180.0;
+            const double a = 0.6 + 0.8 * u(rng), b = 0.6 + 0.8 * u(rng);
+            what = "prism with a " + std::to_string(deg) + "° edge";
+            return prism({Vec3(0, 0, 0), Vec3(a, 0, 0),
+                          Vec3(a + b * std::cos(t), b * std::sin(t), 0),
+                          Vec3(b * std::cos(t), b * std::sin(t), 0)},
+                         Vec3(0.4 * (u(rng) - 0.5), 0.4 * (u(rng) - 0.5), 0.5 + u(rng)));
+        }
+        default: {
+            const int n = std::uniform_int_distribution<int>(3, 6)(rng);
+            std::vector<Vec3> base;
+            for (int k = 0; k < 2 * n; ++k) {
+                const double phi =
+                    2.0 * std::numbers::pi * (k + 0.3 * (u(rng) - 0.5)) / (2 * n);
+                const double r = k % 2 == 0 ? 1.0 + 0.3 * u(rng) : 0.25 + 0.2 * u(rng);
+                base.push_back(Vec3(r * std::cos(phi), r * std::sin(phi), 0.0));
+            }
+            what = std::to_string(n) + "-point star prism";
+            return prism(base, Vec3(0.1, -0.1, 0.7 + 0.5 * u(rng)));
+        }
+    }
 }
 
 }  // namespace femrad::test

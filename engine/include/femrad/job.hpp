@@ -57,6 +57,36 @@ struct ReferenceRecipe {
 };
 constexpr std::int64_t kDefaultReferenceElements = 3000;
 
+// The Monte Carlo ground truth (femrad/montecarlo.hpp): how many paths each point gets.
+// At most one of `samples` and `target_stderr` is given (neither:
+// kDefaultMonteCarloSamples paths):
+//   samples        paths per point;
+//   target_stderr  paths in rounds of kMonteCarloRound until the standard error of the
+//                  point's luminance is at most target_stderr × its estimate, or
+//                  max_samples are spent.
+// Every path is drawn from a generator keyed by (seed, point, path), so an estimate is
+// the same for any thread count. (target_stderr stops on the point's own estimate, which
+// biases the mean by a small fraction of its standard error; docs/metrics.md.)
+struct MonteCarloOptions {
+    std::int64_t samples = 0;
+    double target_stderr = 0.0;
+    std::int64_t max_samples = std::int64_t{1} << 16;
+    std::uint64_t seed = 1;
+    int threads = 0;  // 0: every hardware thread
+};
+constexpr std::int64_t kDefaultMonteCarloSamples = 1024;
+constexpr std::int64_t kMonteCarloRound = 64;
+constexpr std::int64_t kMaxMonteCarloSamples = std::int64_t{1} << 30;
+constexpr int kMaxMonteCarloPoints = 1'000'000;
+constexpr int kDefaultMonteCarloPoints = 4096;
+
+// EQ 10 against the Monte Carlo estimate at `points` area-uniform random points (drawn
+// from options.seed), docs/metrics.md.
+struct MonteCarloSpec {
+    int points = kDefaultMonteCarloPoints;
+    MonteCarloOptions options;  // options.threads: the job's form-factor threads
+};
+
 // What a job measures about its own solution (all off by default; measuring() gives
 // what an error block asks for unless it says otherwise).
 struct ErrorSpec {
@@ -66,6 +96,9 @@ struct ErrorSpec {
     SampleOptions sampling;
     int residual_points = 0;  // 0: no residual estimate [TM93, EQ 4]
     int residual_resolution = 200;
+    // EQ 10 against the Monte Carlo ground truth as well (or instead, with reference
+    // kNone): independent of any finite-element discretisation.
+    std::optional<MonteCarloSpec> monte_carlo;
 
     // The EQ 10 error against the default reference and the EQ 4 residual at 300 points.
     static ErrorSpec measuring() {
