@@ -9,6 +9,7 @@
 #include <femrad/hemicube.hpp>
 #include <femrad/mesher.hpp>
 #include <femrad/metrics.hpp>
+#include <femrad/montecarlo.hpp>
 #include <femrad/quadrature.hpp>
 
 #include "energy.hpp"
@@ -88,6 +89,15 @@ Range range_of(JobField f) {
             return {true, 1.0, kMaxReferenceSolves};
         case JobField::kResidualPoints:
             return {true, 0.0, kMaxResidualPoints};
+        case JobField::kMonteCarloPoints:
+            return {true, 1.0, kMaxMonteCarloPoints};
+        case JobField::kMonteCarloSamples:
+        case JobField::kMonteCarloMaxSamples:
+            return {true, 1.0, static_cast<double>(kMaxMonteCarloSamples)};
+        case JobField::kMonteCarloTargetStderr:
+            return {false, 0.0, 1.0};
+        case JobField::kMonteCarloSeed:
+            return {true, 0.0, static_cast<double>(kMaxSeed)};
         default:
             break;
     }
@@ -188,6 +198,30 @@ void check_parameters(const JobSpec& job) {
         check_value(JobField::kSampleSpacing, err.sampling.spacing);
     check_value(JobField::kResidualPoints, std::int64_t{err.residual_points});
     check_value(JobField::kResidualResolution, std::int64_t{err.residual_resolution});
+    if (err.monte_carlo)
+        check_monte_carlo(*err.monte_carlo);
+}
+
+std::int64_t monte_carlo_paths(const MonteCarloSpec& spec) {
+    const MonteCarloOptions& o = spec.options;
+    if (o.samples > 0)
+        return o.samples;
+    return o.target_stderr > 0.0 ? o.max_samples : kDefaultMonteCarloSamples;
+}
+
+void check_monte_carlo(const MonteCarloSpec& spec) {
+    const MonteCarloOptions& o = spec.options;
+    check_value(JobField::kMonteCarloPoints, std::int64_t{spec.points});
+    if (o.samples != 0)
+        check_value(JobField::kMonteCarloSamples, o.samples);
+    if (given(o.target_stderr))
+        check_value(JobField::kMonteCarloTargetStderr, o.target_stderr);
+    if (o.samples != 0 && given(o.target_stderr))
+        throw InputError(JobField::kMonteCarlo,
+                         "give at most one of \"samples\" and \"target_stderr\"");
+    check_value(JobField::kMonteCarloMaxSamples, o.max_samples);
+    check_value(JobField::kMonteCarloSeed, seed_value(o.seed));
+    check_value(JobField::kThreads, std::int64_t{o.threads});
 }
 
 namespace {
@@ -613,6 +647,9 @@ MeshCounts check_reference(const JobSpec& job) {
 constexpr double kImageBytesPerPixel = 40.0;
 
 // estimate() in the job's frame.
+// A Monte Carlo point's memory: its sample and estimate.
+constexpr double kMonteCarloPointBytes = sizeof(SurfaceSample) + sizeof(PointEstimate);
+
 JobEstimate estimate_local(const JobSpec& job, std::int64_t mesh_limit) {
     (void)check(job);
     MeshCounts counts = mesh_counts(job);
@@ -651,6 +688,14 @@ JobEstimate estimate_local(const JobSpec& job, std::int64_t mesh_limit) {
                                           cells * nodes_per_element(job.degree));
         memory += points * (kEntryBytes * per_point + kRowHeaderBytes);
     }
+    // The Monte Carlo ground truth: at most points × paths per point (a target standard
+    // error may stop sooner); its points and estimates, and the scene's triangles.
+    if (err.monte_carlo) {
+        const MonteCarloSpec& mc = *err.monte_carlo;
+        est.monte_carlo_paths = saturated_count(static_cast<double>(mc.points) *
+                                                static_cast<double>(monte_carlo_paths(mc)));
+        memory += static_cast<double>(mc.points) * kMonteCarloPointBytes;
+    }
     if (job.scene.camera) {
         est.image_pixels = static_cast<std::int64_t>(job.scene.camera->width) *
                            static_cast<std::int64_t>(job.scene.camera->height);
@@ -668,7 +713,8 @@ namespace {
 void measure(const JobSpec& job, Result& result, ReferenceSource& references,
              ProgressSink& progress, const CancelToken& cancel) {
     const ErrorSpec& spec = job.error;
-    if (spec.reference == ErrorSpec::Reference::kNone && spec.residual_points == 0)
+    if (spec.reference == ErrorSpec::Reference::kNone && spec.residual_points == 0 &&
+        !spec.monte_carlo)
         return;
     Metrics m;
     double seconds = 0.0;
@@ -752,6 +798,20 @@ void measure(const JobSpec& job, Result& result, ReferenceSource& references,
             result.warnings.push_back(Warning::about(JobField::kMethod, std::move(w)));
         seconds += seconds_since(t);
     }
+    if (spec.monte_carlo) {
+        progress.phase(Phase::kReference);
+        std::string origin;
+        const std::shared_ptr<const MonteCarloReference> ref = references.get_monte_carlo(
+            job.scene, *spec.monte_carlo, cancel, origin, job.form_factors.threads);
+        progress.phase(Phase::kMetrics);
+        const Clock::time_point t = Clock::now();
+        m.monte_carlo = std::make_unique<MonteCarloError>(
+            compare_monte_carlo(*ref, mesh_field(result.mesh, result.nodes)));
+        m.monte_carlo->origin = origin;
+        if (origin != "computed")
+            m.monte_carlo->seconds = 0.0;
+        seconds += seconds_since(t);
+    }
     m.seconds = seconds;
     result.metrics = std::move(m);
 }
@@ -819,6 +879,9 @@ void to_world(Result& result, const SceneFrame& f) {
             result.metrics->error->max_position =
                 f.point_to_world(result.metrics->error->max_position);
         }
+        if (result.metrics->monte_carlo)
+            result.metrics->monte_carlo->max_position =
+                f.point_to_world(result.metrics->monte_carlo->max_position);
     }
 }
 
@@ -849,6 +912,17 @@ class FramedReferences : public ReferenceSource {
             *m_outer.get(m_world, world, progress, cancel, origin, threads));
         to_local(ref->mesh, m_frame);
         to_local(ref->mean, m_frame);
+        return ref;
+    }
+    // The estimates do not depend on the frame (B has no length in it); the points are
+    // moved into it.
+    std::shared_ptr<const MonteCarloReference> get_monte_carlo(
+        const Scene&, const MonteCarloSpec& spec, const CancelToken& cancel,
+        std::string& origin, int threads) override {
+        auto ref = std::make_shared<MonteCarloReference>(
+            *m_outer.get_monte_carlo(m_world, spec, cancel, origin, threads));
+        for (SurfaceSample& p : ref->points)
+            p.position = m_frame.point_to_local(p.position);
         return ref;
     }
 

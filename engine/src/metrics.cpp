@@ -5,6 +5,7 @@
 #include <femrad/locate.hpp>
 #include <femrad/mesher.hpp>
 #include <femrad/metrics.hpp>
+#include <femrad/montecarlo.hpp>
 
 #include "random.hpp"
 
@@ -32,6 +33,8 @@ Metrics::Metrics(const Metrics& o)
       uncertainty(o.uncertainty ? std::make_unique<ReferenceUncertainty>(*o.uncertainty)
                                 : nullptr),
       residual(o.residual ? std::make_unique<ResidualEstimate>(*o.residual) : nullptr),
+      monte_carlo(o.monte_carlo ? std::make_unique<MonteCarloError>(*o.monte_carlo)
+                                : nullptr),
       seconds(o.seconds) {}
 Metrics& Metrics::operator=(const Metrics& o) {
     if (this != &o)

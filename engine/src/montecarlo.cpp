@@ -557,6 +557,14 @@ MonteCarloReference compute_monte_carlo_reference(const Scene& scene,
     return ref;
 }
 
+std::shared_ptr<const MonteCarloReference> ReferenceSource::get_monte_carlo(
+    const Scene& scene, const MonteCarloSpec& spec, const CancelToken& cancel,
+    std::string& origin, int threads) {
+    origin = "computed";
+    return std::make_shared<MonteCarloReference>(
+        compute_monte_carlo_reference(scene, spec, cancel, threads));
+}
+
 MonteCarloError compare_monte_carlo(const MonteCarloReference& reference,
                                     const Field& test) {
     MonteCarloError out;

@@ -1163,10 +1163,11 @@ TEST(JobJson, TheFieldTableIsTheSchema) {
         EXPECT_EQ(node.at("enum").get<std::set<std::string>>(), expected) << pointer;
     }
 
-    // Defaults: the job's own, an error block's and a recipe's.
+    // Defaults: the job's own, an error block's, a recipe's and a Monte Carlo block's.
     JobSpec job;
     job.error = ErrorSpec::measuring();
     job.error.reference = ErrorSpec::Reference::kRecipe;
+    job.error.monte_carlo.emplace();
     const json written = job_to_json(job);
     JobSpec automatic;
     automatic.error = ErrorSpec::measuring();

@@ -146,6 +146,12 @@ void check_value(JobField field, std::int64_t value);
 // check_parameters: every field alone (check_value on each one set) and the fields that
 // exclude each other, without the scene.
 void check_parameters(const JobSpec& job);
+// The Monte Carlo options alone (check_parameters runs it for job.error.monte_carlo; a
+// probe runs it for its own), at the kMonteCarlo* fields.
+void check_monte_carlo(const MonteCarloSpec& spec);
+// The most paths a point of `spec` gets: samples, max_samples with a target standard
+// error, kDefaultMonteCarloSamples with neither.
+std::int64_t monte_carlo_paths(const MonteCarloSpec& spec);
 // check: check_parameters, then the scene (validate(), whose warnings it returns) and
 // the rules that need it: a hemicube whose cells reflect more than they receive, a
 // sample spacing that gives no samples or too many. solve() and estimate() run it; a
@@ -225,6 +231,7 @@ struct Energy {
 struct ErrorMetrics;
 struct ResidualEstimate;
 struct ReferenceUncertainty;
+struct MonteCarloError;
 class ReferenceSource;
 
 // What a job measured about its solution (ErrorSpec). The types are in
@@ -247,7 +254,9 @@ struct Metrics {
     std::unique_ptr<ReferenceUncertainty> uncertainty;
     // EQ 4, when the job asked for it.
     std::unique_ptr<ResidualEstimate> residual;
-    double seconds = 0.0;  // measuring, without the reference
+    // EQ 10 against the Monte Carlo ground truth, when the job asked for it.
+    std::unique_ptr<MonteCarloError> monte_carlo;
+    double seconds = 0.0;  // measuring, without the references
 };
 
 // A warning about a job's solution: what it concerns and why. Most concern a job field
@@ -327,6 +336,10 @@ struct JobEstimate {
     std::int64_t reference_k_bytes = 0;
     double residual_cell_visits = 0.0;  // EQ 4: points × 3 r²
     std::int64_t image_pixels = 0;      // the scene camera's render
+    // The Monte Carlo ground truth's paths at most (0 without one): points × paths per
+    // point (monte_carlo_paths). About 1 µs each on the built-in scenes
+    // (docs/metrics.md).
+    std::int64_t monte_carlo_paths = 0;
     // An upper estimate of the job's peak memory: mesh, hemicube buffers, stored rows, K
     // and A, the reference's solve, the residual's rows and the image.
     std::int64_t memory_bytes = 0;

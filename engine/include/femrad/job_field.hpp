@@ -45,9 +45,15 @@ enum class JobField {
     kSamplePattern,       // SampleOptions::pattern
     kResidualPoints,      // ErrorSpec::residual_points
     kResidualResolution,  // ErrorSpec::residual_resolution
+    kMonteCarlo,          // ErrorSpec::monte_carlo as a whole
+    kMonteCarloPoints,    // MonteCarloSpec::points
+    kMonteCarloSamples,   // MonteCarloOptions::samples
+    kMonteCarloTargetStderr,  // MonteCarloOptions::target_stderr
+    kMonteCarloMaxSamples,    // MonteCarloOptions::max_samples
+    kMonteCarloSeed,          // MonteCarloOptions::seed
 };
 // One past the last field, for tables that cover every field.
-constexpr int kJobFieldCount = static_cast<int>(JobField::kResidualResolution) + 1;
+constexpr int kJobFieldCount = static_cast<int>(JobField::kMonteCarloSeed) + 1;
 
 // The field's name in the engine's terms: the member of JobSpec that holds it
 // ("form_factors.resolution", "error.recipe.degree").
@@ -123,6 +129,18 @@ constexpr std::string_view name(JobField f) {
             return "error.residual_points";
         case JobField::kResidualResolution:
             return "error.residual_resolution";
+        case JobField::kMonteCarlo:
+            return "error.monte_carlo";
+        case JobField::kMonteCarloPoints:
+            return "error.monte_carlo.points";
+        case JobField::kMonteCarloSamples:
+            return "error.monte_carlo.options.samples";
+        case JobField::kMonteCarloTargetStderr:
+            return "error.monte_carlo.options.target_stderr";
+        case JobField::kMonteCarloMaxSamples:
+            return "error.monte_carlo.options.max_samples";
+        case JobField::kMonteCarloSeed:
+            return "error.monte_carlo.options.seed";
     }
     return "job";
 }

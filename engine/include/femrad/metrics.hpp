@@ -125,6 +125,8 @@ struct ReferenceUncertainty {
 ReferenceUncertainty reference_uncertainty(const Scene& scene, const Reference& reference,
                                            const std::vector<SurfaceSample>& samples);
 
+struct MonteCarloReference;
+
 // Where a solve gets its references from: computed afresh, or from a cache.
 class ReferenceSource {
   public:
@@ -137,6 +139,12 @@ class ReferenceSource {
                                                  ProgressSink& progress,
                                                  const CancelToken& cancel,
                                                  std::string& origin, int threads) = 0;
+    // The Monte Carlo estimates for (scene, spec) (femrad/montecarlo.hpp), computed on
+    // `threads` threads unless the source has them; `origin` as for get(). By default,
+    // computed (compute_monte_carlo_reference).
+    virtual std::shared_ptr<const MonteCarloReference> get_monte_carlo(
+        const Scene& scene, const MonteCarloSpec& spec, const CancelToken& cancel,
+        std::string& origin, int threads);
 };
 
 // Computes every reference (no cache).

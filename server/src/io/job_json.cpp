@@ -22,6 +22,7 @@
 #include "femrad/io/scene_json.hpp"
 #include "femrad/mesher.hpp"
 #include "femrad/metrics.hpp"
+#include "femrad/montecarlo.hpp"
 #include "femrad/names.hpp"
 #include "femrad/quadrature.hpp"
 
@@ -250,7 +251,16 @@ Scene read_scene(const json& j, const Pointer& p, std::vector<std::string>* warn
 // Whether a job measures anything, so that its document has an "error" block.
 bool measuring(const JobSpec& job) {
     return job.error.reference != ErrorSpec::Reference::kNone ||
-           job.error.residual_points > 0;
+           job.error.residual_points > 0 || job.error.monte_carlo.has_value();
+}
+// The Monte Carlo block's options, when the job has one.
+const MonteCarloOptions* monte_carlo(const JobSpec& job) {
+    return job.error.monte_carlo ? &job.error.monte_carlo->options : nullptr;
+}
+MonteCarloOptions& monte_carlo(JobSpec& job) {
+    if (!job.error.monte_carlo)
+        job.error.monte_carlo.emplace();
+    return job.error.monte_carlo->options;
 }
 bool has_recipe(const JobSpec& job) {
     return job.error.reference == ErrorSpec::Reference::kRecipe;
@@ -486,6 +496,56 @@ const FieldRow kFields[] = {
      [](S s) -> json {
          return measuring(s) ? json(s.error.residual_resolution) : json(nullptr);
      }},
+    // EQ 10 against the Monte Carlo ground truth, beside the reference (docs/metrics.md).
+    {"/error/monte_carlo", JobField::kMonteCarlo,
+     [](J j, P p, JobSpec& s) {
+         require_object(j, p);
+         s.error.monte_carlo.emplace();
+     },
+     none},
+    {"/error/monte_carlo/points", JobField::kMonteCarloPoints,
+     [](J j, P p, JobSpec& s) {
+         (void)monte_carlo(s);
+         s.error.monte_carlo->points = read_int(j, p, JobField::kMonteCarloPoints);
+     },
+     [](S s) -> json {
+         return s.error.monte_carlo ? json(s.error.monte_carlo->points) : json(nullptr);
+     }},
+    {"/error/monte_carlo/samples", JobField::kMonteCarloSamples,
+     [](J j, P p, JobSpec& s) {
+         monte_carlo(s).samples = read_int64(j, p, JobField::kMonteCarloSamples);
+     },
+     [](S s) -> json {
+         const MonteCarloOptions* o = monte_carlo(s);
+         if (!o || o->target_stderr > 0.0)
+             return nullptr;
+         return o->samples > 0 ? o->samples : kDefaultMonteCarloSamples;
+     }},
+    {"/error/monte_carlo/target_stderr", JobField::kMonteCarloTargetStderr,
+     [](J j, P p, JobSpec& s) {
+         monte_carlo(s).target_stderr =
+             read_real(j, p, JobField::kMonteCarloTargetStderr);
+     },
+     [](S s) -> json {
+         const MonteCarloOptions* o = monte_carlo(s);
+         return o && o->target_stderr > 0.0 ? json(o->target_stderr) : json(nullptr);
+     }},
+    {"/error/monte_carlo/max_samples", JobField::kMonteCarloMaxSamples,
+     [](J j, P p, JobSpec& s) {
+         monte_carlo(s).max_samples = read_int64(j, p, JobField::kMonteCarloMaxSamples);
+     },
+     [](S s) -> json {
+         const MonteCarloOptions* o = monte_carlo(s);
+         return o ? json(o->max_samples) : json(nullptr);
+     }},
+    {"/error/monte_carlo/seed", JobField::kMonteCarloSeed,
+     [](J j, P p, JobSpec& s) {
+         monte_carlo(s).seed = read_seed(j, p, JobField::kMonteCarloSeed);
+     },
+     [](S s) -> json {
+         const MonteCarloOptions* o = monte_carlo(s);
+         return o ? json(o->seed) : json(nullptr);
+     }},
 };
 
 const FieldRow* row_at(std::string_view pointer) {
@@ -668,6 +728,32 @@ json optional_num(const std::optional<double>& x) {
     return x ? num(*x) : json(nullptr);
 }
 
+json monte_carlo_error_to_json(const MonteCarloError& e) {
+    const auto channels = [&](double MonteCarloChannelError::*member) {
+        return rgb({e.channel[0].*member, e.channel[1].*member, e.channel[2].*member});
+    };
+    return {{"points", e.points},
+            {"skipped", e.skipped},
+            {"paths", e.paths},
+            {"mean_samples", num(e.mean_samples)},
+            {"seconds", num(e.seconds)},
+            {"cache", e.origin},
+            {"rms_abs", channels(&MonteCarloChannelError::rms_abs)},
+            {"rms_abs_luminance", num(e.luminance.rms_abs)},
+            {"rms_ref", channels(&MonteCarloChannelError::rms_ref)},
+            {"rms_ref_luminance", num(e.luminance.rms_ref)},
+            {"rms_rel_luminance", num(e.rms_rel_luminance)},
+            {"log10_rel_luminance", log10_or_null(e.rms_rel_luminance)},
+            {"uncertainty_rel_luminance", num(e.uncertainty_rel_luminance)},
+            {"squared_abs_luminance", num(e.luminance.rms_abs_squared)},
+            {"squared_abs_luminance_stderr", num(e.luminance.stderr_squared)},
+            {"noise", channels(&MonteCarloChannelError::noise)},
+            {"noise_luminance", num(e.luminance.noise)},
+            {"max_abs", {{"value", num(e.max_abs_luminance)},
+                         {"surface", e.max_surface},
+                         {"position", vec3(e.max_position)}}}};
+}
+
 json metrics_to_json(const Metrics& m) {
     json j = {{"seconds", num(m.seconds)}};
     if (m.error) {
@@ -719,6 +805,8 @@ json metrics_to_json(const Metrics& m) {
                                 {"rms_rel_luminance", num(s.rms_rel_luminance)}});
         j["surfaces"] = std::move(surfaces);
     }
+    if (m.monte_carlo)
+        j["monte_carlo"] = monte_carlo_error_to_json(*m.monte_carlo);
     if (m.residual) {
         const ResidualEstimate& r = *m.residual;
         j["residual"] = {{"points", r.points},
