@@ -93,11 +93,17 @@ Range range_of(JobField f) {
             return {true, 1.0, kMaxMonteCarloPoints};
         case JobField::kMonteCarloSamples:
         case JobField::kMonteCarloMaxSamples:
+        case JobField::kProbeSamples:
+        case JobField::kProbeMaxSamples:
             return {true, 1.0, static_cast<double>(kMaxMonteCarloSamples)};
         case JobField::kMonteCarloTargetStderr:
+        case JobField::kProbeTargetStderr:
             return {false, 0.0, 1.0};
         case JobField::kMonteCarloSeed:
+        case JobField::kProbeSeed:
             return {true, 0.0, static_cast<double>(kMaxSeed)};
+        case JobField::kProbePoints:
+            return {true, 1.0, kMaxProbePoints};
         default:
             break;
     }
@@ -200,6 +206,8 @@ void check_parameters(const JobSpec& job) {
     check_value(JobField::kResidualResolution, std::int64_t{err.residual_resolution});
     if (err.monte_carlo)
         check_monte_carlo(*err.monte_carlo);
+    if (job.probes)
+        check_probes(*job.probes);
 }
 
 std::int64_t monte_carlo_paths(const MonteCarloSpec& spec) {
@@ -209,19 +217,43 @@ std::int64_t monte_carlo_paths(const MonteCarloSpec& spec) {
     return o.target_stderr > 0.0 ? o.max_samples : kDefaultMonteCarloSamples;
 }
 
-void check_monte_carlo(const MonteCarloSpec& spec) {
-    const MonteCarloOptions& o = spec.options;
-    check_value(JobField::kMonteCarloPoints, std::int64_t{spec.points});
+namespace {
+
+// The fields Monte Carlo options are refused at: the error block's or the probes'.
+struct MonteCarloFields {
+    JobField block, samples, target_stderr, max_samples, seed;
+};
+
+void check_options(const MonteCarloOptions& o, const MonteCarloFields& f) {
     if (o.samples != 0)
-        check_value(JobField::kMonteCarloSamples, o.samples);
+        check_value(f.samples, o.samples);
     if (given(o.target_stderr))
-        check_value(JobField::kMonteCarloTargetStderr, o.target_stderr);
+        check_value(f.target_stderr, o.target_stderr);
     if (o.samples != 0 && given(o.target_stderr))
-        throw InputError(JobField::kMonteCarlo,
+        throw InputError(f.block,
                          "give at most one of \"samples\" and \"target_stderr\"");
-    check_value(JobField::kMonteCarloMaxSamples, o.max_samples);
-    check_value(JobField::kMonteCarloSeed, seed_value(o.seed));
+    check_value(f.max_samples, o.max_samples);
+    check_value(f.seed, seed_value(o.seed));
     check_value(JobField::kThreads, std::int64_t{o.threads});
+}
+
+}  // namespace
+
+void check_monte_carlo(const MonteCarloSpec& spec) {
+    check_value(JobField::kMonteCarloPoints, std::int64_t{spec.points});
+    check_options(spec.options,
+                  {JobField::kMonteCarlo, JobField::kMonteCarloSamples,
+                   JobField::kMonteCarloTargetStderr, JobField::kMonteCarloMaxSamples,
+                   JobField::kMonteCarloSeed});
+}
+
+void check_probes(const ProbeSpec& probes) {
+    check_value(JobField::kProbePoints, static_cast<std::int64_t>(probes.points.size()));
+    if (probes.monte_carlo)
+        check_options(*probes.monte_carlo,
+                      {JobField::kProbeMonteCarlo, JobField::kProbeSamples,
+                       JobField::kProbeTargetStderr, JobField::kProbeMaxSamples,
+                       JobField::kProbeSeed});
 }
 
 namespace {
@@ -269,6 +301,9 @@ std::vector<SceneWarning> check(const JobSpec& job) {
     check_parameters(job);
     std::vector<SceneWarning> warnings = validate(job.scene);
     check_with_scene(job);
+    // Every probe point on a surface's front (InputError("points", "/points/<i>...")).
+    if (job.probes)
+        (void)MonteCarloScene(job.scene).locate(job.probes->points);
     return warnings;
 }
 
@@ -692,8 +727,8 @@ JobEstimate estimate_local(const JobSpec& job, std::int64_t mesh_limit) {
     // error may stop sooner); its points and estimates, and the scene's triangles.
     if (err.monte_carlo) {
         const MonteCarloSpec& mc = *err.monte_carlo;
-        est.monte_carlo_paths = saturated_count(static_cast<double>(mc.points) *
-                                                static_cast<double>(monte_carlo_paths(mc)));
+        est.monte_carlo_paths = saturated_count(
+            static_cast<double>(mc.points) * static_cast<double>(monte_carlo_paths(mc)));
         memory += static_cast<double>(mc.points) * kMonteCarloPointBytes;
     }
     if (job.scene.camera) {
@@ -806,7 +841,7 @@ void measure(const JobSpec& job, Result& result, ReferenceSource& references,
         progress.phase(Phase::kMetrics);
         const Clock::time_point t = Clock::now();
         m.monte_carlo = std::make_unique<MonteCarloError>(
-            compare_monte_carlo(*ref, mesh_field(result.mesh, result.nodes)));
+            compare_monte_carlo(*ref, mesh_field(result.mesh, result.nodes), job.scene));
         m.monte_carlo->origin = origin;
         if (origin != "computed")
             m.monte_carlo->seconds = 0.0;
@@ -835,6 +870,9 @@ JobSpec local_job(const JobSpec& job, SceneFrame& frame) {
     local.max_edge = frame.to_local(job.max_edge);
     local.error.recipe.max_edge = frame.to_local(job.error.recipe.max_edge);
     local.error.sampling.spacing = frame.to_local(job.error.sampling.spacing);
+    if (local.probes)
+        for (ProbePoint& p : local.probes->points)
+            p.position = frame.point_to_local(p.position);
     return local;
 }
 
@@ -883,6 +921,10 @@ void to_world(Result& result, const SceneFrame& f) {
             result.metrics->monte_carlo->max_position =
                 f.point_to_world(result.metrics->monte_carlo->max_position);
     }
+    if (result.probes) {
+        for (Vec3& p : result.probes->position)
+            p = f.point_to_world(p);
+    }
 }
 
 // A refusal from the scaled frame: its lengths are in the frame's units, and the
@@ -916,9 +958,11 @@ class FramedReferences : public ReferenceSource {
     }
     // The estimates do not depend on the frame (B has no length in it); the points are
     // moved into it.
-    std::shared_ptr<const MonteCarloReference> get_monte_carlo(
-        const Scene&, const MonteCarloSpec& spec, const CancelToken& cancel,
-        std::string& origin, int threads) override {
+    std::shared_ptr<const MonteCarloReference> get_monte_carlo(const Scene&,
+                                                               const MonteCarloSpec& spec,
+                                                               const CancelToken& cancel,
+                                                               std::string& origin,
+                                                               int threads) override {
         auto ref = std::make_shared<MonteCarloReference>(
             *m_outer.get_monte_carlo(m_world, spec, cancel, origin, threads));
         for (SurfaceSample& p : ref->points)
@@ -1049,6 +1093,19 @@ Result solve_local(const JobSpec& job, ProgressSink& progress, const CancelToken
     // The solve's time; measuring it is timed apart (Metrics::seconds).
     result.timings.total_s = seconds_since(t_start);
     measure(job, result, references, progress, cancel);
+    // The probes' B̃, here in the frame; their Monte Carlo estimates come in the scene's
+    // own units (solve()).
+    if (job.probes) {
+        const std::vector<SurfaceSample> at =
+            MonteCarloScene(job.scene).locate(job.probes->points);
+        const Field field = mesh_field(result.mesh, result.nodes);
+        ProbeResult& pr = result.probes.emplace();
+        for (const SurfaceSample& p : at) {
+            pr.surface.push_back(p.surface);
+            pr.position.push_back(p.position);
+            pr.radiosity.push_back(field(p.surface, p.position));
+        }
+    }
     progress.phase(Phase::kDone);
     return result;
 }
@@ -1103,7 +1160,36 @@ Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& canc
         rethrow_in_frame(e, frame);
     }
     to_world(result, frame);
+    // The probes' Monte Carlo estimates, on the scene as given: the same as `femrad
+    // probe --monte-carlo` computes (probe_monte_carlo), bit for bit.
+    if (job.probes && job.probes->monte_carlo) {
+        progress.phase(Phase::kMetrics);
+        ProbeResult& pr = *result.probes;
+        const MonteCarloScene mc(job.scene);
+        MonteCarloOptions o = *job.probes->monte_carlo;
+        o.threads = job.form_factors.threads;
+        pr.monte_carlo = mc.estimate(mc.locate(job.probes->points), o, cancel, &pr.stats);
+    }
     return result;
+}
+
+ProbeResult probe_monte_carlo(const Scene& scene, const std::vector<ProbePoint>& points,
+                              const MonteCarloOptions& options,
+                              const CancelToken& cancel) {
+    ProbeSpec spec;
+    spec.points = points;
+    spec.monte_carlo = options;
+    check_probes(spec);
+    const MonteCarloScene mc(scene);
+    const std::vector<SurfaceSample> at = mc.locate(points);
+    ProbeResult pr;
+    for (const SurfaceSample& p : at) {
+        pr.surface.push_back(p.surface);
+        pr.position.push_back(p.position);
+    }
+    pr.radiosity.assign(at.size(), std::nullopt);
+    pr.monte_carlo = mc.estimate(at, options, cancel, &pr.stats);
+    return pr;
 }
 
 }  // namespace femrad

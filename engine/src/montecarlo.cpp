@@ -565,8 +565,38 @@ std::shared_ptr<const MonteCarloReference> ReferenceSource::get_monte_carlo(
         compute_monte_carlo_reference(scene, spec, cancel, threads));
 }
 
+namespace {
+
+// e and its 95 % half-width from Σ D, Σ D², Σ (B̂² − σ²) over n points
+// (compare_monte_carlo).
+struct Debiased {
+    double squared = 0.0, stderr_squared = 0.0, rms = 0.0, rms_ref = 0.0;
+    double rel = 0.0, half_width_rel = 0.0;
+};
+Debiased debiased(double sum, double sum2, double sum_ref, std::int64_t n) {
+    Debiased d;
+    if (n == 0)
+        return d;
+    const double nn = static_cast<double>(n);
+    d.squared = sum / nn;
+    const double var =
+        n > 1 ? std::max(0.0, (sum2 - nn * d.squared * d.squared) / (nn - 1.0)) : 0.0;
+    d.stderr_squared = std::sqrt(var / nn);
+    d.rms = std::sqrt(std::max(0.0, d.squared));
+    d.rms_ref = std::sqrt(std::max(0.0, sum_ref / nn));
+    if (d.rms_ref > 0.0) {
+        d.rel = d.rms / d.rms_ref;
+        const double hi = std::sqrt(std::max(0.0, d.squared + 1.96 * d.stderr_squared));
+        const double lo = std::sqrt(std::max(0.0, d.squared - 1.96 * d.stderr_squared));
+        d.half_width_rel = 0.5 * (hi - lo) / d.rms_ref;
+    }
+    return d;
+}
+
+}  // namespace
+
 MonteCarloError compare_monte_carlo(const MonteCarloReference& reference,
-                                    const Field& test) {
+                                    const Field& test, const Scene& scene) {
     MonteCarloError out;
     out.points = static_cast<int>(reference.points.size());
     out.paths = reference.stats.paths;
@@ -575,6 +605,11 @@ MonteCarloError compare_monte_carlo(const MonteCarloReference& reference,
     // Σ (B̂² − σ²), Σ σ².
     double sd[4] = {}, sd2[4] = {}, sref[4] = {}, snoise[4] = {};
     std::int64_t n = 0, samples = 0;
+    struct PerSurface {
+        double sd = 0, sd2 = 0, sref = 0;
+        std::int64_t n = 0;
+    };
+    std::vector<PerSurface> per(scene.surfaces.size());
     double worst = -std::numeric_limits<double>::infinity();
     for (std::size_t i = 0; i < reference.points.size(); ++i) {
         const SurfaceSample& p = reference.points[i];
@@ -602,6 +637,14 @@ MonteCarloError compare_monte_carlo(const MonteCarloReference& reference,
             sref[c] += bv[c] * bv[c] - s2;
             snoise[c] += s2;
         }
+        if (p.surface >= 0 && p.surface < static_cast<int>(per.size())) {
+            PerSurface& ps = per[p.surface];
+            const double D = dv[3] * dv[3] - sv[3] * sv[3];
+            ps.sd += D;
+            ps.sd2 += D * D;
+            ps.sref += bv[3] * bv[3] - sv[3] * sv[3];
+            ++ps.n;
+        }
         const double excess = std::abs(dv[3]) - 2.0 * sv[3];
         if (excess > worst) {
             worst = excess;
@@ -616,23 +659,24 @@ MonteCarloError compare_monte_carlo(const MonteCarloReference& reference,
     out.mean_samples = static_cast<double>(samples) / nn;
     for (int c = 0; c < 4; ++c) {
         MonteCarloChannelError& ch = c < 3 ? out.channel[c] : out.luminance;
-        const double mean = sd[c] / nn;
-        const double var =
-            n > 1 ? std::max(0.0, (sd2[c] - nn * mean * mean) / (nn - 1.0)) : 0.0;
-        ch.rms_abs_squared = mean;
-        ch.stderr_squared = std::sqrt(var / nn);
-        ch.rms_abs = std::sqrt(std::max(0.0, mean));
-        ch.rms_ref = std::sqrt(std::max(0.0, sref[c] / nn));
+        const Debiased d = debiased(sd[c], sd2[c], sref[c], n);
+        ch.rms_abs_squared = d.squared;
+        ch.stderr_squared = d.stderr_squared;
+        ch.rms_abs = d.rms;
+        ch.rms_ref = d.rms_ref;
         ch.noise = std::sqrt(snoise[c] / nn);
+        if (c == 3) {
+            out.rms_rel_luminance = d.rel;
+            out.uncertainty_rel_luminance = d.half_width_rel;
+        }
     }
-    const MonteCarloChannelError& l = out.luminance;
-    if (l.rms_ref > 0.0) {
-        out.rms_rel_luminance = l.rms_abs / l.rms_ref;
-        const double hi =
-            std::sqrt(std::max(0.0, l.rms_abs_squared + 1.96 * l.stderr_squared));
-        const double lo =
-            std::sqrt(std::max(0.0, l.rms_abs_squared - 1.96 * l.stderr_squared));
-        out.uncertainty_rel_luminance = 0.5 * (hi - lo) / l.rms_ref;
+    for (std::size_t s = 0; s < per.size(); ++s) {
+        if (per[s].n == 0)
+            continue;
+        const Debiased d = debiased(per[s].sd, per[s].sd2, per[s].sref, per[s].n);
+        out.surfaces.push_back({static_cast<int>(s), scene.surfaces[s].name,
+                                static_cast<int>(per[s].n), d.rms, d.rms_ref, d.rel,
+                                d.half_width_rel});
     }
     return out;
 }

@@ -6,6 +6,9 @@
 //   femrad solve JOB.json [-o RESULT.json] [--render out.exr] [--png out.png]
 //               [--floor floor.exr] [--exposure STOPS] [--no-mesh]
 //               [--reference-cache DIR]
+//   femrad probe JOB.json --points POINTS.json [-o OUT.json]
+//               [--monte-carlo [--samples S | --target-stderr R] [--max-samples M]
+//                [--seed K]] [--threads T] [--reference-cache DIR]
 //   femrad serve [--host H] [--port P] [--data DIR] [--workers N] ... (docs/service.md)
 //
 // Exit codes: 0 success, 1 solved but the solver did not converge, 2 bad input or
@@ -20,6 +23,7 @@
 #include <femrad/io/scene_json.hpp>
 #include <femrad/job.hpp>
 #include <femrad/mesher.hpp>
+#include <femrad/montecarlo.hpp>
 #include <femrad/names.hpp>
 
 #include "io/json_util.hpp"
@@ -73,13 +77,20 @@ const char* kUsage =
     "      that measures its error (\"error\" block) keeps its references in\n"
     "      --reference-cache DIR; --export writes the solved model as glTF binary or\n"
     "      PLY with the radiosity at its vertices\n"
+    "  probe [JOB.json] [--scene NAME|FILE] --points POINTS.json [-o OUT.json]\n"
+    "       [--monte-carlo [--samples S | --target-stderr R] [--max-samples M]\n"
+    "       [--seed K]] [--threads T] [--reference-cache DIR]\n"
+    "      radiosity at points ({\"points\": [{\"position\": [x, y, z], \"normal\":\n"
+    "      [nx, ny, nz]}, ...]}, each on a surface's front): the job's solution there,\n"
+    "      or with --monte-carlo the Monte Carlo estimate and its standard error,\n"
+    "      without solving the job (docs/metrics.md); JSON to OUT.json or stdout\n"
     "  serve [--host 127.0.0.1] [--port 8080] [--data ./var] [--workers 1]\n"
     "        [--max-queue 16] [--http-threads 16] [--max-body BYTES]\n"
     "        [--max-connections 512] [--idle-timeout 5] [--header-timeout 10]\n"
     "        [--request-timeout 30] [--write-timeout 30]\n"
     "        [--max-elements N] [--max-hemicubes N] [--max-cell-visits N]\n"
     "        [--max-k-bytes BYTES] [--max-image-pixels N] [--max-job-bytes BYTES]\n"
-    "        [--max-request-memory BYTES] [--web DIR]\n"
+    "        [--max-monte-carlo-paths N] [--max-request-memory BYTES] [--web DIR]\n"
     "      run the HTTP job service (docs/service.md) until SIGTERM or SIGINT;\n"
     "      --port 0 picks a free port\n"
     "\n"
@@ -356,15 +367,13 @@ nlohmann::json read_json_file(const std::string& path) {
     return j;
 }
 
-int cmd_solve(int argc, char** argv) {
-    const bool has_job = argc >= 3 && argv[2][0] != '-';
-    const Args args(argc, argv, has_job ? 3 : 2,
-                    {"-o", "--render", "--png", "--floor", "--exposure", "--export",
-                     "--reference-cache", "--scene"},
-                    {"--no-mesh"});
+// The job of a solve or probe command: JOB.json (argv[2]) and/or --scene.
+femrad::JobSpec read_job(char** argv, bool has_job, const Args& args,
+                         std::vector<std::string>& read_warnings) {
     const auto scene = args.get("--scene");
     if (!has_job && !scene)
-        throw UsageError("solve: JOB.json or --scene NAME|FILE is required");
+        throw UsageError(std::string(argv[1]) +
+                         ": JOB.json or --scene NAME|FILE is required");
     // The job's defaults when only a scene is given; a scene given replaces the job's.
     // A file a job names is relative to the job file; --scene's to the working folder.
     nlohmann::json document =
@@ -375,25 +384,20 @@ int cmd_solve(int argc, char** argv) {
         document["scene"] = *scene;
     else if (const auto dir = std::filesystem::path(argv[2]).parent_path(); !dir.empty())
         read.base_dir = dir.string();
-    // The reader's warnings (a model's import, the scene's validation) and the solve's.
-    std::vector<std::string> read_warnings;
-    const femrad::JobSpec job = femrad::io::job_from_json(document, &read_warnings, read);
-    TerminalProgress progress;
-    femrad::CancelToken cancel;
-    // References come from the cache when one is given, else they are computed.
-    std::unique_ptr<femrad::ReferenceSource> references;
-    if (const auto dir = args.get("--reference-cache"))
-        references = std::make_unique<femrad::io::ReferenceCache>(*dir);
-    else
-        references = std::make_unique<femrad::ComputeReferences>();
-    femrad::Result result = femrad::solve(job, progress, cancel, *references);
-    nlohmann::json doc = femrad::io::result_to_json(result, !args.has("--no-mesh"));
-    femrad::io::prepend_warnings(doc, read_warnings);
-    for (const nlohmann::json& w : doc["warnings"])
-        std::fprintf(stderr, "warning: %s\n", w.get<std::string>().c_str());
+    return femrad::io::job_from_json(document, &read_warnings, read);
+}
 
+// References come from the cache when --reference-cache is given, else they are
+// computed.
+std::unique_ptr<femrad::ReferenceSource> reference_source(const Args& args) {
+    if (const auto dir = args.get("--reference-cache"))
+        return std::make_unique<femrad::io::ReferenceCache>(*dir);
+    return std::make_unique<femrad::ComputeReferences>();
+}
+
+void write_output(const nlohmann::json& doc, const std::optional<std::string>& out) {
     const std::string text = doc.dump();
-    if (const auto out = args.get("-o")) {
+    if (out) {
         std::ofstream f(*out);
         f << text << "\n";
         if (!f)
@@ -401,6 +405,113 @@ int cmd_solve(int argc, char** argv) {
     } else {
         std::cout << text << "\n";
     }
+}
+
+// The option a probe's Monte Carlo field came from, for its errors.
+const char* probe_flag(femrad::JobField f) {
+    switch (f) {
+        case femrad::JobField::kProbeSamples:
+            return "--samples";
+        case femrad::JobField::kProbeTargetStderr:
+            return "--target-stderr";
+        case femrad::JobField::kProbeMaxSamples:
+            return "--max-samples";
+        case femrad::JobField::kProbeSeed:
+            return "--seed";
+        case femrad::JobField::kThreads:
+            return "--threads";
+        case femrad::JobField::kProbePoints:
+            return "--points";
+        default:
+            return nullptr;
+    }
+}
+
+int cmd_probe(int argc, char** argv) {
+    const bool has_job = argc >= 3 && argv[2][0] != '-';
+    const Args args(argc, argv, has_job ? 3 : 2,
+                    {"-o", "--points", "--samples", "--target-stderr", "--max-samples",
+                     "--seed", "--threads", "--reference-cache", "--scene"},
+                    {"--monte-carlo"});
+    const auto points_file = args.get("--points");
+    if (!points_file)
+        throw UsageError("probe: --points POINTS.json is required");
+    const bool monte_carlo = args.has("--monte-carlo");
+    for (const char* flag : {"--samples", "--target-stderr", "--max-samples", "--seed"})
+        if (args.has(flag) && !monte_carlo)
+            throw UsageError(std::string("probe: ") + flag + " needs --monte-carlo");
+    std::vector<std::string> read_warnings;
+    femrad::JobSpec job = read_job(argv, has_job, args, read_warnings);
+    const std::string text = femrad::io::detail::read_text_file(*points_file, "points");
+    nlohmann::json points_doc;
+    try {
+        points_doc = nlohmann::json::parse(text);
+    } catch (const nlohmann::json::parse_error& e) {
+        throw femrad::InputError("points", "",
+                                 *points_file + ": not valid JSON: " + e.what());
+    }
+    const std::vector<femrad::ProbePoint> points =
+        femrad::io::probe_points_from_json(points_doc);
+    if (const auto threads = args.number<int>("--threads"))
+        job.form_factors.threads = *threads;
+    for (const std::string& w : read_warnings)
+        std::fprintf(stderr, "warning: %s\n", w.c_str());
+    femrad::CancelToken cancel;
+    nlohmann::json doc;
+    try {
+        if (monte_carlo) {
+            femrad::MonteCarloOptions o;
+            o.samples = args.number<std::int64_t>("--samples").value_or(0);
+            o.target_stderr = args.number<double>("--target-stderr").value_or(0.0);
+            o.max_samples =
+                args.number<std::int64_t>("--max-samples").value_or(o.max_samples);
+            o.seed = args.number<std::uint64_t>("--seed").value_or(o.seed);
+            o.threads = job.form_factors.threads;
+            const femrad::ProbeResult pr =
+                femrad::probe_monte_carlo(job.scene, points, o, cancel);
+            doc = femrad::io::probe_to_json(points, pr);
+        } else {
+            job.probes.emplace();
+            job.probes->points = points;
+            TerminalProgress progress;
+            const std::unique_ptr<femrad::ReferenceSource> references =
+                reference_source(args);
+            const femrad::Result result =
+                femrad::solve(job, progress, cancel, *references);
+            doc = femrad::io::probe_to_json(points, *result.probes);
+            doc["job"] = {{"nodes", result.counts.nodes},
+                          {"elements", result.counts.elements},
+                          {"total_s", result.timings.total_s}};
+        }
+    } catch (const femrad::InputError& e) {
+        if (e.field())
+            if (const char* flag = probe_flag(*e.field()))
+                throw UsageError(std::string("probe: ") + flag + ": " + e.reason());
+        throw;
+    }
+    write_output(doc, args.get("-o"));
+    return 0;
+}
+
+int cmd_solve(int argc, char** argv) {
+    const bool has_job = argc >= 3 && argv[2][0] != '-';
+    const Args args(argc, argv, has_job ? 3 : 2,
+                    {"-o", "--render", "--png", "--floor", "--exposure", "--export",
+                     "--reference-cache", "--scene"},
+                    {"--no-mesh"});
+    // The reader's warnings (a model's import, the scene's validation) and the solve's.
+    std::vector<std::string> read_warnings;
+    const femrad::JobSpec job = read_job(argv, has_job, args, read_warnings);
+    TerminalProgress progress;
+    femrad::CancelToken cancel;
+    const std::unique_ptr<femrad::ReferenceSource> references = reference_source(args);
+    femrad::Result result = femrad::solve(job, progress, cancel, *references);
+    nlohmann::json doc = femrad::io::result_to_json(result, !args.has("--no-mesh"));
+    femrad::io::prepend_warnings(doc, read_warnings);
+    for (const nlohmann::json& w : doc["warnings"])
+        std::fprintf(stderr, "warning: %s\n", w.get<std::string>().c_str());
+
+    write_output(doc, args.get("-o"));
     if (const auto model = args.get("--export")) {
         // The solved model for other tools, by its extension (docs/jobs.md, "Exported
         // models").
@@ -475,6 +586,8 @@ int cmd_serve(const Args& args) {
         args.number<std::int64_t>("--max-image-pixels").value_or(L.max_image_pixels);
     L.max_job_bytes =
         args.number<std::int64_t>("--max-job-bytes").value_or(L.max_job_bytes);
+    L.max_monte_carlo_paths =
+        args.number<double>("--max-monte-carlo-paths").value_or(L.max_monte_carlo_paths);
     const auto request_memory = args.number<long long>("--max-request-memory");
     if (o.port < 0 || o.port > 65535)
         throw UsageError("--port must be in [0, 65535]");
@@ -500,7 +613,8 @@ int cmd_serve(const Args& args) {
         o.max_body = static_cast<std::size_t>(*max_body);
     }
     if (L.max_elements < 1 || L.max_hemicubes < 1 || !(L.max_cell_visits >= 1) ||
-        L.max_k_bytes < 1 || L.max_image_pixels < 1 || L.max_job_bytes < 1)
+        L.max_k_bytes < 1 || L.max_image_pixels < 1 || L.max_job_bytes < 1 ||
+        !(L.max_monte_carlo_paths >= 1))
         throw UsageError("limits must be positive");
     if (request_memory) {
         if (*request_memory < 1)
@@ -536,6 +650,8 @@ int main(int argc, char** argv) {
                                  {"--json"}));
         if (cmd == "solve")
             return cmd_solve(argc, argv);
+        if (cmd == "probe")
+            return cmd_probe(argc, argv);
         if (cmd == "serve")
             return cmd_serve(Args(argc, argv, 2,
                                   {"--host",
@@ -556,6 +672,7 @@ int main(int argc, char** argv) {
                                    "--max-k-bytes",
                                    "--max-image-pixels",
                                    "--max-job-bytes",
+                                   "--max-monte-carlo-paths",
                                    "--max-request-memory",
                                    "--web"},
                                   {}));

@@ -278,7 +278,7 @@ TEST(MonteCarlo, ErrorOfTheExactFieldIsZero) {
             return Rgb{b + offset, b + offset, b + offset};
         };
     };
-    const MonteCarloError zero = compare_monte_carlo(ref, exact(0.0));
+    const MonteCarloError zero = compare_monte_carlo(ref, exact(0.0), s);
     // The raw RMS difference is the estimator's noise; what is left after taking its
     // variance out is zero within 3 standard errors.
     EXPECT_GT(zero.luminance.noise, 1e-3);
@@ -286,7 +286,7 @@ TEST(MonteCarlo, ErrorOfTheExactFieldIsZero) {
               3.0 * zero.luminance.stderr_squared);
     EXPECT_LT(zero.rms_rel_luminance, zero.uncertainty_rel_luminance * 1.5 + 1e-12);
     const double delta = 0.01;
-    const MonteCarloError off = compare_monte_carlo(ref, exact(delta));
+    const MonteCarloError off = compare_monte_carlo(ref, exact(delta), s);
     EXPECT_NEAR(off.luminance.rms_abs, delta, 3.0 * off.luminance.stderr_squared / delta);
 }
 

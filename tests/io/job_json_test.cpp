@@ -1168,6 +1168,9 @@ TEST(JobJson, TheFieldTableIsTheSchema) {
     job.error = ErrorSpec::measuring();
     job.error.reference = ErrorSpec::Reference::kRecipe;
     job.error.monte_carlo.emplace();
+    job.probes.emplace();
+    job.probes->points = {{Vec3(0.0), Vec3(0.0, 1.0, 0.0)}};
+    job.probes->monte_carlo.emplace();
     const json written = job_to_json(job);
     JobSpec automatic;
     automatic.error = ErrorSpec::measuring();

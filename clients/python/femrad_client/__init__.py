@@ -23,8 +23,8 @@ import urllib.parse
 import urllib.request
 from typing import Any, Callable, Dict, Iterator, List, Optional, Union
 
-__all__ = ["Client", "ProblemError", "ServiceUnavailable", "job", "DEFAULT_URL",
-           "TERMINAL_STATES"]
+__all__ = ["Client", "ProblemError", "ServiceUnavailable", "job", "monte_carlo_error",
+           "DEFAULT_URL", "TERMINAL_STATES"]
 
 DEFAULT_URL = "http://127.0.0.1:8080"
 TERMINAL_STATES = ("succeeded", "failed", "cancelled")
@@ -66,12 +66,17 @@ def job(scene: Union[str, os.PathLike, Json], *, degree: Optional[int] = None,
         precision: Optional[int] = None, max_edge: Optional[float] = None,
         target_elements: Optional[int] = None, mesh_type: Optional[str] = None,
         seed: Optional[int] = None, error: Union[None, str, Json] = None,
+        monte_carlo: Union[None, int, Json] = None,
         import_options: Optional[Json] = None, **fields: Any) -> Json:
     """A job document (docs/jobs.md). `scene` is a built-in scene's name, the path of
     a scene JSON file (read and put inline: a job never names a file), the path of an
     OBJ model (sent as its text with the MTL files its mtllib lines name, docs/jobs.md
     "Models"; `import_options` is its "import" block), or a scene dict.
-    `error` is "auto", "none" or an "error" block. Other job fields pass through."""
+    `error` is "auto", "none" or an "error" block. `monte_carlo` adds the EQ 10 error
+    against the Monte Carlo ground truth (docs/metrics.md): its number of points, or
+    the whole block ({"points": 4096, "samples": 1024} or {"target_stderr": 0.02}); the
+    result has it in metrics.monte_carlo (`monte_carlo_error`). Without `error` it is
+    measured alone (no reference, no residual). Other job fields pass through."""
     doc: Json = {"scene": _scene(scene, import_options)}
     mesh: Json = {}
     if mesh_type is not None:
@@ -93,9 +98,21 @@ def job(scene: Union[str, os.PathLike, Json], *, degree: Optional[int] = None,
     if seed is not None:
         doc["seed"] = seed
     if error is not None:
-        doc["error"] = {"reference": error} if isinstance(error, str) else error
+        doc["error"] = {"reference": error} if isinstance(error, str) else dict(error)
+    if monte_carlo is not None:
+        block = {"points": monte_carlo} if isinstance(monte_carlo, int) else monte_carlo
+        doc.setdefault("error", {"reference": "none", "residual": {"points": 0}})
+        doc["error"]["monte_carlo"] = block
     doc.update(fields)
     return doc
+
+
+def monte_carlo_error(result: Json) -> Optional[Json]:
+    """A result's EQ 10 error against the Monte Carlo ground truth, or None when the
+    job did not ask for it. Its rms_rel_luminance is below uncertainty_rel_luminance
+    (the 95 % half-width) when the solution cannot be told from the ground truth;
+    cache is "hit" when the estimates came from the server's reference cache."""
+    return (result.get("metrics") or {}).get("monte_carlo")
 
 
 def _read_text(path: pathlib.Path, what: str) -> str:

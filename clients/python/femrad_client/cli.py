@@ -21,7 +21,8 @@ import sys
 import time
 from typing import Any, Dict, List, Optional
 
-from . import Client, ProblemError, ServiceUnavailable, TERMINAL_STATES, job
+from . import (Client, ProblemError, ServiceUnavailable, TERMINAL_STATES, job,
+               monte_carlo_error)
 
 EXIT_OK, EXIT_JOB, EXIT_REFUSED, EXIT_SERVER, EXIT_TIMEOUT = 0, 1, 2, 3, 4
 
@@ -69,6 +70,18 @@ def _write(path: str, data: bytes) -> None:
         f.write(data)
 
 
+def _monte_carlo_from_args(a: argparse.Namespace) -> Optional[Dict[str, Any]]:
+    """The error block's monte_carlo from --monte-carlo POINTS and --monte-carlo-samples."""
+    if a.monte_carlo is None:
+        if a.monte_carlo_samples is not None:
+            raise ValueError("--monte-carlo-samples needs --monte-carlo POINTS")
+        return None
+    block: Dict[str, Any] = {"points": a.monte_carlo}
+    if a.monte_carlo_samples is not None:
+        block["samples"] = a.monte_carlo_samples
+    return block
+
+
 def _job_from_args(a: argparse.Namespace) -> Dict[str, Any]:
     if a.job:
         with open(a.job, encoding="utf-8") as f:
@@ -80,10 +93,14 @@ def _job_from_args(a: argparse.Namespace) -> Dict[str, Any]:
         if not a.scene:
             raise ValueError("submit needs --scene or --job")
         base = {}
+    mc = _monte_carlo_from_args(a)
+    error = a.error
+    if error is None and mc is not None and isinstance(base.get("error"), dict):
+        error = base["error"]  # the file's error block, with the Monte Carlo added
     built = job(a.scene or base.get("scene"), degree=a.degree, method=a.method,
                 hemicube=a.hemicube, precision=a.precision, max_edge=a.max_edge,
                 target_elements=a.target_elements, mesh_type=a.mesh_type, seed=a.seed,
-                error=a.error)
+                error=error, monte_carlo=mc)
     # Command-line options override the file's fields, block by block.
     for key, value in built.items():
         if isinstance(value, dict) and isinstance(base.get(key), dict) and key != "scene":
@@ -180,7 +197,8 @@ def _ints(text: str) -> List[int]:
 SWEEP_COLUMNS = ["scene", "degree", "method", "precision", "hemicube", "max_edge", "id",
                  "status", "elements", "nodes", "hemicubes", "form_factors_s",
                  "solve_s", "total_s", "log10_rel_error", "log10_rel_uncertainty",
-                 "log10_rel_residual"]
+                 "log10_rel_residual", "log10_rel_monte_carlo", "rel_monte_carlo",
+                 "rel_monte_carlo_uncertainty"]
 
 
 def cmd_sweep(c: Client, a: argparse.Namespace) -> int:
@@ -195,11 +213,12 @@ def cmd_sweep(c: Client, a: argparse.Namespace) -> int:
                                          precision=a.precision if method == "galerkin"
                                          else None))
     submitted = []
+    mc = _monte_carlo_from_args(a)
     for point in grid:
         doc = job(point["scene"], degree=point["degree"], method=point["method"],
                   hemicube=point["hemicube"], max_edge=point["max_edge"],
                   precision=point["precision"], seed=a.seed,
-                  error=None if a.error == "off" else a.error)
+                  error=None if a.error == "off" else a.error, monte_carlo=mc)
         # A full queue is not a failure: wait as the server asks and post again.
         while True:
             try:
@@ -227,6 +246,10 @@ def cmd_sweep(c: Client, a: argparse.Namespace) -> int:
             unc = (m.get("reference") or {}).get("uncertainty") or {}
             row["log10_rel_uncertainty"] = unc.get("log10_rel_luminance")
             row["log10_rel_residual"] = (m.get("residual") or {}).get("log10_rel_luminance")
+            mce = monte_carlo_error(r) or {}
+            row["log10_rel_monte_carlo"] = mce.get("log10_rel_luminance")
+            row["rel_monte_carlo"] = mce.get("rms_rel_luminance")
+            row["rel_monte_carlo_uncertainty"] = mce.get("uncertainty_rel_luminance")
         else:
             failed += 1
         rows.append(row)
@@ -273,6 +296,14 @@ def parser() -> argparse.ArgumentParser:
                         help="no progress display")
         return c_
 
+    def monte_carlo_options(s_: argparse.ArgumentParser) -> None:
+        s_.add_argument("--monte-carlo", type=int, metavar="POINTS",
+                        help="measure EQ 10 against the Monte Carlo ground truth at "
+                             "POINTS random points, beside what --error measures (alone "
+                             "when it measures nothing)")
+        s_.add_argument("--monte-carlo-samples", type=int, metavar="N",
+                        help="paths per Monte Carlo point (the server's default: 1024)")
+
     common = common_options(False)
     p = argparse.ArgumentParser(
         prog="femrad-client", parents=[common_options(True)],
@@ -296,6 +327,7 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--error", choices=["auto", "none"],
                    help="measure the solution: auto, the EQ 10 error against the default "
                         "reference and the residual estimate; none, the residual only")
+    monte_carlo_options(s)
     s.add_argument("--idempotency-key")
     s.add_argument("--wait", action="store_true", help="wait, with progress, until done")
     s.set_defaults(func=cmd_submit)
@@ -345,6 +377,7 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--error", choices=["auto", "none", "off"], default="auto",
                    help="auto: EQ 10 against the default reference and the residual; "
                         "none: the residual only; off: measure nothing")
+    monte_carlo_options(s)
     s.add_argument("-o", "--output", help="CSV file")
     s.set_defaults(func=cmd_sweep)
     return p

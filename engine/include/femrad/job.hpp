@@ -79,6 +79,36 @@ constexpr std::int64_t kMonteCarloRound = 64;
 constexpr std::int64_t kMaxMonteCarloSamples = std::int64_t{1} << 30;
 constexpr int kMaxMonteCarloPoints = 1'000'000;
 constexpr int kDefaultMonteCarloPoints = 4096;
+constexpr int kMaxProbePoints = 1'000'000;
+
+// A point where B is asked for: on a surface's front, given by position and normal.
+struct ProbePoint {
+    Vec3 position{0.0};
+    Vec3 normal{0.0};
+};
+
+// The estimate at one point: B, the standard error of each channel's mean, and the
+// paths it took.
+struct PointEstimate {
+    Rgb radiosity{};
+    Rgb standard_error{};
+    double luminance_standard_error = 0.0;  // of the luminance's mean
+    std::int64_t samples = 0;
+};
+
+struct MonteCarloStats {
+    std::int64_t paths = 0;
+    std::int64_t rays = 0;  // every ray cast: path segments and shadow rays
+    double mean_path_vertices = 0.0;
+    double seconds = 0.0;
+};
+
+// Points where a job reports B (JobSpec::probes): the finite-element solution B̃ there,
+// and the Monte Carlo estimate too when `monte_carlo` is set (femrad/montecarlo.hpp).
+struct ProbeSpec {
+    std::vector<ProbePoint> points;
+    std::optional<MonteCarloOptions> monte_carlo;
+};
 
 // EQ 10 against the Monte Carlo estimate at `points` area-uniform random points (drawn
 // from options.seed), docs/metrics.md.
@@ -123,6 +153,7 @@ struct JobSpec {
     SolverOptions solver;
     std::uint64_t seed = 1;
     ErrorSpec error;
+    std::optional<ProbeSpec> probes;
 };
 
 // The limits of a job's fields that no other header defines (docs/jobs.md): the rest
@@ -149,6 +180,9 @@ void check_parameters(const JobSpec& job);
 // The Monte Carlo options alone (check_parameters runs it for job.error.monte_carlo; a
 // probe runs it for its own), at the kMonteCarlo* fields.
 void check_monte_carlo(const MonteCarloSpec& spec);
+// The probes alone: their count and Monte Carlo options (check_parameters runs it; where
+// the points lie is check()'s, with the scene).
+void check_probes(const ProbeSpec& probes);
 // The most paths a point of `spec` gets: samples, max_samples with a target standard
 // error, kDefaultMonteCarloSamples with neither.
 std::int64_t monte_carlo_paths(const MonteCarloSpec& spec);
@@ -281,6 +315,16 @@ struct Warning {
     bool operator==(const Warning&) const = default;
 };
 
+// What a job's probes found (ProbeSpec): each point's surface and its position on it,
+// B̃ there (none where the solution is not defined), and the Monte Carlo estimates.
+struct ProbeResult {
+    std::vector<int> surface;
+    std::vector<Vec3> position;
+    std::vector<std::optional<Rgb>> radiosity;
+    std::vector<PointEstimate> monte_carlo;  // empty without ProbeSpec::monte_carlo
+    MonteCarloStats stats;
+};
+
 struct Result {
     std::string scene_name;
     Method method = Method::kCollocation;
@@ -296,7 +340,8 @@ struct Result {
     SolverResult solver;
     Energy energy;
     std::vector<Warning> warnings;
-    std::optional<Metrics> metrics;  // when job.error asks for any
+    std::optional<Metrics> metrics;     // when job.error asks for any
+    std::optional<ProbeResult> probes;  // when the job has probes
 };
 
 // Runs a job. Throws InputError for a bad job (with the field at fault),

@@ -41,19 +41,26 @@ enum class JobField {
     kReferenceResolution,
     kReferenceSolves,
     kReferenceSeed,
-    kSampleSpacing,       // SampleOptions::spacing
-    kSamplePattern,       // SampleOptions::pattern
-    kResidualPoints,      // ErrorSpec::residual_points
-    kResidualResolution,  // ErrorSpec::residual_resolution
-    kMonteCarlo,          // ErrorSpec::monte_carlo as a whole
-    kMonteCarloPoints,    // MonteCarloSpec::points
-    kMonteCarloSamples,   // MonteCarloOptions::samples
+    kSampleSpacing,           // SampleOptions::spacing
+    kSamplePattern,           // SampleOptions::pattern
+    kResidualPoints,          // ErrorSpec::residual_points
+    kResidualResolution,      // ErrorSpec::residual_resolution
+    kMonteCarlo,              // ErrorSpec::monte_carlo as a whole
+    kMonteCarloPoints,        // MonteCarloSpec::points
+    kMonteCarloSamples,       // MonteCarloOptions::samples
     kMonteCarloTargetStderr,  // MonteCarloOptions::target_stderr
     kMonteCarloMaxSamples,    // MonteCarloOptions::max_samples
     kMonteCarloSeed,          // MonteCarloOptions::seed
+    kProbes,                  // JobSpec::probes as a whole
+    kProbePoints,             // ProbeSpec::points
+    kProbeMonteCarlo,         // ProbeSpec::monte_carlo as a whole
+    kProbeSamples,            // ... its samples
+    kProbeTargetStderr,       // ... its target_stderr
+    kProbeMaxSamples,         // ... its max_samples
+    kProbeSeed,               // ... its seed
 };
 // One past the last field, for tables that cover every field.
-constexpr int kJobFieldCount = static_cast<int>(JobField::kMonteCarloSeed) + 1;
+constexpr int kJobFieldCount = static_cast<int>(JobField::kProbeSeed) + 1;
 
 // The field's name in the engine's terms: the member of JobSpec that holds it
 // ("form_factors.resolution", "error.recipe.degree").
@@ -141,6 +148,20 @@ constexpr std::string_view name(JobField f) {
             return "error.monte_carlo.options.max_samples";
         case JobField::kMonteCarloSeed:
             return "error.monte_carlo.options.seed";
+        case JobField::kProbes:
+            return "probes";
+        case JobField::kProbePoints:
+            return "probes.points";
+        case JobField::kProbeMonteCarlo:
+            return "probes.monte_carlo";
+        case JobField::kProbeSamples:
+            return "probes.monte_carlo.samples";
+        case JobField::kProbeTargetStderr:
+            return "probes.monte_carlo.target_stderr";
+        case JobField::kProbeMaxSamples:
+            return "probes.monte_carlo.max_samples";
+        case JobField::kProbeSeed:
+            return "probes.monte_carlo.seed";
     }
     return "job";
 }

@@ -25,28 +25,6 @@
 
 namespace femrad {
 
-// A point where B is asked for: on a surface's front, given by position and normal.
-struct ProbePoint {
-    Vec3 position{0.0};
-    Vec3 normal{0.0};
-};
-
-// The estimate at one point: B, the standard error of each channel's mean, and the
-// paths it took.
-struct PointEstimate {
-    Rgb radiosity{};
-    Rgb standard_error{};
-    double luminance_standard_error = 0.0;  // of the luminance's mean
-    std::int64_t samples = 0;
-};
-
-struct MonteCarloStats {
-    std::int64_t paths = 0;
-    std::int64_t rays = 0;  // every ray cast: path segments and shadow rays
-    double mean_path_vertices = 0.0;
-    double seconds = 0.0;
-};
-
 // The scene as the path tracer sees it: its polygons triangulated into an Embree BVH in
 // the scene's centred, size-normalised frame (so any scale and position keeps the
 // floats' relative precision), each triangle knowing its surface and plane group.
@@ -113,6 +91,17 @@ struct MonteCarloChannelError {
     double noise = 0.0;            // sqrt of the mean σ_p²: the estimator's own noise
 };
 
+// EQ 10 against Monte Carlo on one surface (its share of the points).
+struct MonteCarloSurfaceError {
+    int surface = -1;
+    std::string name;
+    int points = 0;
+    double rms_abs_luminance = 0.0;  // σ² taken out, as the whole's
+    double rms_ref_luminance = 0.0;
+    double rms_rel_luminance = 0.0;
+    double uncertainty_rel_luminance = 0.0;  // half-width of the 95 % interval
+};
+
 struct MonteCarloError {
     int points = 0;
     std::int64_t skipped = 0;  // points where B̃ is undefined
@@ -130,9 +119,18 @@ struct MonteCarloError {
     double max_abs_luminance = 0.0;
     int max_surface = -1;
     Vec3 max_position{0.0};
+    std::vector<MonteCarloSurfaceError> surfaces;  // those with points, by index
 };
 
 MonteCarloError compare_monte_carlo(const MonteCarloReference& reference,
-                                    const Field& test);
+                                    const Field& test, const Scene& scene);
+
+// The Monte Carlo estimates at probe points of a scene, without solving it (`femrad
+// probe --monte-carlo`): each point located (InputError("points", ...) for one on no
+// surface), then estimated by `options` (refused at the kProbe* fields). The result's
+// finite-element radiosity is left empty (nullopt).
+ProbeResult probe_monte_carlo(const Scene& scene, const std::vector<ProbePoint>& points,
+                              const MonteCarloOptions& options,
+                              const CancelToken& cancel);
 
 }  // namespace femrad

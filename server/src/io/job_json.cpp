@@ -107,6 +107,47 @@ double read_real(const json& j, const Pointer& p, JobField field) {
     return x;
 }
 
+// A list of probe points, [{"position": [x, y, z], "normal": [nx, ny, nz]}, ...], read
+// by `reader` (its document's context) at `at`.
+std::vector<ProbePoint> read_probe_points(const json& list, const Pointer& at,
+                                          const detail::JsonReader& reader) {
+    if (!list.is_array())
+        reader.fail(at, "expected an array of points, got " + what(list));
+    if (list.size() > static_cast<std::size_t>(kMaxProbePoints))
+        reader.fail(at, std::to_string(list.size()) + " points are more than " +
+                            std::to_string(kMaxProbePoints));
+    const auto triple = [&](const json& j, const Pointer& p) {
+        if (!j.is_array() || j.size() != 3)
+            reader.fail(p, "expected an array of 3 numbers, got " + what(j));
+        return Vec3(reader.read_number(j[0], p / 0), reader.read_number(j[1], p / 1),
+                    reader.read_number(j[2], p / 2));
+    };
+    std::vector<ProbePoint> out;
+    out.reserve(list.size());
+    for (std::size_t i = 0; i < list.size(); ++i) {
+        const Pointer p = at / i;
+        const json& item = list[i];
+        reader.require_object(item, p);
+        for (const auto& [key, value] : item.items())
+            if (key != "position" && key != "normal")
+                reader.fail(p / key, "unknown field \"" + key + "\"");
+        for (const char* key : {"position", "normal"})
+            if (!item.contains(key))
+                reader.fail(p, "missing required field \"" + std::string(key) + "\"");
+        out.push_back({triple(item.at("position"), p / "position"),
+                       triple(item.at("normal"), p / "normal")});
+    }
+    return out;
+}
+
+json points_to_json(const std::vector<ProbePoint>& points) {
+    json out = json::array();
+    for (const ProbePoint& p : points)
+        out.push_back({{"position", {p.position.x, p.position.y, p.position.z}},
+                       {"normal", {p.normal.x, p.normal.y, p.normal.z}}});
+    return out;
+}
+
 // "/scene" + a pointer into the scene document.
 std::string scene_pointer(const std::string& pointer) {
     return "/scene" + pointer;
@@ -256,6 +297,9 @@ bool measuring(const JobSpec& job) {
 // The Monte Carlo block's options, when the job has one.
 const MonteCarloOptions* monte_carlo(const JobSpec& job) {
     return job.error.monte_carlo ? &job.error.monte_carlo->options : nullptr;
+}
+const MonteCarloOptions* probe_monte_carlo(const JobSpec& job) {
+    return job.probes && job.probes->monte_carlo ? &*job.probes->monte_carlo : nullptr;
 }
 MonteCarloOptions& monte_carlo(JobSpec& job) {
     if (!job.error.monte_carlo)
@@ -496,6 +540,63 @@ const FieldRow kFields[] = {
      [](S s) -> json {
          return measuring(s) ? json(s.error.residual_resolution) : json(nullptr);
      }},
+    // B at given points: the solution's, and the Monte Carlo estimate's
+    // (docs/metrics.md).
+    {"/probes", JobField::kProbes,
+     [](J j, P p, JobSpec& s) {
+         require_object(j, p);
+         if (!j.contains("points"))
+             fail(p, "missing required field \"points\"");
+         s.probes.emplace();
+     },
+     none},
+    {"/probes/points", JobField::kProbePoints,
+     [](J j, P p, JobSpec& s) { s.probes->points = read_probe_points(j, p, kReader); },
+     [](S s) -> json {
+         return s.probes ? points_to_json(s.probes->points) : json(nullptr);
+     }},
+    {"/probes/monte_carlo", JobField::kProbeMonteCarlo,
+     [](J j, P p, JobSpec& s) {
+         require_object(j, p);
+         s.probes->monte_carlo.emplace();
+     },
+     none},
+    {"/probes/monte_carlo/samples", JobField::kProbeSamples,
+     [](J j, P p, JobSpec& s) {
+         s.probes->monte_carlo->samples = read_int64(j, p, JobField::kProbeSamples);
+     },
+     [](S s) -> json {
+         const MonteCarloOptions* o = probe_monte_carlo(s);
+         if (!o || o->target_stderr > 0.0)
+             return nullptr;
+         return o->samples > 0 ? o->samples : kDefaultMonteCarloSamples;
+     }},
+    {"/probes/monte_carlo/target_stderr", JobField::kProbeTargetStderr,
+     [](J j, P p, JobSpec& s) {
+         s.probes->monte_carlo->target_stderr =
+             read_real(j, p, JobField::kProbeTargetStderr);
+     },
+     [](S s) -> json {
+         const MonteCarloOptions* o = probe_monte_carlo(s);
+         return o && o->target_stderr > 0.0 ? json(o->target_stderr) : json(nullptr);
+     }},
+    {"/probes/monte_carlo/max_samples", JobField::kProbeMaxSamples,
+     [](J j, P p, JobSpec& s) {
+         s.probes->monte_carlo->max_samples =
+             read_int64(j, p, JobField::kProbeMaxSamples);
+     },
+     [](S s) -> json {
+         const MonteCarloOptions* o = probe_monte_carlo(s);
+         return o ? json(o->max_samples) : json(nullptr);
+     }},
+    {"/probes/monte_carlo/seed", JobField::kProbeSeed,
+     [](J j, P p, JobSpec& s) {
+         s.probes->monte_carlo->seed = read_seed(j, p, JobField::kProbeSeed);
+     },
+     [](S s) -> json {
+         const MonteCarloOptions* o = probe_monte_carlo(s);
+         return o ? json(o->seed) : json(nullptr);
+     }},
     // EQ 10 against the Monte Carlo ground truth, beside the reference (docs/metrics.md).
     {"/error/monte_carlo", JobField::kMonteCarlo,
      [](J j, P p, JobSpec& s) {
@@ -614,6 +715,9 @@ std::string job_pointer(const InputError& e) {
         return job_pointer(*e.field());
     if (e.context() == "scene")
         return scene_pointer(e.pointer());
+    if (e.context() ==
+        "points")  // a probe point: "/points/3" is the job's /probes/points/3
+        return "/probes" + e.pointer();
     return e.pointer();
 }
 
@@ -728,7 +832,38 @@ json optional_num(const std::optional<double>& x) {
     return x ? num(*x) : json(nullptr);
 }
 
+// The Monte Carlo estimates of a probe: B, its standard error per channel and for the
+// luminance, and the paths of each point; the totals.
+json monte_carlo_estimates_to_json(const ProbeResult& pr) {
+    json radiosity = json::array(), se = json::array(), se_lum = json::array(),
+         samples = json::array();
+    for (const PointEstimate& e : pr.monte_carlo) {
+        radiosity.push_back(rgb(e.radiosity));
+        se.push_back(rgb(e.standard_error));
+        se_lum.push_back(num(e.luminance_standard_error));
+        samples.push_back(e.samples);
+    }
+    return {{"radiosity", std::move(radiosity)},
+            {"standard_error", std::move(se)},
+            {"standard_error_luminance", std::move(se_lum)},
+            {"samples", std::move(samples)},
+            {"paths", pr.stats.paths},
+            {"rays", pr.stats.rays},
+            {"mean_path_vertices", num(pr.stats.mean_path_vertices)},
+            {"seconds", num(pr.stats.seconds)}};
+}
+
 json monte_carlo_error_to_json(const MonteCarloError& e) {
+    json surfaces = json::array();
+    for (const MonteCarloSurfaceError& s : e.surfaces)
+        surfaces.push_back(
+            {{"surface", s.surface},
+             {"name", s.name},
+             {"points", s.points},
+             {"rms_abs_luminance", num(s.rms_abs_luminance)},
+             {"rms_ref_luminance", num(s.rms_ref_luminance)},
+             {"rms_rel_luminance", num(s.rms_rel_luminance)},
+             {"uncertainty_rel_luminance", num(s.uncertainty_rel_luminance)}});
     const auto channels = [&](double MonteCarloChannelError::*member) {
         return rgb({e.channel[0].*member, e.channel[1].*member, e.channel[2].*member});
     };
@@ -749,9 +884,27 @@ json monte_carlo_error_to_json(const MonteCarloError& e) {
             {"squared_abs_luminance_stderr", num(e.luminance.stderr_squared)},
             {"noise", channels(&MonteCarloChannelError::noise)},
             {"noise_luminance", num(e.luminance.noise)},
-            {"max_abs", {{"value", num(e.max_abs_luminance)},
-                         {"surface", e.max_surface},
-                         {"position", vec3(e.max_position)}}}};
+            {"max_abs",
+             {{"value", num(e.max_abs_luminance)},
+              {"surface", e.max_surface},
+              {"position", vec3(e.max_position)}}},
+            {"surfaces", surfaces}};
+}
+
+json probes_to_json(const ProbeResult& pr) {
+    json surface = json::array(), position = json::array(), radiosity = json::array();
+    for (std::size_t i = 0; i < pr.surface.size(); ++i) {
+        surface.push_back(pr.surface[i]);
+        position.push_back(vec3(pr.position[i]));
+        radiosity.push_back(pr.radiosity[i] ? rgb(*pr.radiosity[i]) : json(nullptr));
+    }
+    json out = {{"surface", std::move(surface)},
+                {"position", std::move(position)},
+                {"radiosity", std::move(radiosity)},
+                {"monte_carlo", nullptr}};
+    if (!pr.monte_carlo.empty())
+        out["monte_carlo"] = monte_carlo_estimates_to_json(pr);
+    return out;
 }
 
 json metrics_to_json(const Metrics& m) {
@@ -890,6 +1043,8 @@ json result_to_json(const Result& r, bool include_mesh) {
     };
     if (r.metrics)
         j["metrics"] = metrics_to_json(*r.metrics);
+    if (r.probes)
+        j["probes"] = probes_to_json(*r.probes);
     if (r.mesh.discontinuity)
         j["discontinuity"] = discontinuity_to_json(*r.mesh.discontinuity);
 
@@ -912,6 +1067,49 @@ json result_to_json(const Result& r, bool include_mesh) {
                          {"nodes", std::move(ids)}};
     }
     return j;
+}
+
+std::vector<ProbePoint> probe_points_from_json(const json& doc) {
+    static const detail::JsonReader reader("points");
+    reader.require_object(doc, Pointer());
+    for (const auto& [key, value] : doc.items())
+        if (key != "points")
+            reader.fail(Pointer() / key, "unknown field \"" + key + "\"");
+    if (!doc.contains("points"))
+        reader.fail(Pointer(), "missing required field \"points\"");
+    return read_probe_points(doc.at("points"), Pointer() / "points", reader);
+}
+
+json probe_to_json(const std::vector<ProbePoint>& points, const ProbeResult& pr) {
+    const bool monte_carlo = !pr.monte_carlo.empty();
+    json located = json::array();
+    for (std::size_t i = 0; i < points.size(); ++i)
+        located.push_back({{"position", vec3(points[i].position)},
+                           {"normal", vec3(points[i].normal)},
+                           {"surface", pr.surface[i]},
+                           {"on_surface", vec3(pr.position[i])}});
+    json out = {{"source", monte_carlo ? "monte-carlo" : "finite-element"},
+                {"points", std::move(located)}};
+    if (monte_carlo) {
+        json mc = monte_carlo_estimates_to_json(pr);
+        out["radiosity"] = std::move(mc["radiosity"]);
+        out["standard_error"] = std::move(mc["standard_error"]);
+        out["standard_error_luminance"] = std::move(mc["standard_error_luminance"]);
+        out["samples"] = std::move(mc["samples"]);
+        out["stats"] = {{"paths", mc["paths"]},
+                        {"rays", mc["rays"]},
+                        {"mean_path_vertices", mc["mean_path_vertices"]},
+                        {"seconds", mc["seconds"]}};
+    } else {
+        json radiosity = json::array(), se = json::array();
+        for (const std::optional<Rgb>& b : pr.radiosity) {
+            radiosity.push_back(b ? rgb(*b) : json(nullptr));
+            se.push_back(nullptr);
+        }
+        out["radiosity"] = std::move(radiosity);
+        out["standard_error"] = std::move(se);
+    }
+    return out;
 }
 
 }  // namespace femrad::io

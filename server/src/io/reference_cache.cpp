@@ -7,14 +7,17 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "femrad/error.hpp"
 #include "femrad/io/job_json.hpp"
 #include "femrad/io/scene_json.hpp"
 #include "femrad/mesher.hpp"
+#include "femrad/montecarlo.hpp"
 
 namespace femrad::io {
 namespace {
@@ -49,6 +52,68 @@ std::string identity(const Scene& scene, const ReferenceRecipe& recipe) {
 // The solves' nodal values as one canonical string, for the checksum.
 std::string solves_text(const json& solves) {
     return solves.dump();
+}
+
+// The Monte Carlo entries have a layout of their own, versioned apart from the
+// finite-element references'.
+constexpr int kMonteCarloFormat = 1;
+
+// What identifies a Monte Carlo entry: the scene and what decides the estimates (the
+// points, how many paths each gets, the seed), as canonical JSON. Not the threads: every
+// path is keyed by (seed, point, path). A spec that gives neither samples nor a target
+// is keyed by the samples it stands for, as the normalised job writes it, so that
+// posting the normalised job again finds the entry.
+std::string monte_carlo_identity(const Scene& scene, const MonteCarloSpec& spec) {
+    const MonteCarloOptions& o = spec.options;
+    const std::int64_t samples =
+        o.samples > 0 ? o.samples
+                      : (o.target_stderr > 0.0 ? 0 : kDefaultMonteCarloSamples);
+    return json({{"format", kMonteCarloFormat},
+                 {"scene", scene_to_json(scene)},
+                 {"monte_carlo",
+                  {{"points", spec.points},
+                   {"samples", samples},
+                   {"target_stderr", o.target_stderr},
+                   {"max_samples", o.max_samples},
+                   {"seed", o.seed}}}})
+        .dump();
+}
+
+// Reads `n` finite numbers from a JSON array of exactly that length into `out`.
+bool read_reals(const json& a, std::size_t n, std::vector<double>& out) {
+    if (!a.is_array() || a.size() != n)
+        return false;
+    out.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        if (!a[i].is_number())
+            return false;
+        out[i] = a[i].get<double>();
+        if (!std::isfinite(out[i]))
+            return false;
+    }
+    return true;
+}
+
+// Reads `n` integers in [lo, hi] from a JSON array of exactly that length into `out`.
+bool read_integers(const json& a, std::size_t n, std::int64_t lo, std::int64_t hi,
+                   std::vector<std::int64_t>& out) {
+    if (!a.is_array() || a.size() != n)
+        return false;
+    out.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        const json& v = a[i];
+        if (!v.is_number_integer())
+            return false;
+        // An unsigned value above the int64 range would wrap in get<std::int64_t>().
+        if (v.is_number_unsigned() &&
+            v.get<std::uint64_t>() >
+                static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max()))
+            return false;
+        out[i] = v.get<std::int64_t>();
+        if (out[i] < lo || out[i] > hi)
+            return false;
+    }
+    return true;
 }
 
 // Holds an exclusive flock on a file for its life.
@@ -119,6 +184,21 @@ ReferenceCache::Stats ReferenceCache::stats() const {
     return m_stats;
 }
 
+std::nullptr_t ReferenceCache::reject(const std::string& entry, const char* why) {
+    std::fprintf(stderr, "femrad: %s: %s; computing it again\n", entry.c_str(), why);
+    std::lock_guard lock(m_mutex);
+    ++m_stats.rejected;
+    return nullptr;
+}
+
+std::shared_ptr<std::mutex> ReferenceCache::entry_mutex(const std::string& key) {
+    std::lock_guard lock(m_mutex);
+    auto& m = m_key_mutex[key];
+    if (!m)
+        m = std::make_shared<std::mutex>();
+    return m;
+}
+
 std::shared_ptr<const Reference> ReferenceCache::load(const std::string& key,
                                                       const Scene& scene,
                                                       const ReferenceRecipe& recipe) {
@@ -127,13 +207,7 @@ std::shared_ptr<const Reference> ReferenceCache::load(const std::string& key,
         return nullptr;
     std::ostringstream text;
     text << f.rdbuf();
-    auto reject = [&](const char* why) -> std::shared_ptr<const Reference> {
-        std::fprintf(stderr, "femrad: reference %s: %s; computing it again\n",
-                     key.c_str(), why);
-        std::lock_guard lock(m_mutex);
-        ++m_stats.rejected;
-        return nullptr;
-    };
+    auto reject = [&](const char* why) { return this->reject("reference " + key, why); };
     if (!json::accept(text.str()))
         return reject("the file does not parse (cut short?)");
     const json j = json::parse(text.str());
@@ -213,14 +287,7 @@ std::shared_ptr<const Reference> ReferenceCache::get(const Scene& scene,
                                                      const CancelToken& cancel,
                                                      std::string& origin, int threads) {
     const std::string k = key(scene, recipe);
-    std::shared_ptr<std::mutex> key_mutex;
-    {
-        std::lock_guard lock(m_mutex);
-        auto& m = m_key_mutex[k];
-        if (!m)
-            m = std::make_shared<std::mutex>();
-        key_mutex = m;
-    }
+    const std::shared_ptr<std::mutex> key_mutex = entry_mutex(k);
     // One computation per entry: in this process by the entry's mutex, across
     // processes by its lock file; whoever comes second finds the file.
     std::lock_guard in_process(*key_mutex);
@@ -234,6 +301,153 @@ std::shared_ptr<const Reference> ReferenceCache::get(const Scene& scene,
     auto ref = std::make_shared<Reference>(
         compute_reference(scene, recipe, progress, cancel, threads));
     store(k, scene, *ref);
+    origin = "computed";
+    std::lock_guard lock(m_mutex);
+    ++m_stats.computed;
+    return ref;
+}
+
+std::string ReferenceCache::monte_carlo_key(const Scene& scene,
+                                            const MonteCarloSpec& spec) {
+    return hex(fnv1a(monte_carlo_identity(scene, spec)));
+}
+
+bool ReferenceCache::has_monte_carlo(const Scene& scene,
+                                     const MonteCarloSpec& spec) const {
+    std::error_code ec;
+    return std::filesystem::is_regular_file(path(monte_carlo_key(scene, spec)), ec);
+}
+
+// A Monte Carlo entry: the identity, and the points and their estimates as flat arrays
+// (one JSON value per number, as the solves are: an array per point would about double
+// what a reader allocates) with the run's statistics, all under one checksum.
+// nlohmann::json writes a double as the shortest text that reads back to the same
+// double, so the values round-trip bit for bit.
+void ReferenceCache::store_monte_carlo(const std::string& key, const Scene& scene,
+                                       const MonteCarloReference& ref) {
+    json surface = json::array(), position = json::array(), radiosity = json::array(),
+         standard_error = json::array(), luminance_standard_error = json::array(),
+         samples = json::array();
+    for (const SurfaceSample& p : ref.points) {
+        surface.push_back(p.surface);
+        for (int k = 0; k < 3; ++k)
+            position.push_back(p.position[k]);
+    }
+    for (const PointEstimate& e : ref.estimates) {
+        for (int k = 0; k < 3; ++k) {
+            radiosity.push_back(e.radiosity[k]);
+            standard_error.push_back(e.standard_error[k]);
+        }
+        luminance_standard_error.push_back(e.luminance_standard_error);
+        samples.push_back(e.samples);
+    }
+    const json values = {{"surface", surface},
+                         {"position", position},
+                         {"radiosity", radiosity},
+                         {"standard_error", standard_error},
+                         {"luminance_standard_error", luminance_standard_error},
+                         {"samples", samples},
+                         {"stats",
+                          {{"paths", ref.stats.paths},
+                           {"rays", ref.stats.rays},
+                           {"mean_path_vertices", ref.stats.mean_path_vertices},
+                           {"seconds", ref.stats.seconds}}}};
+    const json j = {{"format", kMonteCarloFormat},
+                    {"identity", json::parse(monte_carlo_identity(scene, ref.spec))},
+                    {"points", ref.points.size()},
+                    {"checksum", hex(fnv1a(values.dump()))},
+                    {"values", values}};
+    write_atomic(path(key), j.dump());
+}
+
+std::shared_ptr<const MonteCarloReference> ReferenceCache::load_monte_carlo(
+    const std::string& key, const Scene& scene, const MonteCarloSpec& spec) {
+    std::ifstream f(path(key));
+    if (!f)
+        return nullptr;
+    std::ostringstream text;
+    text << f.rdbuf();
+    const std::string entry = "Monte Carlo reference " + key;
+    auto reject = [&](const char* why) { return this->reject(entry, why); };
+    if (!json::accept(text.str()))
+        return reject("the file does not parse (cut short?)");
+    const json j = json::parse(text.str());
+    if (!j.is_object() || j.value("format", 0) != kMonteCarloFormat ||
+        !j.contains("identity") || !j.contains("values") || !j["values"].is_object() ||
+        !j.contains("checksum") || !j["checksum"].is_string())
+        return reject("not a Monte Carlo reference file of this version");
+    if (j["identity"].dump() != json::parse(monte_carlo_identity(scene, spec)).dump())
+        return reject("it belongs to another scene or Monte Carlo spec");
+    const json& v = j["values"];
+    if (j["checksum"].get<std::string>() != hex(fnv1a(v.dump())))
+        return reject("its checksum does not match");
+
+    // The checksum catches damage; the shape is still checked, so that no file can make
+    // the comparison index a surface that is not there.
+    const std::size_t n = static_cast<std::size_t>(spec.points);
+    std::vector<std::int64_t> surface, samples;
+    std::vector<double> position, radiosity, standard_error, luminance_standard_error;
+    static const json kMissing;
+    const auto field = [&v](const char* name) -> const json& {
+        const auto it = v.find(name);
+        return it != v.end() ? *it : kMissing;
+    };
+    if (!read_integers(field("surface"), n, 0,
+                       static_cast<std::int64_t>(scene.surfaces.size()) - 1, surface) ||
+        !read_reals(field("position"), 3 * n, position))
+        return reject("its points do not match the spec or the scene");
+    if (!read_reals(field("radiosity"), 3 * n, radiosity) ||
+        !read_reals(field("standard_error"), 3 * n, standard_error) ||
+        !read_reals(field("luminance_standard_error"), n, luminance_standard_error) ||
+        !read_integers(field("samples"), n, 1, kMaxMonteCarloSamples, samples))
+        return reject("its estimates do not match its points");
+    const json& stats = field("stats");
+    if (!stats.is_object() || !stats.contains("paths") ||
+        !stats["paths"].is_number_integer() || !stats.contains("rays") ||
+        !stats["rays"].is_number_integer() || !stats.contains("mean_path_vertices") ||
+        !stats["mean_path_vertices"].is_number() || !stats.contains("seconds") ||
+        !stats["seconds"].is_number())
+        return reject("its statistics are missing");
+
+    auto ref = std::make_shared<MonteCarloReference>();
+    ref->spec = spec;
+    ref->points.resize(n);
+    ref->estimates.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        ref->points[i].surface = static_cast<int>(surface[i]);
+        PointEstimate& e = ref->estimates[i];
+        for (int k = 0; k < 3; ++k) {
+            ref->points[i].position[k] = position[3 * i + k];
+            e.radiosity[k] = radiosity[3 * i + k];
+            e.standard_error[k] = standard_error[3 * i + k];
+        }
+        e.luminance_standard_error = luminance_standard_error[i];
+        e.samples = samples[i];
+    }
+    ref->stats.paths = stats["paths"].get<std::int64_t>();
+    ref->stats.rays = stats["rays"].get<std::int64_t>();
+    ref->stats.mean_path_vertices = stats["mean_path_vertices"].get<double>();
+    ref->stats.seconds = stats["seconds"].get<double>();
+    return ref;
+}
+
+std::shared_ptr<const MonteCarloReference> ReferenceCache::get_monte_carlo(
+    const Scene& scene, const MonteCarloSpec& spec, const CancelToken& cancel,
+    std::string& origin, int threads) {
+    const std::string k = monte_carlo_key(scene, spec);
+    const std::shared_ptr<std::mutex> key_mutex = entry_mutex(k);
+    // One computation per entry, as get() does.
+    std::lock_guard in_process(*key_mutex);
+    const FileLock across_processes(m_dir / (k + ".lock"));
+    if (auto ref = load_monte_carlo(k, scene, spec)) {
+        origin = "hit";
+        std::lock_guard lock(m_mutex);
+        ++m_stats.hits;
+        return ref;
+    }
+    auto ref = std::make_shared<MonteCarloReference>(
+        compute_monte_carlo_reference(scene, spec, cancel, threads));
+    store_monte_carlo(k, scene, *ref);
     origin = "computed";
     std::lock_guard lock(m_mutex);
     ++m_stats.computed;

@@ -106,6 +106,12 @@ JobManager::Admission JobManager::admit(const json& body) const {
             a.estimate.memory_bytes = without.memory_bytes;
             a.reference_cached = true;
         }
+        // The same for the Monte Carlo estimates: read, not traced, so their paths are
+        // not charged (their points' memory still is: the worker holds them either way).
+        // A file that is not trusted is traced after all, uncharged; its paths are
+        // bounded by the job's own spec.
+        a.monte_carlo_cached = err.monte_carlo && m_references.has_monte_carlo(
+                                                      a.spec.scene, *err.monte_carlo);
     } catch (const InputError& e) {
         throw problem_from(e);
     }
@@ -153,6 +159,12 @@ JobManager::Admission JobManager::admit(const json& body) const {
         throw limit_problem(
             "max-image-pixels", "/scene/camera", static_cast<double>(e.image_pixels),
             static_cast<double>(L.max_image_pixels), "pixels for the camera's image");
+    if (!a.monte_carlo_cached &&
+        static_cast<double>(e.monte_carlo_paths) > L.max_monte_carlo_paths)
+        throw limit_problem("max-monte-carlo-paths",
+                            io::job_pointer(JobField::kMonteCarlo),
+                            static_cast<double>(e.monte_carlo_paths),
+                            L.max_monte_carlo_paths, "Monte Carlo paths");
     if (e.memory_bytes > L.max_job_bytes)
         throw limit_problem("max-job-bytes", mesh, static_cast<double>(e.memory_bytes),
                             static_cast<double>(L.max_job_bytes), "bytes of memory");
@@ -163,7 +175,8 @@ json JobManager::validate(const json& body) const {
     Admission a = admit(body);
     return {{"valid", true},
             {"job", a.normalized},
-            {"estimate", estimate_to_json(a.estimate, a.reference_cached)},
+            {"estimate",
+             estimate_to_json(a.estimate, a.reference_cached, a.monte_carlo_cached)},
             {"warnings", a.warnings}};
 }
 

@@ -42,7 +42,10 @@ double phase_fraction(const Job& job) {
 // The status document's estimate (schema/status.schema.json#/$defs/estimate).
 // reference_cached: the reference cache has the job's reference, which admission did not
 // charge (its counts are shown, its solves' cells and memory are not in the totals).
-json estimate_to_json(const JobEstimate& e, bool reference_cached) {
+// monte_carlo_cached: the cache has the job's Monte Carlo estimates, whose paths
+// admission did not charge (they are shown all the same).
+json estimate_to_json(const JobEstimate& e, bool reference_cached,
+                      bool monte_carlo_cached) {
     json reference = nullptr;
     if (e.reference_solves > 0)
         reference = {{"elements", e.reference_elements},
@@ -59,12 +62,15 @@ json estimate_to_json(const JobEstimate& e, bool reference_cached) {
             {"cell_visits", e.cell_visits},
             {"reference", reference},
             {"residual_cell_visits", e.residual_cell_visits},
+            {"monte_carlo_paths", e.monte_carlo_paths},
+            {"monte_carlo_cached", monte_carlo_cached},
             {"image_pixels", e.image_pixels},
             {"memory_bytes", e.memory_bytes}};
 }
 
 // Reads what estimate_to_json wrote (a job stored before a field existed reads 0).
-JobEstimate estimate_from_json(const json& j, bool& reference_cached) {
+JobEstimate estimate_from_json(const json& j, bool& reference_cached,
+                               bool& monte_carlo_cached) {
     JobEstimate e;
     e.elements = j.value("elements", std::int64_t{0});
     e.nodes = j.value("nodes", std::int64_t{0});
@@ -74,6 +80,8 @@ JobEstimate estimate_from_json(const json& j, bool& reference_cached) {
     e.meshed = j.value("meshed", false);
     e.cell_visits = j.value("cell_visits", 0.0);
     e.residual_cell_visits = j.value("residual_cell_visits", 0.0);
+    e.monte_carlo_paths = j.value("monte_carlo_paths", std::int64_t{0});
+    monte_carlo_cached = j.value("monte_carlo_cached", false);
     e.image_pixels = j.value("image_pixels", std::int64_t{0});
     e.memory_bytes = j.value("memory_bytes", std::int64_t{0});
     reference_cached = false;
@@ -137,7 +145,8 @@ json JobManager::status_locked(const Job& job) const {
               {"hemicubes_done", job.hemicubes_done.load()},
               {"hemicubes_total", job.hemicubes_total.load()},
               {"eta_seconds", eta}}},
-            {"estimate", estimate_to_json(job.estimate, job.reference_cached)},
+            {"estimate", estimate_to_json(job.estimate, job.reference_cached,
+                                          job.monte_carlo_cached)},
             {"error", job.error},
             {"links", links}};
 }

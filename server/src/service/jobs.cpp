@@ -170,6 +170,7 @@ JobManager::Submitted JobManager::submit(const json& body, const std::string& ke
     job->body_canonical = canonical;
     job->estimate = a.estimate;
     job->reference_cached = a.reference_cached;
+    job->monte_carlo_cached = a.monte_carlo_cached;
     job->spec = std::move(a.spec);
     job->read_warnings = a.warnings;
 
@@ -179,7 +180,8 @@ JobManager::Submitted JobManager::submit(const json& body, const std::string& ke
                  {"job", a.normalized},
                  {"body", body},
                  {"idempotency_key", key.empty() ? json() : json(key)},
-                 {"estimate", estimate_to_json(job->estimate, job->reference_cached)},
+                 {"estimate", estimate_to_json(job->estimate, job->reference_cached,
+                                               job->monte_carlo_cached)},
                  {"warnings", a.warnings}};
     json status;
     {

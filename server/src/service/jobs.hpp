@@ -42,6 +42,10 @@ struct Limits {
     std::int64_t max_image_pixels = std::int64_t{4096} * 4096;
     // The estimated peak memory of a job (JobEstimate::memory_bytes).
     std::int64_t max_job_bytes = std::int64_t{16} << 30;
+    // The paths of the job's Monte Carlo ground truth (JobEstimate::monte_carlo_paths):
+    // the Cornell box takes 4096 × 1024 of them in 1.3 s on this project's 2 cores, so
+    // 2e10 is about 1.7 hours.
+    double max_monte_carlo_paths = 2e10;
 };
 
 struct ManagerOptions {

@@ -46,8 +46,9 @@ struct Job {
     std::string created, started, finished;
     bool cancel_requested = false;
     JobEstimate estimate;
-    bool reference_cached = false;  // admission found the reference in the cache
-    nlohmann::json error;           // null, or the problem a failed job ended with
+    bool reference_cached = false;    // admission found the reference in the cache
+    bool monte_carlo_cached = false;  // ... and the Monte Carlo estimates
+    nlohmann::json error;             // null, or the problem a failed job ended with
     std::string idempotency_key;
     std::string body_canonical;
     std::optional<JobSpec> spec;  // kept while the job is queued or running
@@ -76,6 +77,7 @@ struct JobManager::Admission {
     JobSpec spec;
     JobEstimate estimate;
     bool reference_cached = false;
+    bool monte_carlo_cached = false;
     nlohmann::json normalized;
     std::vector<std::string> warnings;
 };
@@ -90,7 +92,10 @@ Problem problem_from(const InputError& e);
 void check_meshed(const JobEstimate& e, const Limits& L);
 
 // job_documents.cpp: the status document's estimate, and reading it back from the store.
-nlohmann::json estimate_to_json(const JobEstimate& e, bool reference_cached);
-JobEstimate estimate_from_json(const nlohmann::json& j, bool& reference_cached);
+// The flags say what admission found in the reference cache (and did not charge).
+nlohmann::json estimate_to_json(const JobEstimate& e, bool reference_cached,
+                                bool monte_carlo_cached);
+JobEstimate estimate_from_json(const nlohmann::json& j, bool& reference_cached,
+                               bool& monte_carlo_cached);
 
 }  // namespace femrad::service

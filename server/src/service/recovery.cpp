@@ -51,7 +51,8 @@ void JobManager::load() {
                 if (w.is_string())
                     job->read_warnings.push_back(w.get<std::string>());
         if (meta.contains("estimate") && meta["estimate"].is_object())
-            job->estimate = estimate_from_json(meta["estimate"], job->reference_cached);
+            job->estimate = estimate_from_json(meta["estimate"], job->reference_cached,
+                                               job->monte_carlo_cached);
 
         // The last status written; a missing or unreadable one counts as interrupted.
         std::optional<JobState> state;

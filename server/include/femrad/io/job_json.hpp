@@ -72,4 +72,16 @@ nlohmann::json recipe_to_json(const ReferenceRecipe& recipe);
 
 nlohmann::json result_to_json(const Result& result, bool include_mesh = true);
 
+// A points document, {"points": [{"position": [x, y, z], "normal": [nx, ny, nz]}, ...]}
+// (`femrad probe --points`); InputError("points", pointer, reason) for a bad one. Where
+// the points lie is the engine's to check (femrad::MonteCarloScene::locate).
+std::vector<ProbePoint> probe_points_from_json(const nlohmann::json& doc);
+
+// `femrad probe`'s output: each point as given with the surface it was found on and its
+// position there, and B at it: the Monte Carlo estimates with their standard errors
+// ("source": "monte-carlo", when the probe has them) or the solution B̃ ("source":
+// "finite-element"; null where B̃ is not defined, and no standard error).
+nlohmann::json probe_to_json(const std::vector<ProbePoint>& points,
+                             const ProbeResult& probe);
+
 }  // namespace femrad::io

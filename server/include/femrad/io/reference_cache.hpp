@@ -1,14 +1,17 @@
 // femrad::io — reference solutions cached on disk [TM93, §5.1; docs/metrics.md].
 //
 // A reference is computed once per (scene content, recipe) and kept as a JSON file named
-// by a hash of both. A file that does not parse, was cut short, or does not match the
-// scene, the recipe or its own checksum is not trusted: it is computed again and
-// replaced. Concurrent requests for the same reference compute it once, within a
-// process (they wait for the first) and across processes (a lock file per entry).
+// by a hash of both; so are the Monte Carlo estimates of a job's ground truth, per
+// (scene content, Monte Carlo spec). A file that does not parse, was cut short, or does
+// not match the scene, the recipe (or spec) or its own checksum is not trusted: it is
+// computed again and replaced. Concurrent requests for the same entry compute it once,
+// within a process (they wait for the first) and across processes (a lock file per
+// entry).
 #pragma once
 
 #include <femrad/metrics.hpp>
 
+#include <cstddef>
 #include <cstdint>
 #include <filesystem>
 #include <map>
@@ -30,12 +33,26 @@ class ReferenceCache : public ReferenceSource {
                                          const CancelToken& cancel, std::string& origin,
                                          int threads) override;
 
+    // The Monte Carlo estimates for (scene, spec), read from the cache or computed and
+    // stored; origin as for get(). The estimates do not depend on `threads` (every path
+    // is keyed by seed, point and path), so neither does the entry.
+    std::shared_ptr<const MonteCarloReference> get_monte_carlo(const Scene& scene,
+                                                               const MonteCarloSpec& spec,
+                                                               const CancelToken& cancel,
+                                                               std::string& origin,
+                                                               int threads) override;
+
     // Whether the cache holds a file for (scene, recipe), as get() would look it up (not
     // whether it will be trusted: that is decided when it is read).
     bool has(const Scene& scene, const ReferenceRecipe& recipe) const;
+    // The same for the Monte Carlo estimates of (scene, spec), as get_monte_carlo().
+    bool has_monte_carlo(const Scene& scene, const MonteCarloSpec& spec) const;
 
     // The entry's name: 16 hex digits of FNV-1a over the scene and the recipe.
     static std::string key(const Scene& scene, const ReferenceRecipe& recipe);
+    // The Monte Carlo entry's name: the same hash over the scene and the spec's points,
+    // samples, target_stderr, max_samples and seed (not its threads).
+    static std::string monte_carlo_key(const Scene& scene, const MonteCarloSpec& spec);
     std::filesystem::path path(const std::string& key) const;
 
     struct Stats {
@@ -47,6 +64,15 @@ class ReferenceCache : public ReferenceSource {
     std::shared_ptr<const Reference> load(const std::string& key, const Scene& scene,
                                           const ReferenceRecipe& recipe);
     void store(const std::string& key, const Scene& scene, const Reference& ref);
+    std::shared_ptr<const MonteCarloReference> load_monte_carlo(
+        const std::string& key, const Scene& scene, const MonteCarloSpec& spec);
+    void store_monte_carlo(const std::string& key, const Scene& scene,
+                           const MonteCarloReference& ref);
+    // The in-process mutex of an entry, created on first use.
+    std::shared_ptr<std::mutex> entry_mutex(const std::string& key);
+    // Reports an untrusted file on standard error (`entry` names it) and counts it;
+    // returns nullptr.
+    std::nullptr_t reject(const std::string& entry, const char* why);
 
     std::filesystem::path m_dir;
     mutable std::mutex m_mutex;
