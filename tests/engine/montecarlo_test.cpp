@@ -13,7 +13,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <random>
 #include <string>
 
@@ -320,6 +322,82 @@ TEST(MonteCarlo, LocatesProbePoints) {
     refused({floor, Vec3(1, 0, 0)}, "/points/7");       // a normal across the plane
     refused({Vec3(NAN, 0, 0), up}, "/points/7/position");
     refused({floor, Vec3(0, 0, 0)}, "/points/7/normal");
+}
+
+}  // namespace
+}  // namespace femrad
+
+namespace femrad {
+namespace {
+
+double segment_distance(const Vec3& p, const Vec3& a, const Vec3& b) {
+    const Vec3 ab = b - a;
+    const double t = std::clamp(glm::dot(p - a, ab) / glm::dot(ab, ab), 0.0, 1.0);
+    return glm::length(p - (a + t * ab));
+}
+
+// The distance from a point of surface s to the nearest edge of any other surface: small
+// near a contact line (a block on the floor) or a near-contact (a light hung just below
+// its ceiling's opening).
+double distance_to_other_edges(const Scene& scene, int s, const Vec3& p) {
+    double d = std::numeric_limits<double>::infinity();
+    for (size_t t = 0; t < scene.surfaces.size(); ++t) {
+        if (static_cast<int>(t) == s)
+            continue;
+        const auto& v = scene.surfaces[t].vertices;
+        for (size_t k = 0; k < v.size(); ++k)
+            d = std::min(d, segment_distance(p, v[k], v[(k + 1) % v.size()]));
+    }
+    return d;
+}
+
+// The finite elements and the Monte Carlo estimate agree on fig1 and the Cornell box,
+// point by point within their combined noise (the estimator's standard error and 2 % for
+// the hemicube's sampling at N = 64), wherever a point is more than 4 % of the scene's
+// size from another surface's edge. Nearer to one, the difference is the finite
+// elements' own error (docs/metrics.md, "Where the finite elements are wrong"): a
+// near-contact boundary layer that the mesh does not resolve.
+TEST(MonteCarlo, AgreesWithTheFiniteElementsAwayFromContacts) {
+    for (const char* name : {"fig1", "cornell"}) {
+        JobSpec job;
+        job.scene = builtin_scene(name);
+        job.mesh_type = MeshType::kDiscontinuity;
+        job.target_elements = 1500;
+        job.degree = 2;
+        job.form_factors.resolution = 64;
+        const Result r = test::run(job);
+        const Field fe = mesh_field(r.mesh, r.nodes);
+        const MonteCarloScene mc(job.scene);
+        const auto points = mc.area_samples(800, 11);
+        CancelToken cancel;
+        const auto est = mc.estimate(points, paths(512, 3), cancel);
+        const double size = scene_diagonal(job.scene);
+        int compared = 0, outliers = 0;
+        double mean_z = 0.0;
+        for (size_t i = 0; i < points.size(); ++i) {
+            const SurfaceSample& p = points[i];
+            if (distance_to_other_edges(job.scene, p.surface, p.position) < 0.04 * size)
+                continue;
+            const std::optional<Rgb> b = fe(p.surface, p.position);
+            if (!b) {
+                // Only where the mesher dropped a closed-off region (the floor under a
+                // block), which no light reaches: there every path meets a back face.
+                EXPECT_EQ(luminance(est[i].radiosity), 0.0) << name << " point " << i;
+                continue;
+            }
+            const double bm = luminance(est[i].radiosity);
+            const double sigma = std::hypot(est[i].luminance_standard_error, 0.02 * bm);
+            if (!(sigma > 0.0))
+                continue;
+            const double z = (luminance(*b) - bm) / sigma;
+            ++compared;
+            mean_z += z;
+            outliers += std::abs(z) > 4.0;
+        }
+        ASSERT_GT(compared, 300) << name;
+        EXPECT_LT(outliers, 0.01 * compared) << name;
+        EXPECT_LT(std::abs(mean_z / compared), 0.3) << name;
+    }
 }
 
 }  // namespace
