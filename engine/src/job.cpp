@@ -731,6 +731,15 @@ JobEstimate estimate_local(const JobSpec& job, std::int64_t mesh_limit) {
             static_cast<double>(mc.points) * static_cast<double>(monte_carlo_paths(mc)));
         memory += static_cast<double>(mc.points) * kMonteCarloPointBytes;
     }
+    // The probes' Monte Carlo estimates, never cached: points × the most paths each gets.
+    if (job.probes && job.probes->monte_carlo) {
+        MonteCarloSpec as_spec;
+        as_spec.options = *job.probes->monte_carlo;
+        const double n = static_cast<double>(job.probes->points.size());
+        est.probe_paths =
+            saturated_count(n * static_cast<double>(monte_carlo_paths(as_spec)));
+        memory += n * kMonteCarloPointBytes;
+    }
     if (job.scene.camera) {
         est.image_pixels = static_cast<std::int64_t>(job.scene.camera->width) *
                            static_cast<std::int64_t>(job.scene.camera->height);

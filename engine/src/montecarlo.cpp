@@ -76,7 +76,7 @@ void reject_excluded(const RTCFilterFunctionNArguments* args) {
     }
 }
 
-// An orthonormal frame about a unit normal [Duff et al. 2017].
+// An orthonormal frame about a unit normal [Duf17].
 void basis_about(const Vec3& n, Vec3& t, Vec3& b) {
     const double sign = std::copysign(1.0, n.z);
     const double a = -1.0 / (sign + n.z);
@@ -85,6 +85,8 @@ void basis_about(const Vec3& n, Vec3& t, Vec3& b) {
     b = Vec3(c, sign + n.y * n.y * a, -n.y);
 }
 
+// The weight of a sample drawn by the strategy of density a, against one of density b
+// [VG95, the power heuristic with β = 2].
 double power_heuristic(double a, double b) {
     const double a2 = a * a, b2 = b * b;
     return a2 / (a2 + b2);

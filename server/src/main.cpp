@@ -440,6 +440,8 @@ int cmd_probe(int argc, char** argv) {
     for (const char* flag : {"--samples", "--target-stderr", "--max-samples", "--seed"})
         if (args.has(flag) && !monte_carlo)
             throw UsageError(std::string("probe: ") + flag + " needs --monte-carlo");
+    if (args.has("--samples") && args.has("--target-stderr"))
+        throw UsageError("probe: give at most one of --samples and --target-stderr");
     std::vector<std::string> read_warnings;
     femrad::JobSpec job = read_job(argv, has_job, args, read_warnings);
     const std::string text = femrad::io::detail::read_text_file(*points_file, "points");
@@ -458,14 +460,26 @@ int cmd_probe(int argc, char** argv) {
         std::fprintf(stderr, "warning: %s\n", w.c_str());
     femrad::CancelToken cancel;
     nlohmann::json doc;
+    bool converged = true;  // the solve's, without --monte-carlo
     try {
         if (monte_carlo) {
             femrad::MonteCarloOptions o;
-            o.samples = args.number<std::int64_t>("--samples").value_or(0);
-            o.target_stderr = args.number<double>("--target-stderr").value_or(0.0);
+            // A given value is held to the job's rule (0 would read as "not given", and
+            // a negative seed would wrap around).
+            if (const auto samples = args.number<std::int64_t>("--samples")) {
+                femrad::check_value(femrad::JobField::kProbeSamples, *samples);
+                o.samples = *samples;
+            }
+            if (const auto target = args.number<double>("--target-stderr")) {
+                femrad::check_value(femrad::JobField::kProbeTargetStderr, *target);
+                o.target_stderr = *target;
+            }
             o.max_samples =
                 args.number<std::int64_t>("--max-samples").value_or(o.max_samples);
-            o.seed = args.number<std::uint64_t>("--seed").value_or(o.seed);
+            if (const auto seed = args.number<std::int64_t>("--seed")) {
+                femrad::check_value(femrad::JobField::kProbeSeed, *seed);
+                o.seed = static_cast<std::uint64_t>(*seed);
+            }
             o.threads = job.form_factors.threads;
             const femrad::ProbeResult pr =
                 femrad::probe_monte_carlo(job.scene, points, o, cancel);
@@ -482,6 +496,10 @@ int cmd_probe(int argc, char** argv) {
             doc["job"] = {{"nodes", result.counts.nodes},
                           {"elements", result.counts.elements},
                           {"total_s", result.timings.total_s}};
+            for (const femrad::Warning& w : result.warnings)
+                std::fprintf(stderr, "warning: %s\n",
+                             femrad::io::warning_text(w).c_str());
+            converged = result.solver.converged;
         }
     } catch (const femrad::InputError& e) {
         if (e.field())
@@ -490,7 +508,9 @@ int cmd_probe(int argc, char** argv) {
         throw;
     }
     write_output(doc, args.get("-o"));
-    return 0;
+    if (!converged)
+        std::fprintf(stderr, "femrad: the solver DID NOT CONVERGE\n");
+    return converged ? 0 : kExitNotConverged;
 }
 
 int cmd_solve(int argc, char** argv) {

@@ -7,11 +7,31 @@ block in the job, and reads the EQ 10 error, the residual estimate, the counts, 
 phase timings and the process's own peak RSS from each run. Writes into --out:
 
   sweep.csv, sweep.json           every point, and the machine and command (JSON)
-  error_vs_time_<scene>.png/.svg  log10 relative luminance error against solve time
-  error_vs_nodes_<scene>.png/.svg the same error against the node count
+  error_vs_time_<scene>.png/.svg  log10 relative luminance error against solve time,
+                                  against each reference (a row of panels each)
+  error_vs_nodes_<scene>.png/.svg the same errors against the node count
   summary.md                      time to reach log10 error -1.3, -1.6 and -2.0 per
-                                  configuration, the fastest to each level, and how well
-                                  the residual estimate ranks the true error
+                                  configuration against each reference, the fastest to
+                                  each level, where the two references disagree, how
+                                  well the residual estimate ranks the true error, and
+                                  the README's table (against the Monte Carlo reference)
+
+Two references. Every point's error is measured twice, by the same run:
+  - against the finite-element reference (`error.reference`, "auto" by default: p = 2
+    on a discontinuity mesh, several solves averaged; docs/metrics.md), the columns
+    log10_rel_lum, rms_rel_lum, ...;
+  - against the Monte Carlo ground truth (`error.monte_carlo`: a path tracer's estimates
+    at --mc-points area-uniform points of --mc-samples paths each, seed --mc-seed;
+    --no-monte-carlo leaves it out), the columns *_mc: rms_rel_lum_mc, log10_rel_lum_mc,
+    uncertainty_rel_lum_mc (half-width of the 95 % interval of the relative error; the
+    error cannot be told from 0 below it), noise_lum_mc, ... The estimator's variance is
+    taken out of the squared error, so the error is unbiased; sweep.json has each
+    point's per-surface Monte Carlo errors too (`mc_surfaces`).
+The Monte Carlo reference is independent of the finite-element machinery (meshes, form
+factors, solver), so where the two errors differ by more than their uncertainty the
+finite-element reference is off the truth by at least the difference (less the
+uncertainties: the triangle inequality); summary.md lists those points ("Where the
+references disagree") with the surfaces that carry the difference.
 
 Usage (Debian's python3 with python3-numpy and python3-matplotlib):
 
@@ -19,15 +39,19 @@ Usage (Debian's python3 with python3-numpy and python3-matplotlib):
   /usr/bin/python3 tests/bench/sweep.py --quick         # 2 densities, p 1-2, N 50
   /usr/bin/python3 tests/bench/sweep.py --dry-run       # the plan and its estimated time
   /usr/bin/python3 tests/bench/sweep.py --check --femrad build/server/femrad   # CTest smoke
+  /usr/bin/python3 tests/bench/sweep.py --rerender --out docs/sweep   # summary and plots
+                                                                      # from sweep.json
 
 Timing. A point's time is the result's `timings.total_s`: mesh, form factors, assembly
-and solve. It excludes the error metrics (`metrics.seconds`, recorded apart) and the
-reference solution, which is computed once per scene before the points, cached in
---reference-cache and reported on its own. By default one point runs at a time
-(--jobs 1) and each femrad uses every hardware thread: points run side by side compete
-for the cores and memory bandwidth, so their times would not be comparable with each
-other or with a run on an idle machine. --jobs J > 1 is for getting numbers quickly;
-it then gives each femrad nproc / J threads unless --threads says otherwise.
+and solve. It excludes the error metrics (`metrics.seconds`, recorded apart) and both
+references: the finite-element reference and the Monte Carlo estimates are computed once
+per scene before the points (one warm-up run computes both), cached in --reference-cache
+(every point after reads them: `ref_cache` and `mc_cache` say "hit") and reported on
+their own. By default one point runs at a time (--jobs 1) and each femrad uses every
+hardware thread: points run side by side compete for the cores and memory bandwidth, so
+their times would not be comparable with each other or with a run on an idle machine.
+--jobs J > 1 is for getting numbers quickly; it then gives each femrad nproc / J threads
+unless --threads says otherwise.
 """
 
 import argparse
@@ -111,6 +135,17 @@ QUICK_RESOLUTIONS = (50,)
 # seconds on a fresh cache; the smoke test checks the machinery, not the accuracy.
 CHECK_REFERENCE = {"degree": 2, "target_elements": 800, "resolution": 100, "solves": 2}
 
+# The Monte Carlo ground truth every point's job asks for (error.monte_carlo): points
+# area-uniform over the surfaces, paths per point, seed. Computed once per scene (about
+# 10 s for fig1 on 2 cores) and cached beside the reference. --check uses a tiny one.
+MONTE_CARLO_DEFAULT = {"points": 8192, "samples": 4096, "seed": 1}
+CHECK_MONTE_CARLO = {"points": 256, "samples": 256, "seed": 1}
+
+# Two errors of a point "disagree" when they differ by more than their combined
+# uncertainty (the Monte Carlo 95 % half-width plus the FE reference's own) and by more
+# than this in log10; by more than the uncertainty only, they "differ".
+DISAGREE_LOG10 = 0.3
+
 # EQ 10 samples every surface on a grid of the same spacing in world units: about a
 # hundredth of the scene's size.
 SAMPLE_SPACING = {"fig1": 0.01, "cornell": 5.0}
@@ -187,6 +222,20 @@ def fmt_log(x):
     return "—" if x is None else f"{x:+.2f}"
 
 
+def fmt_mc(r):
+    """The point's Monte Carlo error as log10 with its 95 % interval, e.g. "-2.02
+    [-2.05, -1.99]", or "< -2.40" when it cannot be told from zero."""
+    e, u = r.get("rms_rel_lum_mc"), r.get("uncertainty_rel_lum_mc")
+    if e is None:
+        return "—"
+    if u is None:
+        return fmt_log(log10_or_none(e))
+    if e <= u:
+        return f"< {fmt_log(log10_or_none(e + u))}"
+    return (f"{fmt_log(log10_or_none(e))} [{fmt_log(log10_or_none(e - u))}, "
+            f"{fmt_log(log10_or_none(e + u))}]")
+
+
 def repo_path(p):
     return p if os.path.isabs(p) else os.path.join(REPO, p)
 
@@ -243,6 +292,8 @@ def make_job(p, args):
                          "resolution": args.residual_resolution},
         },
     }
+    if args.monte_carlo:
+        job["error"]["monte_carlo"] = dict(args.monte_carlo)
     if p["method"] == "galerkin":
         job["precision"] = p["precision"]
     if p["threads"]:
@@ -497,6 +548,94 @@ def fill_record(rec, r):
     rec["ref_unc_log10_rel_lum"] = v if v is not None else log10_or_none(
         rec["ref_unc_rms_rel_lum"])
     rec["ref_unc_rms_abs_b"] = channel(u.get("rms_abs"), 2)
+    fill_monte_carlo(rec, m.get("monte_carlo"))
+
+
+def fill_monte_carlo(rec, mc):
+    """The point's error against the Monte Carlo ground truth (metrics.monte_carlo)."""
+    mc = mc if isinstance(mc, dict) else {}
+    for k, key in (("mc_points", "points"), ("mc_skipped", "skipped"),
+                   ("mc_paths", "paths")):
+        v = mc.get(key)
+        rec[k] = int(v) if finite(v) else None
+    rec["mc_mean_samples"] = num(mc.get("mean_samples"))
+    rec["mc_seconds"] = num(mc.get("seconds"))
+    rec["mc_cache"] = mc.get("cache")
+    rec["rms_rel_lum_mc"] = num(mc.get("rms_rel_luminance"))
+    # null when the variance-corrected squared error came out <= 0 (an error the
+    # estimates cannot tell from zero); the uncertainty is then its upper bound
+    v = num(mc.get("log10_rel_luminance"))
+    rec["log10_rel_lum_mc"] = v if v is not None else log10_or_none(
+        rec["rms_rel_lum_mc"])
+    rec["uncertainty_rel_lum_mc"] = num(mc.get("uncertainty_rel_luminance"))
+    rec["rms_abs_lum_mc"] = num(mc.get("rms_abs_luminance"))
+    rec["log10_abs_lum_mc"] = log10_or_none(rec["rms_abs_lum_mc"])
+    for i, c in enumerate("rgb"):
+        rec[f"rms_abs_{c}_mc"] = channel(mc.get("rms_abs"), i)
+    rec["rms_ref_lum_mc"] = num(mc.get("rms_ref_luminance"))
+    rec["squared_abs_lum_mc"] = num(mc.get("squared_abs_luminance"))
+    rec["squared_abs_lum_stderr_mc"] = num(mc.get("squared_abs_luminance_stderr"))
+    rec["noise_lum_mc"] = num(mc.get("noise_luminance"))
+    rec["noise_rel_lum_mc"] = (rec["noise_lum_mc"] / rec["rms_ref_lum_mc"]
+                               if rec["noise_lum_mc"] is not None
+                               and rec["rms_ref_lum_mc"] else None)
+    rec["max_abs_mc"] = num(dig(mc, "max_abs", "value"))
+    surfaces = [x for x in (mc.get("surfaces") or []) if isinstance(x, dict)]
+    i = dig(mc, "max_abs", "surface")
+    rec["max_abs_surface_mc"] = next((x.get("name") for x in surfaces
+                                      if x.get("surface") == i), i) if mc else None
+    if surfaces:
+        rec["mc_surfaces"] = [{
+            "surface": x.get("surface"), "name": x.get("name"), "points": x.get("points"),
+            "rms_abs_lum": num(x.get("rms_abs_luminance")),
+            "rms_ref_lum": num(x.get("rms_ref_luminance")),
+            "rms_rel_lum": num(x.get("rms_rel_luminance")),
+            "unc_rel_lum": num(x.get("uncertainty_rel_luminance"))} for x in surfaces]
+    pos = dig(mc, "max_abs", "position")
+    if pos is not None:
+        rec["max_abs_position_mc"] = pos
+    d = compare_references(rec)
+    rec["log10_mc_minus_fe"] = d["dlog"] if d else None
+    rec["mc_fe_verdict"] = d["verdict"] if d else None
+
+
+def mc_error(r):
+    """log10 of the point's error against Monte Carlo, or None. An error that cannot be
+    told from zero (at most its 95 % half-width, or a corrected squared error <= 0)
+    counts as the upper end of its interval, so it never reaches a level by chance."""
+    e, u = r.get("rms_rel_lum_mc"), r.get("uncertainty_rel_lum_mc")
+    if e is not None and u is not None and e <= u:
+        return log10_or_none(e + u)
+    v = r.get("log10_rel_lum_mc")
+    return v if v is not None else log10_or_none(e)
+
+
+def fe_error(r):
+    return r.get("log10_rel_lum")
+
+
+def compare_references(r):
+    """How the point's two errors compare: {dlog, gap, combined, verdict} or None.
+
+    dlog is log10(MC error) - log10(FE error). The errors differ when
+    |e_MC - e_FE| (relative) exceeds the Monte Carlo 95 % half-width plus the FE
+    reference's own uncertainty, and disagree when they also differ by more than
+    DISAGREE_LOG10 in log10."""
+    e_fe, e_mc = r.get("rms_rel_lum"), r.get("rms_rel_lum_mc")
+    l_fe, l_mc = fe_error(r), mc_error(r)
+    if e_fe is None or e_mc is None or l_fe is None or l_mc is None:
+        return None
+    combined = (r.get("uncertainty_rel_lum_mc") or 0.0) + (
+        r.get("ref_unc_rms_rel_lum") or 0.0)
+    gap = abs(e_mc - e_fe)
+    dlog = l_mc - l_fe
+    if gap <= combined:
+        verdict = "agree"
+    elif abs(dlog) > DISAGREE_LOG10:
+        verdict = "disagree"
+    else:
+        verdict = "differ"
+    return {"dlog": dlog, "gap": gap, "combined": combined, "verdict": verdict}
 
 
 CSV_COLUMNS = [
@@ -516,6 +655,11 @@ CSV_COLUMNS = [
     "residual_rms_abs_lum", "residual_log10_rel_lum",
     "ref_cache", "ref_key", "ref_unc_rms_rel_lum", "ref_unc_rms_abs_lum",
     "ref_unc_log10_rel_lum", "ref_unc_rms_abs_b",
+    "log10_rel_lum_mc", "rms_rel_lum_mc", "uncertainty_rel_lum_mc", "log10_abs_lum_mc",
+    "rms_abs_lum_mc", "rms_abs_r_mc", "rms_abs_g_mc", "rms_abs_b_mc", "rms_ref_lum_mc",
+    "squared_abs_lum_mc", "squared_abs_lum_stderr_mc", "noise_lum_mc", "noise_rel_lum_mc",
+    "max_abs_mc", "max_abs_surface_mc", "mc_points", "mc_skipped", "mc_paths",
+    "mc_mean_samples", "mc_seconds", "mc_cache", "log10_mc_minus_fe", "mc_fe_verdict",
 ]
 
 
@@ -536,7 +680,18 @@ def reference_info(rec, result, scene):
             "max_edge", "degree", "method", "hemicube_n", "status", "exit_code",
             "message", "wall_s", "cpu_user_s", "cpu_sys_s", "peak_rss_kib", "total_s",
             "metrics_s")},
+        "monte_carlo": monte_carlo_info(rec, result),
     }
+
+
+def monte_carlo_info(rec, result):
+    """What the scene's Monte Carlo reference is and cost, from the warm-up's result."""
+    mc = dig(result, "metrics", "monte_carlo")
+    if not isinstance(mc, dict):
+        return None
+    return {k: rec.get(k) for k in (
+        "mc_points", "mc_skipped", "mc_paths", "mc_mean_samples", "mc_seconds",
+        "mc_cache", "noise_lum_mc", "noise_rel_lum_mc", "rms_ref_lum_mc")}
 
 
 # --------------------------------------------------------------------------------------
@@ -636,7 +791,10 @@ def progress_line(i, n, rec, eta):
         e = rec.get("log10_rel_lum")
         r = rec.get("residual_log10_rel_lum")
         tail_ = (f": {nodes} nodes, {fmt_s(t)} (wall {fmt_s(wall)}), "
-                 f"log10 rel err {fmt_log(e)}, residual {fmt_log(r)}")
+                 f"log10 rel err {fmt_log(e)}")
+        if rec.get("rms_rel_lum_mc") is not None:
+            tail_ += f" (Monte Carlo {fmt_mc(rec)})"
+        tail_ += f", residual {fmt_log(r)}"
         if rec["status"] != "ok":
             tail_ += " [not converged]"
     else:
@@ -647,7 +805,8 @@ def progress_line(i, n, rec, eta):
 
 
 def warm_reference(scene, plan, args, workdir):
-    """Compute (or load) the scene's reference once, before the points are timed."""
+    """Compute (or load) the scene's reference, and its Monte Carlo estimates, once,
+    before the points are timed."""
     cands = [p for p in plan if p["scene"] == scene]
     first = min(cands, key=lambda p: (p["mesh_type"] != "uniform", p["hemicube_n"],
                                       p["degree"] != 1, p["method"] != "collocation",
@@ -655,8 +814,10 @@ def warm_reference(scene, plan, args, workdir):
     p = dict(first)
     p["index"] = 9000 + SCENES.index(scene) if scene in SCENES else 9999
     p["mesh_type"] = "uniform"
-    log(f"reference for {scene}: {describe_config(p)} with --reference-cache "
-        f"{args.reference_cache} ...")
+    log(f"reference for {scene}"
+        + (" and Monte Carlo " + json.dumps(args.monte_carlo, sort_keys=True)
+           if args.monte_carlo else "")
+        + f": {describe_config(p)} with --reference-cache {args.reference_cache} ...")
     rec, result = run_point(p, args, workdir)
     info = reference_info(rec, result, scene)
     if rec["status"] in ("ok", "not converged"):
@@ -664,6 +825,11 @@ def warm_reference(scene, plan, args, workdir):
             f"{info['solves']} solves, {fmt_s(info['seconds'])}; run wall "
             f"{fmt_s(rec.get('wall_s'))}, peak RSS {rec.get('peak_rss_kib', 0) / 1024:.0f} "
             f"MiB; uncertainty log10 {fmt_log(info['log10_rel_luminance'])}")
+        mc = info.get("monte_carlo")
+        if mc:
+            log(f"Monte Carlo for {scene}: {mc['mc_cache']}, {mc['mc_points']} points, "
+                f"{mc['mc_paths']} paths, {fmt_s(mc['mc_seconds'])}; noise (relative) "
+                f"log10 {fmt_log(log10_or_none(mc['noise_rel_lum_mc']))}")
     else:
         log(f"reference for {scene}: {rec['status'].upper()}: {rec['message']}")
     return info, rec
@@ -729,6 +895,7 @@ def sweep_in(args, plan, predicted, est_total, scratch, workdir, t_start, starte
             "seed": args.seed, "reference_cache": os.path.abspath(args.reference_cache),
             "residual_points": args.residual_points,
             "residual_resolution": args.residual_resolution,
+            "monte_carlo": args.monte_carlo,
         },
         "configurations": {
             "densities": {s: {str(d): (QUICK_DENSITIES if args.quick else DENSITIES)[s]
@@ -738,6 +905,8 @@ def sweep_in(args, plan, predicted, est_total, scratch, workdir, t_start, starte
             "sample_spacing": {s: SAMPLE_SPACING[s] for s in args.scenes},
             "sampling": "centred",
             "reference": args.reference,
+            "monte_carlo": args.monte_carlo,
+            "disagree_log10": DISAGREE_LOG10,
         },
         "planned_points": len(plan),
         "estimated_seconds": est_total,
@@ -902,6 +1071,20 @@ DEGREE_COLOURS = {0: "#7f7f7f", 1: "#1f77b4", 2: "#d62728", 3: "#2ca02c"}
 MESH_STYLES = {"uniform": "-", "discontinuity": "--"}
 
 
+def mc_plot_point(r):
+    """(y, lower bar, upper bar, resolved) of a point's Monte Carlo error in log10, or
+    None. An error not told from zero is drawn at the top of its interval, unresolved."""
+    e, u = r.get("rms_rel_lum_mc"), r.get("uncertainty_rel_lum_mc") or 0.0
+    if e is None:
+        return None
+    if e <= u:
+        top = log10_or_none(e + u)
+        return (top, None, 0.0, False) if top is not None else None
+    y = math.log10(e)
+    lo = log10_or_none(e - u)
+    return y, (y - lo if lo is not None else None), math.log10(e + u) - y, True
+
+
 def make_plots(out, references, records):
     """Write the plots; return the file stems written."""
     import matplotlib
@@ -921,16 +1104,24 @@ def make_plots(out, references, records):
             vals = [r["ref_unc_log10_rel_lum"] for r in sp
                     if r.get("ref_unc_log10_rel_lum") is not None]
             unc = vals[0] if vals else None
+        have_mc = any(mc_plot_point(r) for r in sp)
+        refs = ("fe", "mc") if have_mc else ("fe",)
         for xkey, xlabel, stem in (
-                ("total_s", "solve time timings.total_s [s] (excludes reference and "
+                ("total_s", "solve time timings.total_s [s] (excludes references and "
                  "metrics)", f"error_vs_time_{scene}"),
                 ("nodes", "nodes", f"error_vs_nodes_{scene}")):
             ns = sorted({r["hemicube_n"] for r in sp}, reverse=True)
             vs = [v for v in VARIANTS if any(r["variant"] == v for r in sp)]
-            fig, axes = plt.subplots(len(ns), len(vs), sharex=True, sharey=True,
-                                     figsize=(4.6 * len(vs) + 0.4, 3.6 * len(ns) + 1.0),
+            rows = [(n, ref) for n in ns for ref in refs]
+            height = 3.4 * len(rows) + 1.3
+            fig, axes = plt.subplots(len(rows), len(vs), sharex=True, sharey=True,
+                                     figsize=(4.6 * len(vs) + 0.4, height),
                                      squeeze=False)
             ys = [r["log10_rel_lum"] for r in sp]
+            for r in sp:
+                m = mc_plot_point(r)
+                if m:
+                    ys.append(m[0])
             xs = [r[xkey] for r in sp if r.get(xkey)]
             ylo, yhi = min(ys + list(LEVELS)) - 0.15, max(ys + list(LEVELS)) + 0.15
             # The band shows where the reference cannot resolve the error; far below
@@ -938,11 +1129,11 @@ def make_plots(out, references, records):
             band = unc is not None and unc > ylo - 0.5
             if band:
                 ylo = min(ylo, unc - 0.1)
-            for i, n in enumerate(ns):
+            for i, (n, ref) in enumerate(rows):
                 for j, v in enumerate(vs):
                     ax = axes[i][j]
                     ax.set_xscale("log")
-                    if band:
+                    if band and ref == "fe":
                         ax.axhspan(ylo, unc, color="0.85", zorder=0)
                         ax.axhline(unc, color="0.55", lw=0.8, zorder=1)
                     for lv in LEVELS:
@@ -957,22 +1148,55 @@ def make_plots(out, references, records):
                         g = [r for r in g if r.get(xkey)]
                         if not g:
                             continue
+                        col = DEGREE_COLOURS.get(d, "k")
+                        ls = MESH_STYLES.get(mt, "-.")
                         x = [r[xkey] for r in g]
                         y = [r["log10_rel_lum"] for r in g]
-                        ax.plot(x, y, MESH_STYLES.get(mt, "-."), marker="o", ms=3,
-                                lw=1.4, color=DEGREE_COLOURS.get(d, "k"), zorder=3)
-                        ax.annotate(str(d), xy=(x[-1], y[-1]), xytext=(4, -2),
+                        if ref == "fe":
+                            ax.plot(x, y, ls, marker="o", ms=3, lw=1.4, color=col,
+                                    zorder=3)
+                            ax.annotate(str(d), xy=(x[-1], y[-1]), xytext=(4, -2),
+                                        textcoords="offset points", fontsize=9,
+                                        fontweight="bold", color=col)
+                            continue
+                        # Against Monte Carlo: the FE reference's curve faintly beneath
+                        ax.plot(x, y, ls, lw=1.0, color=col, alpha=0.25, zorder=2)
+                        mp = [(r[xkey], mc_plot_point(r)) for r in g]
+                        mp = [(xx, m) for xx, m in mp if m]
+                        if not mp:
+                            continue
+                        # the line through the resolved points only: an upper bound
+                        # is no value to draw a curve through
+                        res = [(xx, m) for xx, m in mp if m[3]]
+                        if res:
+                            ax.plot([xx for xx, _ in res], [m[0] for _, m in res], ls,
+                                    lw=1.2, color=col, zorder=3)
+                            lo = [m[1] if m[1] is not None else m[0] - ylo + 1.0
+                                  for _, m in res]
+                            ax.errorbar([xx for xx, _ in res], [m[0] for _, m in res],
+                                        yerr=[lo, [m[2] for _, m in res]], ls="none",
+                                        marker="o", ms=3.6, mfc="white", mec=col,
+                                        mew=1.1, ecolor=col, elinewidth=0.8, capsize=1.5,
+                                        zorder=4)
+                        unres = [(xx, m) for xx, m in mp if not m[3]]
+                        if unres:
+                            ax.plot([xx for xx, _ in unres], [m[0] for _, m in unres],
+                                    ls="none", marker="v", ms=4.5, mfc="white", mec=col,
+                                    mew=1.1, zorder=4)
+                        xe, ye = mp[-1][0], mp[-1][1][0]
+                        ax.annotate(str(d), xy=(xe, ye), xytext=(4, -2),
                                     textcoords="offset points", fontsize=9,
-                                    fontweight="bold", color=DEGREE_COLOURS.get(d, "k"))
+                                    fontweight="bold", color=col)
                     ax.set_ylim(ylo, yhi)
                     if xs:
                         ax.set_xlim(min(xs) / 1.5, max(xs) * 1.8)
                     ax.grid(True, which="major", color="0.92", lw=0.6)
                     ax.set_title(f"{VARIANT_TITLES[v]}, N = {n}", fontsize=9)
                     if j == 0:
-                        ax.set_ylabel("log10 relative RMS error (EQ 10, luminance)",
-                                      fontsize=8)
-                    if i == len(ns) - 1:
+                        ax.set_ylabel("log10 relative RMS error (EQ 10, luminance)\n"
+                                      + ("against the FE reference" if ref == "fe" else
+                                         "against Monte Carlo"), fontsize=8)
+                    if i == len(rows) - 1:
                         ax.set_xlabel(xlabel, fontsize=8)
             handles = [Line2D([], [], color=DEGREE_COLOURS[d], marker="o", ms=3,
                               label=f"degree {d}") for d in sorted(
@@ -981,19 +1205,36 @@ def make_plots(out, references, records):
                                label=f"{mt} mesh") for mt in dict.fromkeys(
                 r["mesh_type"] for r in sp)]
             if band:
-                handles.append(Patch(color="0.85", label=f"below the reference's own "
+                handles.append(Patch(color="0.85", label=f"below the FE reference's own "
                                      f"uncertainty (log10 {unc:+.2f})"))
             elif unc is not None:
-                handles.append(Patch(color="none", label=f"reference uncertainty log10 "
-                                     f"{unc:+.2f}: below this plot"))
+                handles.append(Patch(color="none", label=f"FE reference uncertainty "
+                                     f"log10 {unc:+.2f}: below this plot"))
             handles.append(Line2D([], [], color="0.4", ls=":", lw=0.6,
                                   label="levels -1.3, -1.6, -2.0 [TM93 §5.2]"))
-            fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 4),
-                       fontsize=8, frameon=False)
+            if have_mc:
+                handles.append(Line2D([], [], color="k", marker="o", ms=3.6,
+                                      mfc="white", ls="none",
+                                      label="against Monte Carlo, 95 % interval"))
+                if any(m and not m[3] for m in map(mc_plot_point, sp)):
+                    handles.append(Line2D([], [], color="k", marker="v", ms=4.5,
+                                          mfc="white", ls="none",
+                                          label="Monte Carlo: not told from 0 (upper "
+                                                "end of its interval)"))
+                handles.append(Line2D([], [], color="k", alpha=0.25, lw=1.0,
+                                      label="the FE reference's curve, for comparison"))
+            ncol = min(len(handles), 4)
+            fig.legend(handles=handles, loc="lower center", ncol=ncol, fontsize=8,
+                       frameon=False)
             what = "time" if xkey == "total_s" else "nodes"
-            fig.suptitle(f"{scene}: error against {what} (error relative to the RMS of "
-                         f"the reference radiosity)", fontsize=10)
-            fig.tight_layout(rect=(0, 0.07 if len(ns) > 1 else 0.12, 1, 0.96))
+            fig.suptitle(f"{scene}: error against {what} (relative to the RMS of the "
+                         "reference radiosity)"
+                         + ("; for each N, against the finite-element reference, then "
+                            "against the Monte Carlo ground truth" if have_mc else ""),
+                         fontsize=10)
+            legend_rows = -(-len(handles) // ncol)
+            bottom = min(0.25, (0.2 * legend_rows + 0.35) / height)
+            fig.tight_layout(rect=(0, bottom, 1, 1.0 - 0.45 / height))
             for ext in ("png", "svg"):
                 fig.savefig(os.path.join(out, f"{stem}.{ext}"), dpi=130)
             plt.close(fig)
@@ -1005,24 +1246,25 @@ def make_plots(out, references, records):
 # Analysis
 
 
-def envelope(points):
+def envelope(points, err=fe_error):
     """The lower envelope in time: points faster than, and better than, all before."""
     env = []
-    for r in sorted(points, key=lambda r: (r["total_s"], r["log10_rel_lum"])):
-        if not env or r["log10_rel_lum"] < env[-1]["log10_rel_lum"]:
+    for r in sorted((r for r in points if err(r) is not None),
+                    key=lambda r: (r["total_s"], err(r))):
+        if not env or err(r) < err(env[-1]):
             env.append(r)
     return env
 
 
-def time_to_level(points, level):
+def time_to_level(points, level, err=fe_error):
     """(seconds, reached-on-the-coarsest) to reach log10 error `level`, or None."""
-    env = envelope([r for r in points if r["total_s"] > 0])
+    env = envelope([r for r in points if r["total_s"] > 0], err)
     for k, r in enumerate(env):
-        if r["log10_rel_lum"] <= level:
+        if err(r) <= level:
             if k == 0:
                 return r["total_s"], True
             a = env[k - 1]
-            e0, e1 = a["log10_rel_lum"], r["log10_rel_lum"]
+            e0, e1 = err(a), err(r)
             l0, l1 = math.log(a["total_s"]), math.log(r["total_s"])
             f = (level - e0) / (e1 - e0)
             return math.exp(l0 + f * (l1 - l0)), False
@@ -1067,23 +1309,337 @@ def config_name(key):
     return d, m, mt, n
 
 
-def equal_node_gains(uniform, disc):
+def equal_node_gains(uniform, disc, err=fe_error):
     """log10 error of the uniform points minus that of the discontinuity mesh at the same
     node count, interpolated in (log nodes, log error) along the discontinuity points;
     only at uniform node counts inside the discontinuity points' range."""
-    dp = sorted((r["nodes"], r["log10_rel_lum"]) for r in disc if r.get("nodes"))
+    dp = sorted((r["nodes"], err(r)) for r in disc
+                if r.get("nodes") and err(r) is not None)
     out = []
     for r in uniform:
         n = r.get("nodes")
-        if not n or not dp or n < dp[0][0] or n > dp[-1][0]:
+        if not n or not dp or n < dp[0][0] or n > dp[-1][0] or err(r) is None:
             continue
         for (n0, e0), (n1, e1) in zip(dp, dp[1:]):
             if n0 <= n <= n1:
                 f = 0.0 if n1 == n0 else (math.log(n) - math.log(n0)) / (
                     math.log(n1) - math.log(n0))
-                out.append((n, r["log10_rel_lum"] - (e0 + f * (e1 - e0))))
+                out.append((n, err(r) - (e0 + f * (e1 - e0))))
                 break
     return out
+
+
+def median(vals):
+    vals = sorted(vals)
+    if not vals:
+        return None
+    k = len(vals) // 2
+    return vals[k] if len(vals) % 2 else 0.5 * (vals[k - 1] + vals[k])
+
+
+REF_NAMES = {"fe": "the finite-element reference", "mc": "the Monte Carlo reference"}
+
+
+def fmt_err(r, err):
+    """A point's error for a table: log10, "<" before an upper bound."""
+    v = err(r)
+    if err is mc_error and r.get("rms_rel_lum_mc") is not None and (
+            r.get("rms_rel_lum_mc") <= (r.get("uncertainty_rel_lum_mc") or 0.0)):
+        return f"< {fmt_log(v)}"
+    return fmt_log(v)
+
+
+def time_tables(L, sp, err, which, unc):
+    """The scene's "time to reach an error level" and "fastest" tables, against the
+    reference `which` ("fe" or "mc"), whose errors err(r) gives."""
+    name = REF_NAMES[which]
+    L.append(f"### Time to reach an error level: against {name}\n")
+    if which == "fe":
+        L.append("Time (`timings.total_s`) at which each configuration reaches log10 "
+                 "relative error (`log10_rel_lum`, against the finite-element reference) "
+                 "−1.3 (very hard to tell from the reference), −1.6 "
+                 "(indistinguishable) and −2.0 (about the hemicube's aliasing) [TM93, "
+                 "§5.2]: interpolated linearly in log time between the two mesh densities "
+                 "that bracket the level on the configuration's lower envelope (the best "
+                 "error reached so far against time). ≤ means the coarsest mesh already "
+                 "reached it. The columns "
+                 + ", ".join(f"{lvl(lv)}*" for lv in EXTRA_LEVELS)
+                 + " are not among the paper's levels; they are there because femrad's "
+                 "errors go below them.")
+        if unc is not None:
+            below = [lv for lv in TABLE_LEVELS if lv < unc]
+            L.append(f"The reference's own uncertainty is log10 {unc:+.2f}"
+                     + (f": levels {', '.join(lvl(lv) for lv in below)} lie below it and "
+                        "are not resolved by this reference." if below else "."))
+    else:
+        widths = [math.log10((r["rms_rel_lum_mc"] + r["uncertainty_rel_lum_mc"])
+                             / r["rms_rel_lum_mc"]) for r in sp
+                  if r.get("rms_rel_lum_mc") and r.get("uncertainty_rel_lum_mc")
+                  is not None and r["rms_rel_lum_mc"] > r["uncertainty_rel_lum_mc"]]
+        unres = [r for r in sp if r.get("rms_rel_lum_mc") is not None
+                 and r["rms_rel_lum_mc"] <= (r.get("uncertainty_rel_lum_mc") or 0.0)]
+        L.append("The same, with the error against the Monte Carlo ground truth "
+                 "(`log10_rel_lum_mc`): the path tracer's estimates at random points, "
+                 "independent of every finite-element approximation, the estimator's "
+                 "variance taken out of the squared error.")
+        if widths:
+            L.append(f"Its 95 % interval is ±{median(widths):.2f} in log10 at the median "
+                     f"point (at most ±{max(widths):.2f})"
+                     + (f"; {len(unres)} points' errors cannot be told from 0 and count "
+                        "at the top of their interval (an upper bound)." if unres else
+                        "; every point's error is resolved."))
+    L.append("")
+    L.append("| p | method | mesh | N | t(−1.3) | t(−1.6) | t(−2.0) | "
+             + " | ".join(f"t({lvl(lv)})*" for lv in EXTRA_LEVELS)
+             + " | best log10 err | at | nodes |")
+    L.append("|---:|---|---|---:|" + "---:|" * len(TABLE_LEVELS) + "---:|---:|---:|")
+    best = {lv: [] for lv in TABLE_LEVELS}
+    for key, g in group_configs(sp).items():
+        d, m, mt, n = config_name(key)
+        cells = []
+        for lv in TABLE_LEVELS:
+            t = time_to_level(g, lv, err)
+            if t is None:
+                cells.append("not reached")
+            else:
+                cells.append(("≤ " if t[1] else "") + fmt_s(t[0]))
+                best[lv].append((t[0], key))
+        b = min(g, key=err)
+        L.append(f"| {d} | {m} | {mt} | {n} | " + " | ".join(cells)
+                 + f" | {fmt_err(b, err)} | {fmt_s(b['total_s'])} | {b.get('nodes')} |")
+    L.append("")
+    L.append(f"### Fastest to each level: against {name}\n")
+    ns = sorted({r["hemicube_n"] for r in sp}, reverse=True)
+    L.append("| level | fastest configuration | time | "
+             + " | ".join(f"fastest at N = {n}" for n in ns) + " |")
+    L.append("|---:|---|---:|" + "---|" * len(ns))
+    for lv in TABLE_LEVELS:
+        star = "*" if lv not in LEVELS else ""
+        if not best[lv]:
+            L.append(f"| {lvl(lv)}{star} | not reached | — |" + " — |" * len(ns))
+            continue
+        t, key = min(best[lv])
+        per_n = []
+        for n in ns:
+            cand = [(tt, k) for tt, k in best[lv] if k[3] == n]
+            if cand:
+                tt, k = min(cand)
+                per_n.append(f"{short_config(k)}, {fmt_s(tt)}")
+            else:
+                per_n.append("not reached")
+        L.append(f"| {lvl(lv)}{star} | {short_config(key)} | {fmt_s(t)} | "
+                 + " | ".join(per_n) + " |")
+    L.append("")
+
+
+def surface_differences(r):
+    """Per surface of a point: (name, area share, FE rel, MC rel, MC unc, share of the
+    difference of the squared errors), largest share first; [] without both tables.
+
+    A surface's part of the squared error is its share of the samples (FE: the grid's,
+    MC: the random points') times its mean squared error; the difference of the two
+    parts, over the sum of the differences, says which surfaces carry the difference
+    of the two errors."""
+    fe = [x for x in (r.get("surfaces") or []) if isinstance(x, dict)]
+    mc = [x for x in (r.get("mc_surfaces") or []) if isinstance(x, dict)]
+    if not fe or not mc:
+        return []
+    n_fe = sum(x.get("samples") or 0 for x in fe)
+    n_mc = sum(x.get("points") or 0 for x in mc)
+    if n_fe <= 0 or n_mc <= 0:
+        return []
+    by_fe = {x.get("surface"): x for x in fe}
+    rows = []
+    for x in mc:
+        f = by_fe.get(x.get("surface")) or {}
+        a_mc = x.get("rms_abs_lum")
+        a_fe = num(f.get("rms_abs_luminance"))
+        if a_mc is None or a_fe is None:
+            continue
+        w_mc = (x.get("points") or 0) / n_mc
+        w_fe = (f.get("samples") or 0) / n_fe
+        rows.append([x.get("name") or f.get("name") or x.get("surface"), w_mc,
+                     num(f.get("rms_rel_luminance")), x.get("rms_rel_lum"),
+                     x.get("unc_rel_lum"), w_mc * a_mc * a_mc - w_fe * a_fe * a_fe])
+    total = sum(row[5] for row in rows)
+    for row in rows:
+        row[5] = row[5] / total if total else None
+    rows.sort(key=lambda row: -abs(row[5] or 0.0))
+    return rows
+
+
+def disagreement_section(L, sp, ref):
+    """Where the errors against the two references disagree, as findings."""
+    L.append("### Where the references disagree\n")
+    cmp = [(r, compare_references(r)) for r in sp]
+    cmp = [(r, c) for r, c in cmp if c]
+    if not cmp:
+        L.append("No point has both errors.\n")
+        return
+    L.append("Each point's error against the finite-element reference (FE) and against "
+             "the Monte Carlo ground truth (MC). They *differ* when |e_MC − e_FE| "
+             "(relative errors) exceeds their combined uncertainty: the MC error's 95 % "
+             "half-width plus the FE reference's own uncertainty; they *disagree* when "
+             f"they differ and also by more than {DISAGREE_LOG10:g} in log10 "
+             "(Δ = log10 e_MC − log10 e_FE; positive: the FE reference makes the point "
+             "look better than it is). The Monte Carlo estimates share no code with the "
+             "finite-element solution (mesh, form factors, solver), so a disagreement is "
+             "a finding about the engine, the mesher or the FE reference, not noise.\n")
+    by = {"agree": [], "differ": [], "disagree": []}
+    for r, c in cmp:
+        by[c["verdict"]].append((r, c))
+    dl = [c["dlog"] for _, c in cmp]
+    L.append(f"- **{len(cmp)} points:** {len(by['agree'])} agree within the uncertainty, "
+             f"{len(by['differ'])} differ by at most {DISAGREE_LOG10:g} in log10, "
+             f"**{len(by['disagree'])} disagree**. Δ over all points: median "
+             f"{median(dl):+.2f}, range {min(dl):+.2f} … {max(dl):+.2f}; the MC error is "
+             f"the larger at {sum(x > 0 for x in dl)} of {len(dl)} points.")
+    # Δ against the FE error: a growing Δ as the FE error falls is the FE reference's
+    # own error showing through.
+    for label, lo, hi in (("FE error above −2", -2.0, 99.0),
+                          ("FE error −2 … −2.5", -2.5, -2.0),
+                          ("FE error below −2.5", -99.0, -2.5)):
+        sub = [c["dlog"] for r, c in cmp if lo <= r["log10_rel_lum"] < hi]
+        if sub:
+            L.append(f"- {label}: {len(sub)} points, median Δ {median(sub):+.2f}, "
+                     f"{sum(abs(x) > DISAGREE_LOG10 for x in sub)} with |Δ| > "
+                     f"{DISAGREE_LOG10:g}.")
+    # |‖t − r‖ − ‖t − T‖| ≤ ‖r − T‖: each point bounds the FE reference's own error.
+    bounds = []
+    for r, c in cmp:
+        a_fe, a_mc = r.get("rms_abs_lum"), r.get("rms_abs_lum_mc")
+        ref_mc = r.get("rms_ref_lum_mc")
+        if a_fe is None or a_mc is None or not ref_mc:
+            continue
+        u = (r.get("uncertainty_rel_lum_mc") or 0.0) * ref_mc + (
+            r.get("ref_unc_rms_abs_lum") or 0.0)
+        bounds.append(((abs(a_fe - a_mc) - u) / ref_mc, r))
+    if bounds:
+        lb, r = max(bounds, key=lambda x: x[0])
+        unc = ref.get("log10_rel_luminance")
+        if lb > 0:
+            L.append(f"- **The FE reference itself is off the Monte Carlo truth by at "
+                     f"least log10 {math.log10(lb):+.2f}** of the RMS radiosity (the "
+                     "triangle inequality, |e(t, ref) − e(t, truth)| ≤ e(ref, truth), at "
+                     f"{describe_config(r)}, less the uncertainties; up to the two "
+                     "errors' sampling, a grid and random points)"
+                     + (f", against its own stated uncertainty of log10 {unc:+.2f}: that "
+                        "uncertainty covers the hemicube noise of its solves, not its "
+                        "discretisation." if unc is not None else "."))
+        else:
+            L.append("- No point bounds the FE reference's own error away from zero: "
+                     "the two errors agree to within their uncertainties everywhere.")
+    L.append("")
+    # The finest point of every configuration that does not agree.
+    rows = []
+    for key, g in group_configs([r for r, _ in cmp]).items():
+        fin = g[-1]
+        c = compare_references(fin)
+        nd = sum(compare_references(r)["verdict"] == "disagree" for r in g)
+        if c["verdict"] == "agree" and nd == 0:
+            continue
+        rows.append((key, fin, c, nd, len(g)))
+    if rows:
+        L.append("The finest point of each configuration whose errors differ (or with any "
+                 "point that disagrees):\n")
+        L.append("| p | method | mesh | N | nodes | log10 e_FE | log10 e_MC [95 %] | Δ | "
+                 "finest point | points disagreeing |")
+        L.append("|---:|---|---|---:|---:|---:|---:|---:|---|---:|")
+        for key, fin, c, nd, ng in rows:
+            d, m, mt, n = config_name(key)
+            L.append(f"| {d} | {m} | {mt} | {n} | {fin.get('nodes')} | "
+                     f"{fmt_log(fin['log10_rel_lum'])} | {fmt_mc(fin)} | "
+                     f"{c['dlog']:+.2f} | "
+                     + (f"**{c['verdict']}**" if c["verdict"] == "disagree"
+                        else c["verdict"]) + f" | {nd} of {ng} |")
+        L.append("")
+    else:
+        L.append("The finest point of every configuration agrees within the "
+                 "uncertainties.\n")
+    worst = sorted((x for x in cmp if x[1]["verdict"] != "agree"),
+                   key=lambda x: (x[1]["verdict"] != "disagree", -abs(x[1]["dlog"])))
+    shown = 0
+    for r, c in worst:
+        rows = surface_differences(r)
+        if not rows:
+            continue
+        if shown == 0:
+            L.append("Which surfaces carry the difference, at the points that differ "
+                     "most: each surface's share of the points (its area), its error "
+                     "relative to its own RMS radiosity against each reference, and its "
+                     "share of e_MC² − e_FE² (the surfaces' parts of the squared errors; "
+                     "negative: the FE error is the larger there).\n")
+        shown += 1
+        L.append(f"**{describe_config(r)}** ({r.get('nodes')} nodes): log10 e_FE "
+                 f"{fmt_log(r['log10_rel_lum'])}, e_MC {fmt_mc(r)}, Δ {c['dlog']:+.2f} "
+                 f"({c['verdict']})\n")
+        L.append("| surface | area share | FE rel error | MC rel error ± 95 % | share of "
+                 "the difference |")
+        L.append("|---|---:|---:|---:|---:|")
+        for name, w, e_fe, e_mc, u, share in rows[:6]:
+            L.append(f"| {name} | {100 * w:.1f} % | {fmt_g(e_fe)} | {fmt_g(e_mc)} ± "
+                     f"{fmt_g(u, 2)} | "
+                     + ("—" if share is None else f"{100 * share:+.0f} %") + " |")
+        if len(rows) > 6:
+            rest = sum(row[5] or 0.0 for row in rows[6:])
+            L.append(f"| {len(rows) - 6} others | "
+                     f"{100 * sum(row[1] for row in rows[6:]):.1f} % | | | "
+                     f"{100 * rest:+.0f} % |")
+        L.append("")
+        if shown == 3:
+            break
+
+
+def fmt_lvl2(x):
+    return "—" if x is None else f"{x:.2f}".replace("-", "−")
+
+
+def readme_table(L, pts, references, meta):
+    """The README's "time to each error level" table: collocation at the smallest N,
+    against the Monte Carlo reference when the sweep has it."""
+    have_mc = any(mc_error(r) is not None for r in pts)
+    err = mc_error if have_mc else fe_error
+    sel = [r for r in pts if r["method"] == "collocation" and err(r) is not None]
+    if not sel:
+        return
+    n = min({r["hemicube_n"] for r in sel}, key=lambda x: (x != 50, x))
+    sel = [r for r in sel if r["hemicube_n"] == n]
+    levels = (-2.0, -2.3, -2.6)
+    L.append("## The README's table\n")
+    mc_opt = (meta.get("configurations") or {}).get("monte_carlo") or {}
+    if have_mc:
+        L.append("For README.md's \"Speed against accuracy\", against the **Monte Carlo "
+                 "ground truth** (`error.monte_carlo`"
+                 + (f": {mc_opt.get('points')} points, {mc_opt.get('samples')} paths "
+                    f"each, seed {mc_opt.get('seed')}" if mc_opt else "")
+                 + "); the same against the finite-element reference is in each scene's "
+                 "\"Time to reach an error level\" above.\n")
+    else:
+        L.append("For README.md's \"Speed against accuracy\", against the "
+                 "**finite-element reference** (this sweep has no Monte Carlo errors).\n")
+    L.append("> Solve time to reach a log10 relative luminance error against "
+             + ("the Monte Carlo ground truth" if have_mc else "the finite-element "
+                "reference")
+             + f". The runs are collocation, N = {n}, from `docs/sweep/summary.md`. "
+             "\"≤\" means the coarsest mesh already reaches the level; \"—\" means it "
+             "is not reached within the sweep's densities.\n")
+    L.append("| scene | p | mesh | " + " | ".join(lvl(lv) for lv in levels)
+             + " | best (at nodes) |")
+    L.append("|---|---:|---|" + "---:|" * len(levels) + "---:|")
+    for scene in dict.fromkeys(r["scene"] for r in sel):
+        groups = group_configs([r for r in sel if r["scene"] == scene])
+        for (d, v, mt, nn), g in sorted(groups.items(), key=lambda kv: (
+                kv[0][0], MESH_TYPES.index(kv[0][2]) if kv[0][2] in MESH_TYPES else 9)):
+            cells = []
+            for lv in levels:
+                t = time_to_level(g, lv, err)
+                cells.append("—" if t is None else ("≤ " if t[1] else "") + fmt_s(t[0]))
+            b = min(g, key=err)
+            up = "< " if fmt_err(b, err).startswith("<") else ""
+            nodes = f"{b['nodes']:,}" if b.get("nodes") is not None else "—"
+            L.append(f"| {scene} | {d} | {mt} | " + " | ".join(cells)
+                     + f" | {up}{fmt_lvl2(err(b))} ({nodes}) |")
+    L.append("")
 
 
 def summary_markdown(meta, references, records, plots):
@@ -1134,18 +1690,24 @@ def summary_markdown(meta, references, records, plots):
              + "\n")
 
     L.append("## What is measured\n")
+    has_mc = bool(meta["configurations"].get("monte_carlo"))
     L.append("- **Error:** EQ 10, the RMS over sample points spaced evenly on every "
              "surface (the same spacing in world units: "
              + ", ".join(f"{s} {v:g}" for s, v in meta["configurations"]["sample_spacing"]
                          .items())
              + ") of B_ref − B_test, divided by the RMS of B_ref, of the luminance "
-               "(`metrics.log10_rel_luminance`). The paper plotted the blue channel; "
-               "`sweep.csv` has it (`log10_rel_b`), and the absolute errors too.")
+               "(`metrics.log10_rel_luminance`), B_ref the finite-element reference"
+             + ("; and the same against the Monte Carlo reference over its points "
+                "(`metrics.monte_carlo.log10_rel_luminance`, `log10_rel_lum_mc`)"
+                if has_mc else "")
+             + ". The paper plotted the blue channel; `sweep.csv` has it (`log10_rel_b`), "
+               "and the absolute errors too.")
     L.append("- **Time:** `timings.total_s` of the result: mesh, form factors, assembly "
-             "and solve, wall clock. The reference solution and the error metrics "
-             "(`metrics_s`) are not included; `wall_s` is the whole process, "
-             "`peak_rss_kib` its own peak resident memory (reference and metrics "
-             "included).")
+             "and solve, wall clock. The reference solution"
+             + (", the Monte Carlo estimates" if has_mc else "")
+             + " and the error metrics (`metrics_s`) are not included; `wall_s` is the "
+               "whole process, `peak_rss_kib` its own peak resident memory (reference "
+               "and metrics included).")
     L.append("- **Configurations:** degree p 0–3; collocation; Galerkin at the paper's "
              "optimal precision for uniform meshes, 1, 1, 4, 4 for p = 0..3 [TM93, §5.3]; "
              "Galerkin at one other precision per degree, **2, 2, 5, 6** for p = 0..3 "
@@ -1166,6 +1728,25 @@ def summary_markdown(meta, references, records, plots):
              "does not include the reference's own discretisation error: the reference "
              f"is a {ref_mesh} mesh a few times finer than the finest points, so the "
              "errors of the finest points are partly the reference's.")
+    mc_opt = meta["configurations"].get("monte_carlo")
+    if mc_opt:
+        L.append(f"- **Monte Carlo reference:** `\"monte_carlo\": "
+                 f"{json.dumps(mc_opt, sort_keys=True)}` — the ground truth of a path "
+                 "tracer (next-event estimation, Russian roulette) at "
+                 f"{mc_opt.get('points')} "
+                 "points spread uniformly over the surfaces' area, independent of the "
+                 "meshes, form factors and solver that both the solutions and the "
+                 "finite-element reference use. Every point's EQ 10 error is measured "
+                 "against it too (`*_mc` in `sweep.csv`), by the same run: the "
+                 "estimator's variance is taken out of the squared error, so the error is "
+                 "unbiased, and `uncertainty_rel_lum_mc` is the half-width of its 95 % "
+                 "interval (an error below it cannot be told from 0). Computed once per "
+                 "scene with the reference and cached beside it; its cost is not in any "
+                 "point's time. **The README's table uses this reference.**")
+    else:
+        L.append("- **Monte Carlo reference:** not in this sweep (`--no-monte-carlo`, or "
+                 "a sweep.json without Monte Carlo errors); every error is against the "
+                 "finite-element reference, and so is the README's table.")
     L.append("- **Residual estimate:** the RMS of the integral-equation residual at "
              f"{opt['residual_points']} random points with a hemicube of "
              f"{opt['residual_resolution']}, relative to the RMS radiosity, computed "
@@ -1191,6 +1772,34 @@ def summary_markdown(meta, references, records, plots):
     if recipe:
         L.append("Recipes: " + "; ".join(f"{s}: `{json.dumps(v, sort_keys=True)}`"
                                          for s, v in recipe.items()) + "\n")
+    mcs = {s: r.get("monte_carlo") for s, r in references.items() if r.get("monte_carlo")}
+    if mcs:
+        L.append("The Monte Carlo reference: its cost (paths traced and seconds, when "
+                 "this sweep computed it; a cache hit costs nothing and does not know what "
+                 "it cost) and its noise (the RMS standard error of one point's estimate, "
+                 "absolute and relative to the RMS radiosity; what the variance "
+                 "correction takes out of the squared errors).\n")
+        L.append("| scene | cache | points | skipped | paths per point | paths | "
+                 "seconds | RMS radiosity | noise | noise log10 rel |")
+        L.append("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+        for scene, mc in mcs.items():
+            cache = mc.get("mc_cache")
+            secs = fmt_s(mc.get("mc_seconds"))
+            if cache == "hit":
+                cache, secs = "hit (computed by an earlier run)", "—"
+            L.append(f"| {scene} | {cache or '—'} | {mc.get('mc_points') or '—'} | "
+                     f"{mc.get('mc_skipped') if mc.get('mc_skipped') is not None else '—'}"
+                     f" | {fmt_g(mc.get('mc_mean_samples'), 4)} | "
+                     + (f"{mc['mc_paths']:,}" if mc.get("mc_paths") else "—")
+                     + f" | {secs} | {fmt_g(mc.get('rms_ref_lum_mc'))} | "
+                     f"{fmt_g(mc.get('noise_lum_mc'))} | "
+                     f"{fmt_log(log10_or_none(mc.get('noise_rel_lum_mc')))} |")
+        L.append("")
+        late = [r for r in records if r.get("mc_cache") == "computed"]
+        if late:
+            L.append(f"- **Note:** {len(late)} points computed the Monte Carlo estimates "
+                     "themselves (the warm-up's were not in the cache): their `wall_s` "
+                     "includes that cost, their `total_s` does not.\n")
 
     pts = good(records)
     for scene in dict.fromkeys(r["scene"] for r in records):
@@ -1204,65 +1813,11 @@ def summary_markdown(meta, references, records, plots):
                 L.append(f"![{stem}]({stem}.svg)")
         L.append("")
         unc = (references.get(scene) or {}).get("log10_rel_luminance")
-        L.append("### Time to reach an error level\n")
-        L.append("Time (`timings.total_s`) at which each configuration reaches log10 "
-                 "relative error −1.3 (very hard to tell from the reference), −1.6 "
-                 "(indistinguishable) and −2.0 (about the hemicube's aliasing) [TM93, "
-                 "§5.2]: interpolated linearly in log time between the two mesh densities "
-                 "that bracket the level on the configuration's lower envelope (the best "
-                 "error reached so far against time). ≤ means the coarsest mesh already "
-                 "reached it. The columns "
-                 + ", ".join(f"{lvl(lv)}*" for lv in EXTRA_LEVELS)
-                 + " are not among the paper's levels; they are there because femrad's "
-                 "errors go below them.")
-        if unc is not None:
-            below = [lv for lv in TABLE_LEVELS if lv < unc]
-            L.append(f"The reference's own uncertainty is log10 {unc:+.2f}"
-                     + (f": levels {', '.join(lvl(lv) for lv in below)} lie below it and "
-                        "are not resolved by this reference." if below else "."))
-        L.append("")
-        L.append("| p | method | mesh | N | t(−1.3) | t(−1.6) | t(−2.0) | "
-                 + " | ".join(f"t({lvl(lv)})*" for lv in EXTRA_LEVELS)
-                 + " | best log10 err | at | nodes |")
-        L.append("|---:|---|---|---:|" + "---:|" * len(TABLE_LEVELS) + "---:|---:|---:|")
-        best = {lv: [] for lv in TABLE_LEVELS}
-        for key, g in group_configs(sp).items():
-            d, m, mt, n = config_name(key)
-            cells = []
-            for lv in TABLE_LEVELS:
-                t = time_to_level(g, lv)
-                if t is None:
-                    cells.append("not reached")
-                else:
-                    cells.append(("≤ " if t[1] else "") + fmt_s(t[0]))
-                    best[lv].append((t[0], key))
-            b = min(g, key=lambda r: r["log10_rel_lum"])
-            L.append(f"| {d} | {m} | {mt} | {n} | " + " | ".join(cells)
-                     + f" | {fmt_log(b['log10_rel_lum'])} | {fmt_s(b['total_s'])} | "
-                       f"{b.get('nodes')} |")
-        L.append("")
-        L.append("### Fastest to each level\n")
-        ns = sorted({r["hemicube_n"] for r in sp}, reverse=True)
-        L.append("| level | fastest configuration | time | "
-                 + " | ".join(f"fastest at N = {n}" for n in ns) + " |")
-        L.append("|---:|---|---:|" + "---|" * len(ns))
-        for lv in TABLE_LEVELS:
-            star = "*" if lv not in LEVELS else ""
-            if not best[lv]:
-                L.append(f"| {lvl(lv)}{star} | not reached | — |" + " — |" * len(ns))
-                continue
-            t, key = min(best[lv])
-            per_n = []
-            for n in ns:
-                cand = [(tt, k) for tt, k in best[lv] if k[3] == n]
-                if cand:
-                    tt, k = min(cand)
-                    per_n.append(f"{short_config(k)}, {fmt_s(tt)}")
-                else:
-                    per_n.append("not reached")
-            L.append(f"| {lvl(lv)}{star} | {short_config(key)} | {fmt_s(t)} | "
-                     + " | ".join(per_n) + " |")
-        L.append("")
+        spm = [r for r in sp if mc_error(r) is not None]
+        time_tables(L, sp, fe_error, "fe", unc)
+        if spm:
+            time_tables(L, spm, mc_error, "mc", None)
+            disagreement_section(L, spm, references.get(scene) or {})
         groups = group_configs(sp)
         pairs = [(k, g, groups.get((k[0], k[1], "discontinuity", k[3])))
                  for k, g in groups.items() if k[2] == "uniform"]
@@ -1273,10 +1828,14 @@ def summary_markdown(meta, references, records, plots):
                      "discontinuity mesh at the same number of nodes (interpolated in log "
                      "nodes along the discontinuity meshes; only where their node ranges "
                      "overlap): positive means the discontinuity mesh is more accurate. "
-                     "Best = the lowest error of each mesh type over its densities.\n")
+                     "Best = the lowest error of each mesh type over its densities. "
+                     "Against the finite-element reference"
+                     + (", and the median gain against the Monte Carlo reference in the "
+                        "last column." if spm else ".") + "\n")
             L.append("| p | method | N | gain: median (min … max) | compared at nodes | "
-                     "best uniform (nodes) | best discontinuity (nodes) |")
-            L.append("|---:|---|---:|---|---|---:|---:|")
+                     "best uniform (nodes) | best discontinuity (nodes) |"
+                     + (" gain against Monte Carlo: median |" if spm else ""))
+            L.append("|---:|---|---:|---|---|---:|---:|" + ("---:|" if spm else ""))
             for k, g, d in pairs:
                 dd, m, _, n = config_name(k)
                 gains = equal_node_gains(g, d)
@@ -1284,34 +1843,45 @@ def summary_markdown(meta, references, records, plots):
                 bd = min(d, key=lambda r: r["log10_rel_lum"])
                 if gains:
                     vals = sorted(x for _, x in gains)
-                    med = vals[len(vals) // 2] if len(vals) % 2 else 0.5 * (
-                        vals[len(vals) // 2 - 1] + vals[len(vals) // 2])
+                    med = median(vals)
                     gain = f"{med:+.2f} ({vals[0]:+.2f} … {vals[-1]:+.2f})"
                     at = f"{min(x for x, _ in gains)}–{max(x for x, _ in gains)}"
                 else:
                     gain, at = "no overlap", "—"
-                L.append(f"| {dd} | {m} | {n} | {gain} | {at} | "
-                         f"{fmt_log(bu['log10_rel_lum'])} ({bu.get('nodes')}) | "
-                         f"{fmt_log(bd['log10_rel_lum'])} ({bd.get('nodes')}) |")
+                row = (f"| {dd} | {m} | {n} | {gain} | {at} | "
+                       f"{fmt_log(bu['log10_rel_lum'])} ({bu.get('nodes')}) | "
+                       f"{fmt_log(bd['log10_rel_lum'])} ({bd.get('nodes')}) |")
+                if spm:
+                    gm = [x for _, x in equal_node_gains(g, d, mc_error)]
+                    row += (f" {median(gm):+.2f} |" if gm else " no overlap |")
+                L.append(row)
             L.append("")
+        ns = sorted({r["hemicube_n"] for r in sp}, reverse=True)
         L.append("### Does the residual estimate rank the error?\n")
         L.append("Spearman's rank correlation between the residual estimate "
-                 "(`residual_rms_rel_lum`) and the EQ 10 error (`rms_rel_lum`), over the "
-                 "points that have both:\n")
-        L.append("| points | n | Spearman ρ |")
-        L.append("|---|---:|---:|")
+                 "(`residual_rms_rel_lum`) and the EQ 10 error against the finite-element "
+                 "reference (`rms_rel_lum`)"
+                 + (" and against Monte Carlo (`rms_rel_lum_mc`)" if spm else "")
+                 + ", over the points that have both:\n")
+        L.append("| points | n | Spearman ρ |" + (" n (Monte Carlo) | ρ (Monte Carlo) |"
+                                                   if spm else ""))
+        L.append("|---|---:|---:|" + ("---:|---:|" if spm else ""))
         subsets = [("all", sp),
                    ("collocation", [r for r in sp if r["method"] == "collocation"]),
                    ("Galerkin", [r for r in sp if r["method"] == "galerkin"])]
         subsets += [(f"N = {n}", [r for r in sp if r["hemicube_n"] == n]) for n in ns]
         for name, sub in subsets:
-            pairs = [(r["residual_rms_rel_lum"], r["rms_rel_lum"]) for r in sub
-                     if r.get("residual_rms_rel_lum") is not None
-                     and r.get("rms_rel_lum") is not None]
-            rho = spearman([a for a, _ in pairs], [b for _, b in pairs])
-            L.append(f"| {name} | {len(pairs)} | "
-                     + ("—" if rho is None else f"{rho:+.3f}") + " |")
+            row = f"| {name} |"
+            for key in ("rms_rel_lum", "rms_rel_lum_mc") if spm else ("rms_rel_lum",):
+                pairs = [(r["residual_rms_rel_lum"], r[key]) for r in sub
+                         if r.get("residual_rms_rel_lum") is not None
+                         and r.get(key) is not None]
+                rho = spearman([a for a, _ in pairs], [b for _, b in pairs])
+                row += f" {len(pairs)} | " + ("—" if rho is None else f"{rho:+.3f}") + " |"
+            L.append(row)
         L.append("")
+
+    readme_table(L, pts, references, meta)
 
     L.append("## Mesh densities\n")
     L.append("`mesh.max_edge` per scene and degree (fig1 in metres, cornell in "
@@ -1425,6 +1995,48 @@ def check(args):
            "degree 1 collocation: the error falls with refinement ("
            + ", ".join(f"h {float(r['max_edge']):g}: {e:+.2f}" for r, e in zip(lin, errs))
            + ")")
+    if args.monte_carlo:
+        mc_cols = ("rms_rel_lum_mc", "uncertainty_rel_lum_mc", "rms_abs_lum_mc",
+                   "rms_ref_lum_mc", "noise_lum_mc", "mc_paths")
+
+        def fin(row, k):
+            try:
+                return math.isfinite(float(row.get(k, "")))
+            except ValueError:
+                return False
+        bad = [(r["index"], k) for r in rows for k in mc_cols if not fin(r, k)]
+        expect(rows and not bad, "every point has finite Monte Carlo columns"
+               + (f" (missing: {bad[:4]})" if bad else ""))
+        bad = [r["index"] for r in rows if float(r.get("rms_rel_lum_mc") or 0) > 0
+               and not fin(r, "log10_rel_lum_mc")]
+        expect(rows and not bad, "log10_rel_lum_mc is finite wherever the error is > 0"
+               + (f" (not at points {bad})" if bad else ""))
+        want = args.monte_carlo["points"] * args.monte_carlo["samples"]
+        paths = {r.get("mc_paths") for r in rows}
+        expect(paths == {str(want)}, f"every point's Monte Carlo reference traced "
+               f"{want} paths (got {sorted(paths)})")
+        expect(rows and all(r.get("mc_cache") == "hit" for r in rows),
+               "every point read the Monte Carlo estimates warmed before it (cache hit)")
+        wr = (doc.get("references", {}).get("fig1") or {}).get("monte_carlo") or {}
+        expect((wr.get("mc_cache") == "computed" and finite(wr.get("mc_seconds")))
+               or (args.cache_given and wr.get("mc_cache") == "hit"),
+               "the warm-up computed the Monte Carlo estimates and reports their time")
+        pts = doc.get("points", [])
+        expect(pts and all(isinstance(p.get("mc_surfaces"), list) and p["mc_surfaces"]
+                           for p in pts), "sweep.json has the per-surface Monte Carlo "
+                                          "errors")
+        expect("Time to reach an error level: against the Monte Carlo reference" in text
+               and "Time to reach an error level: against the finite-element reference"
+               in text and "### Where the references disagree" in text
+               and "## The README's table" in text and "Monte Carlo ground truth" in text,
+               "summary.md has both references' tables, the disagreement and the "
+               "README's table")
+        coarse = [r for r in lin if fin(r, "rms_rel_lum_mc")][:1]
+        expect(coarse and float(coarse[0]["rms_rel_lum_mc"]) > float(
+            coarse[0]["uncertainty_rel_lum_mc"]),
+               "the coarsest degree 1 collocation point's Monte Carlo error is resolved "
+               + (f"({float(coarse[0]['rms_rel_lum_mc']):.4f} ± "
+                  f"{float(coarse[0]['uncertainty_rel_lum_mc']):.4f})" if coarse else ""))
     log(f"check: {passed} passed, {len(failures)} failed")
     if failures:
         log(f"check: outputs kept in {out}")
@@ -1493,6 +2105,20 @@ def main(argv=None):
                     help="points of the residual estimate (default 300; 0 switches it off)")
     ap.add_argument("--residual-resolution", type=int, default=200,
                     help="hemicube resolution of the residual estimate (default 200)")
+    ap.add_argument("--mc-points", type=int, default=None,
+                    help="points of the Monte Carlo reference, error.monte_carlo.points "
+                         f"(default {MONTE_CARLO_DEFAULT['points']}; --check "
+                         f"{CHECK_MONTE_CARLO['points']})")
+    ap.add_argument("--mc-samples", type=int, default=None,
+                    help="paths per point of the Monte Carlo reference (default "
+                         f"{MONTE_CARLO_DEFAULT['samples']}; --check "
+                         f"{CHECK_MONTE_CARLO['samples']})")
+    ap.add_argument("--mc-seed", type=int, default=None,
+                    help=f"seed of the Monte Carlo reference (default "
+                         f"{MONTE_CARLO_DEFAULT['seed']})")
+    ap.add_argument("--no-monte-carlo", action="store_true",
+                    help="leave the Monte Carlo reference out: errors against the "
+                         "finite-element reference only")
     ap.add_argument("--keep-results", action="store_true",
                     help="keep every job and result document under OUT/results")
     ap.add_argument("--dry-run", action="store_true",
@@ -1515,6 +2141,18 @@ def main(argv=None):
             ap.error(f"--reference: not a JSON object: {e}")
     elif args.reference != "auto":
         ap.error('--reference: "auto" or a JSON object')
+    base = CHECK_MONTE_CARLO if args.check else MONTE_CARLO_DEFAULT
+    args.monte_carlo = None
+    if not args.no_monte_carlo:
+        args.monte_carlo = {
+            "points": base["points"] if args.mc_points is None else args.mc_points,
+            "samples": base["samples"] if args.mc_samples is None else args.mc_samples,
+            "seed": base["seed"] if args.mc_seed is None else args.mc_seed}
+        if args.monte_carlo["points"] < 1 or args.monte_carlo["samples"] < 1:
+            ap.error("--mc-points and --mc-samples must be at least 1")
+    elif any(x is not None for x in (args.mc_points, args.mc_samples, args.mc_seed)):
+        ap.error("--mc-points, --mc-samples and --mc-seed need the Monte Carlo "
+                 "reference (drop --no-monte-carlo)")
     args.femrad = repo_path(args.femrad) if not os.path.isabs(args.femrad) and \
         not os.path.exists(args.femrad) else os.path.abspath(args.femrad)
     args.out = os.path.abspath(args.out) if args.out else os.path.join(REPO, "docs",

@@ -4,6 +4,7 @@
 #include "femrad/io/job_json.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -22,6 +23,7 @@
 #include "femrad/io/mesh_json.hpp"
 #include "femrad/io/scene_json.hpp"
 #include "femrad/mesher.hpp"
+#include "femrad/montecarlo.hpp"
 #include "femrad/names.hpp"
 
 namespace femrad::io {
@@ -1297,6 +1299,312 @@ TEST(JobJson, SchemaExamples) {
     }
     EXPECT_GE(valid, 3);
     EXPECT_EQ(invalid, static_cast<int>(expected_pointer.size()));
+}
+
+// ---- Probes -----------------------------------------------------------------------
+
+json probe_point(double x, double y, double z, double nx = 0, double ny = 0,
+                 double nz = 1) {
+    return {{"position", {x, y, z}}, {"normal", {nx, ny, nz}}};
+}
+
+// lit_floor() with probes on its floor (z = 0, facing +z).
+json probe_job() {
+    json j = minimal_job();
+    j["probes"] = {{"points", {probe_point(0.25, 0.5, 0), probe_point(0.75, 0.25, 0)}}};
+    return j;
+}
+
+TEST(JobJson, ProbesRoundTrip) {
+    json doc = probe_job();
+    doc["probes"]["monte_carlo"] = json::object();
+    const JobSpec a = job_from_json(doc);
+    ASSERT_TRUE(a.probes);
+    ASSERT_EQ(a.probes->points.size(), 2u);
+    EXPECT_EQ(a.probes->points[1].position, Vec3(0.75, 0.25, 0));
+    EXPECT_EQ(a.probes->points[1].normal, Vec3(0, 0, 1));
+    ASSERT_TRUE(a.probes->monte_carlo);
+
+    // Normalised: neither samples nor target_stderr given reads as 1024 samples.
+    const json written = job_to_json(a);
+    EXPECT_EQ(
+        written["probes"],
+        json({{"points", doc["probes"]["points"]},
+              {"monte_carlo", {{"samples", 1024}, {"max_samples", 65536}, {"seed", 1}}}}))
+        << written["probes"].dump();
+    const JobSpec b = job_from_json(json::parse(written.dump()));
+    ASSERT_TRUE(b.probes && b.probes->monte_carlo);
+    EXPECT_EQ(b.probes->monte_carlo->samples, 1024);
+    EXPECT_EQ(job_to_json(b), written);
+    MiniValidator v("job.schema.json");
+    EXPECT_TRUE(v.errors(written).empty()) << joined(v.errors(written));
+
+    // target_stderr stays, without samples; max_samples and seed as given.
+    doc["probes"]["monte_carlo"] = {
+        {"target_stderr", 0.02}, {"max_samples", 4096}, {"seed", 77}};
+    const json t = job_to_json(job_from_json(doc));
+    EXPECT_EQ(t["probes"]["monte_carlo"],
+              json({{"target_stderr", 0.02}, {"max_samples", 4096}, {"seed", 77}}));
+    EXPECT_EQ(job_to_json(job_from_json(t)), t);
+    EXPECT_TRUE(v.errors(t).empty()) << joined(v.errors(t));
+
+    // Probes without Monte Carlo: no monte_carlo block; no probes: no probes block.
+    const json plain = job_to_json(job_from_json(probe_job()));
+    EXPECT_EQ(plain["probes"], json({{"points", probe_job()["probes"]["points"]}}));
+    EXPECT_FALSE(job_to_json(job_from_json(minimal_job())).contains("probes"));
+}
+
+TEST(JobJson, ProbeRefusalsAtTheirPointers) {
+    const json j = probe_job();
+    json no_points = j;
+    no_points["probes"] = json::object();
+    expect_rejected(no_points, "/probes", "points");
+    expect_rejected(with(j, "/probes/points", 5), "/probes/points", "array");
+    json no_normal = j;
+    no_normal["probes"]["points"][0].erase("normal");
+    expect_rejected(no_normal, "/probes/points/0", "normal");
+    expect_rejected(with(j, "/probes/points/0/colour", "red"), "/probes/points/0/colour",
+                    "unknown");
+    expect_rejected(with(j, "/probes/points/0/position", {0.5, 0.5}),
+                    "/probes/points/0/position", "3 numbers");
+    expect_rejected(with(j, "/probes/points/1/normal/2", "up"),
+                    "/probes/points/1/normal/2", "");
+    expect_rejected(
+        with(j, "/probes/monte_carlo", {{"samples", 10}, {"target_stderr", 0.1}}),
+        "/probes/monte_carlo", "at most one");
+    expect_rejected(with(j, "/probes/monte_carlo", {{"samples", 0}}),
+                    "/probes/monte_carlo/samples", "0");
+    expect_rejected(with(j, "/probes/monte_carlo", {{"target_stderr", 1}}),
+                    "/probes/monte_carlo/target_stderr", "1");
+    expect_rejected(with(j, "/probes/monte_carlo", {{"max_samples", 0}}),
+                    "/probes/monte_carlo/max_samples", "0");
+    expect_rejected(with(j, "/probes/monte_carlo", {{"seed", -1}}),
+                    "/probes/monte_carlo/seed", "-1");
+    expect_rejected(with(j, "/probes/monte_carlo", {{"paths", 10}}),
+                    "/probes/monte_carlo/paths", "unknown");
+    expect_rejected(with(j, "/probes/extra", 1), "/probes/extra", "unknown");
+    // The schema refuses the same documents.
+    MiniValidator v("job.schema.json");
+    EXPECT_TRUE(v.errors(j).empty()) << joined(v.errors(j));
+    EXPECT_FALSE(v.errors(no_points).empty());
+    EXPECT_FALSE(v.errors(no_normal).empty());
+    EXPECT_FALSE(v.errors(with(j, "/probes/points/0/position", {0.5, 0.5})).empty());
+    EXPECT_FALSE(v.errors(with(j, "/probes/monte_carlo",
+                               {{"samples", 10}, {"target_stderr", 0.1}}))
+                     .empty());
+    EXPECT_FALSE(v.errors(with(j, "/probes/monte_carlo", {{"samples", 0}})).empty());
+    EXPECT_FALSE(
+        v.errors(with(j, "/probes/monte_carlo", {{"target_stderr", 1}})).empty());
+}
+
+// Runs `f` and expects InputError("points", pointer, …).
+template <typename F>
+void expect_points_error(F&& f, const std::string& pointer) {
+    try {
+        f();
+        ADD_FAILURE() << "accepted; expected an error at \"" << pointer << "\"";
+    } catch (const InputError& e) {
+        EXPECT_EQ(e.context(), "points") << e.what();
+        EXPECT_FALSE(e.field()) << e.what();
+        EXPECT_EQ(e.pointer(), pointer) << e.what();
+    }
+}
+
+TEST(JobJson, ProbePointsDocument) {
+    const json good = {
+        {"points", {probe_point(1, 2, 3, 0, 1, 0), probe_point(-1, 0, 0.5)}}};
+    const std::vector<ProbePoint> points = probe_points_from_json(good);
+    ASSERT_EQ(points.size(), 2u);
+    EXPECT_EQ(points[0].position, Vec3(1, 2, 3));
+    EXPECT_EQ(points[0].normal, Vec3(0, 1, 0));
+    EXPECT_EQ(points[1].position, Vec3(-1, 0, 0.5));
+    EXPECT_EQ(points[1].normal, Vec3(0, 0, 1));
+
+    expect_points_error([] { probe_points_from_json({{"points", 5}}); }, "/points");
+    expect_points_error(
+        [&] {
+            json j = good;
+            j["units"] = "m";
+            probe_points_from_json(j);
+        },
+        "/units");
+    expect_points_error([] { probe_points_from_json(json::object()); }, "");
+    expect_points_error([] { probe_points_from_json(json::array()); }, "");
+    expect_points_error(
+        [] {
+            probe_points_from_json({{"points", {{{"position", {0, 0, 0}}}}}});
+        },
+        "/points/0");
+    expect_points_error(
+        [] {
+            probe_points_from_json({{"points",
+                                     {probe_point(0, 0, 0),
+                                      {{"position", {0, 0}}, {"normal", {0, 0, 1}}}}}});
+        },
+        "/points/1/position");
+}
+
+// fig1's floor is y = 0 facing +y; its box stands on x in [0.25, 0.5], z in
+// [0.3, 0.55], 0.3 high, under a light on x, z in [0.35, 0.65] at the ceiling. These
+// floor points see all of the light.
+const std::vector<std::array<double, 3>> kOpenFloor = {
+    {0.75, 0, 0.75}, {0.8, 0, 0.2}, {0.5, 0, 0.8}, {0.2, 0, 0.8}};
+
+json fig1_probe_job() {
+    json points = json::array();
+    for (const auto& p : kOpenFloor)
+        points.push_back(probe_point(p[0], p[1], p[2], 0, 1, 0));
+    points.push_back(probe_point(0.375, 0.3, 0.425, 0, 1, 0));  // on the box's top
+    return {{"scene", "fig1"},
+            {"mesh", {{"type", "uniform"}, {"max_edge", 0.25}}},
+            {"basis", {{"degree", 1}}},
+            {"hemicube", {{"resolution", 16}}},
+            {"threads", 1},
+            {"probes",
+             {{"points", points}, {"monte_carlo", {{"samples", 64}, {"seed", 5}}}}}};
+}
+
+int surface_index(const Scene& scene, const std::string& name) {
+    for (std::size_t s = 0; s < scene.surfaces.size(); ++s)
+        if (scene.surfaces[s].name == name)
+            return static_cast<int>(s);
+    ADD_FAILURE() << "no surface " << name;
+    return -1;
+}
+
+double luminance_of(const json& rgb) {
+    return 0.2126 * rgb[0].get<double>() + 0.7152 * rgb[1].get<double>() +
+           0.0722 * rgb[2].get<double>();
+}
+
+TEST(JobJson, ResultOfASolvedJobWithProbes) {
+    const JobSpec job = job_from_json(fig1_probe_job());
+    ProgressSink progress;
+    CancelToken cancel;
+    const Result r = solve(job, progress, cancel);
+    const json j = result_to_json(r, false);
+    MiniValidator v("result.schema.json");
+    EXPECT_TRUE(v.errors(j).empty()) << joined(v.errors(j));
+    ASSERT_TRUE(j.contains("probes"));
+    const json& p = j["probes"];
+    const std::size_t n = kOpenFloor.size() + 1;
+    EXPECT_EQ(p["surface"].size(), n);
+    EXPECT_EQ(p["position"].size(), n);
+    EXPECT_EQ(p["radiosity"].size(), n);
+    ASSERT_TRUE(p["monte_carlo"].is_object());
+    const json& mc = p["monte_carlo"];
+    for (const char* key :
+         {"radiosity", "standard_error", "standard_error_luminance", "samples"})
+        EXPECT_EQ(mc[key].size(), n) << key;
+    EXPECT_EQ(mc["samples"], json(std::vector<int>(n, 64)));
+    EXPECT_EQ(mc["paths"], static_cast<int>(n) * 64);
+    EXPECT_GE(mc["rays"].get<std::int64_t>(), mc["paths"].get<std::int64_t>());
+    EXPECT_GE(mc["mean_path_vertices"].get<double>(), 1.0);
+
+    const Scene& scene = job.scene;
+    const int floor = surface_index(scene, "floor"),
+              top = surface_index(scene, "box-top");
+    for (std::size_t i = 0; i < kOpenFloor.size(); ++i) {
+        EXPECT_EQ(p["surface"][i], floor) << i;
+        EXPECT_EQ(p["position"][i], json(kOpenFloor[i])) << i;
+    }
+    EXPECT_EQ(p["surface"][n - 1], top);
+
+    // The job's estimates are femrad::probe_monte_carlo's, bit for bit.
+    MonteCarloOptions o;
+    o.samples = 64;
+    o.seed = 5;
+    o.threads = 1;
+    const ProbeResult alone = probe_monte_carlo(scene, job.probes->points, o, cancel);
+    ASSERT_EQ(alone.monte_carlo.size(), n);
+    ASSERT_TRUE(r.probes);
+    ASSERT_EQ(r.probes->monte_carlo.size(), n);
+    for (std::size_t i = 0; i < n; ++i) {
+        SCOPED_TRACE("point " + std::to_string(i));
+        const PointEstimate &a = r.probes->monte_carlo[i], &b = alone.monte_carlo[i];
+        for (int c = 0; c < 3; ++c) {
+            EXPECT_EQ(a.radiosity[c], b.radiosity[c]);
+            EXPECT_EQ(a.standard_error[c], b.standard_error[c]);
+        }
+        EXPECT_EQ(a.luminance_standard_error, b.luminance_standard_error);
+        EXPECT_EQ(a.samples, b.samples);
+        EXPECT_EQ(alone.surface[i], r.probes->surface[i]);
+        EXPECT_FALSE(alone.radiosity[i]);  // no solution without a solve
+        EXPECT_EQ(mc["radiosity"][i], json(b.radiosity));
+    }
+    EXPECT_EQ(alone.stats.paths, r.probes->stats.paths);
+    EXPECT_EQ(alone.stats.rays, r.probes->stats.rays);
+
+    // The solution agrees with the estimate at the open floor points, against 4096
+    // paths per point (a standard error of about 1 %), allowing 3 of those: within
+    // 15 %, as this coarse mesh and hemicube leave B̃ up to 11 % from the converged B
+    // there (at (0.75, 0, 0.75); a fine solve and 65536 paths agree to 0.5 %).
+    o.samples = 4096;
+    const ProbeResult fine = probe_monte_carlo(scene, job.probes->points, o, cancel);
+    for (std::size_t i = 0; i < kOpenFloor.size(); ++i) {
+        SCOPED_TRACE("point " + std::to_string(i));
+        ASSERT_TRUE(p["radiosity"][i].is_array());
+        const double fe = luminance_of(p["radiosity"][i]);
+        const double mcl = luminance_of(json(fine.monte_carlo[i].radiosity));
+        const double se = fine.monte_carlo[i].luminance_standard_error;
+        EXPECT_GT(mcl, 0.0);
+        EXPECT_LT(se, 0.03 * mcl);
+        EXPECT_NEAR(fe, mcl, 0.15 * mcl + 3 * se);
+        // And the 64-path estimate agrees with the 4096-path one within its noise.
+        const double coarse = luminance_of(mc["radiosity"][i]);
+        EXPECT_NEAR(coarse, mcl,
+                    4 * mc["standard_error_luminance"][i].get<double>() + 3 * se);
+    }
+
+    // Without monte_carlo: the solution only, and "monte_carlo": null.
+    JobSpec fe_only = job;
+    fe_only.probes->monte_carlo.reset();
+    const json k = result_to_json(solve(fe_only, progress, cancel), false);
+    EXPECT_TRUE(k["probes"]["monte_carlo"].is_null());
+    EXPECT_EQ(k["probes"]["radiosity"], p["radiosity"]);
+    EXPECT_TRUE(v.errors(k).empty()) << joined(v.errors(k));
+}
+
+TEST(JobJson, ProbePointOffEverySurfaceIsRefusedAtItsPointer) {
+    json doc = fig1_probe_job();
+    doc["probes"]["points"][2] =
+        probe_point(0.5, 1.0, 0.5, 0, 1, 0);  // 1 m above the floor
+    doc["probes"].erase("monte_carlo");
+    // The reader takes any point (where it lies is check()'s, with the scene).
+    JobSpec job = job_from_json(doc);
+    const auto expect_refused = [](auto&& f, const char* what) {
+        try {
+            f();
+            ADD_FAILURE() << what << " accepted a point on no surface";
+        } catch (const InputError& e) {
+            EXPECT_EQ(e.context(), "points") << what << ": " << e.what();
+            EXPECT_EQ(io::job_pointer(e), "/probes/points/2") << what << ": " << e.what();
+            EXPECT_NE(std::string(e.what()).find("no surface"), std::string::npos)
+                << e.what();
+        }
+    };
+    expect_refused([&] { (void)check(job); }, "check");
+    expect_refused(
+        [&] {
+            ProgressSink progress;
+            CancelToken cancel;
+            (void)solve(job, progress, cancel);
+        },
+        "solve");
+    // A point facing away from the floor's front is on no surface's front either.
+    job.probes->points[2] = {Vec3(0.7, 0, 0.7), Vec3(0, -1, 0)};
+    expect_refused([&] { (void)check(job); }, "check");
+    // And the Monte Carlo probe refuses it at the points document's pointer.
+    try {
+        MonteCarloOptions o;
+        o.samples = 1;
+        CancelToken cancel;
+        (void)probe_monte_carlo(job.scene, job.probes->points, o, cancel);
+        ADD_FAILURE() << "probe_monte_carlo accepted a point on no surface";
+    } catch (const InputError& e) {
+        EXPECT_EQ(e.context(), "points");
+        EXPECT_EQ(e.pointer().rfind("/points/2", 0), 0u) << e.what();
+    }
 }
 
 }  // namespace

@@ -385,6 +385,8 @@ struct JobEstimate {
     // point (monte_carlo_paths). About 1 µs each on the built-in scenes
     // (docs/metrics.md).
     std::int64_t monte_carlo_paths = 0;
+    // The probes' Monte Carlo paths at most (probes.monte_carlo; 0 without).
+    std::int64_t probe_paths = 0;
     // An upper estimate of the job's peak memory: mesh, hemicube buffers, stored rows, K
     // and A, the reference's solve, the residual's rows and the image.
     std::int64_t memory_bytes = 0;

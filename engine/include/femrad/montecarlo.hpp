@@ -4,11 +4,11 @@
 // The estimator solves the same scene model as the finite elements (one-sided planar
 // Lambertian polygons, constant E and ρ per surface) without discretising anything:
 //     B(x) = E(x) + ρ(x) Γ(x),   Γ(x) = ∫_Ω B(y(x, ω)) cos θ_x / π dω,
-// the rendering equation for radiance B/π [Kajiya 1986] written in radiosity. Γ is
-// estimated by paths that gather light at every vertex from the emitters (next-event
-// estimation) and from the surfaces they hit (cosine-weighted directions), the two
-// combined by multiple importance sampling with the power heuristic [Veach & Guibas
-// 1995], and ended by Russian roulette without bias [Arvo & Kirk 1990]. Rays are cast by
+// the rendering equation for radiance B/π [Kaj86] written in radiosity ([TM93, EQ 1]).
+// Γ is estimated by paths that gather light at every vertex from the emitters
+// (next-event estimation) and from the surfaces they hit (cosine-weighted directions),
+// the two combined by multiple importance sampling with the power heuristic [VG95], and
+// ended by Russian roulette without bias [AK90]. Rays are cast by
 // Embree [Wal14] through the scene's own polygons, triangulated (exact geometry, not a
 // mesh). docs/metrics.md, "Monte Carlo ground truth".
 #pragma once

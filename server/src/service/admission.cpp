@@ -159,12 +159,18 @@ JobManager::Admission JobManager::admit(const json& body) const {
         throw limit_problem(
             "max-image-pixels", "/scene/camera", static_cast<double>(e.image_pixels),
             static_cast<double>(L.max_image_pixels), "pixels for the camera's image");
-    if (!a.monte_carlo_cached &&
-        static_cast<double>(e.monte_carlo_paths) > L.max_monte_carlo_paths)
-        throw limit_problem("max-monte-carlo-paths",
-                            io::job_pointer(JobField::kMonteCarlo),
-                            static_cast<double>(e.monte_carlo_paths),
-                            L.max_monte_carlo_paths, "Monte Carlo paths");
+    // Every path the job traces: its Monte Carlo reference's (unless cached) and its
+    // probes'; the pointer names the larger share.
+    const double reference_paths =
+        a.monte_carlo_cached ? 0.0 : static_cast<double>(e.monte_carlo_paths);
+    const double paths = reference_paths + static_cast<double>(e.probe_paths);
+    if (paths > L.max_monte_carlo_paths)
+        throw limit_problem(
+            "max-monte-carlo-paths",
+            io::job_pointer(reference_paths >= static_cast<double>(e.probe_paths)
+                                ? JobField::kMonteCarlo
+                                : JobField::kProbeMonteCarlo),
+            paths, L.max_monte_carlo_paths, "Monte Carlo paths");
     if (e.memory_bytes > L.max_job_bytes)
         throw limit_problem("max-job-bytes", mesh, static_cast<double>(e.memory_bytes),
                             static_cast<double>(L.max_job_bytes), "bytes of memory");

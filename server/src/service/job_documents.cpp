@@ -63,6 +63,7 @@ json estimate_to_json(const JobEstimate& e, bool reference_cached,
             {"reference", reference},
             {"residual_cell_visits", e.residual_cell_visits},
             {"monte_carlo_paths", e.monte_carlo_paths},
+            {"probe_paths", e.probe_paths},
             {"monte_carlo_cached", monte_carlo_cached},
             {"image_pixels", e.image_pixels},
             {"memory_bytes", e.memory_bytes}};
@@ -81,6 +82,7 @@ JobEstimate estimate_from_json(const json& j, bool& reference_cached,
     e.cell_visits = j.value("cell_visits", 0.0);
     e.residual_cell_visits = j.value("residual_cell_visits", 0.0);
     e.monte_carlo_paths = j.value("monte_carlo_paths", std::int64_t{0});
+    e.probe_paths = j.value("probe_paths", std::int64_t{0});
     monte_carlo_cached = j.value("monte_carlo_cached", false);
     e.image_pixels = j.value("image_pixels", std::int64_t{0});
     e.memory_bytes = j.value("memory_bytes", std::int64_t{0});
