@@ -382,7 +382,7 @@ struct JobEstimate {
     double residual_cell_visits = 0.0;  // EQ 4: points × 3 r²
     std::int64_t image_pixels = 0;      // the scene camera's render
     // The Monte Carlo ground truth's paths at most (0 without one): points × paths per
-    // point (monte_carlo_paths). About 1 µs each on the built-in scenes
+    // point (monte_carlo_paths). 0.3–0.7 µs each on the built-in scenes
     // (docs/metrics.md).
     std::int64_t monte_carlo_paths = 0;
     // The probes' Monte Carlo paths at most (probes.monte_carlo; 0 without).
