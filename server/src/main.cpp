@@ -7,7 +7,8 @@
 //               [--floor floor.exr] [--exposure STOPS] [--no-mesh]
 //               [--reference-cache DIR]
 //   femrad probe JOB.json --points POINTS.json [-o OUT.json]
-//               [--monte-carlo [--samples S | --target-stderr R] [--max-samples M]
+//               [--monte-carlo [--samples S | --target-stderr R | --time-budget T]
+//                [--max-samples M]
 //                [--seed K]] [--threads T] [--reference-cache DIR]
 //   femrad serve [--host H] [--port P] [--data DIR] [--workers N] ... (docs/service.md)
 //
@@ -35,6 +36,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -78,7 +80,8 @@ const char* kUsage =
     "      --reference-cache DIR; --export writes the solved model as glTF binary or\n"
     "      PLY with the radiosity at its vertices\n"
     "  probe [JOB.json] [--scene NAME|FILE] --points POINTS.json [-o OUT.json]\n"
-    "       [--monte-carlo [--samples S | --target-stderr R] [--max-samples M]\n"
+    "       [--monte-carlo [--samples S | --target-stderr R | --time-budget SECONDS]\n"
+    "       [--max-samples M]\n"
     "       [--seed K]] [--threads T] [--reference-cache DIR]\n"
     "      radiosity at points ({\"points\": [{\"position\": [x, y, z], \"normal\":\n"
     "      [nx, ny, nz]}, ...]}, each on a surface's front): the job's solution there,\n"
@@ -429,19 +432,27 @@ const char* probe_flag(femrad::JobField f) {
 
 int cmd_probe(int argc, char** argv) {
     const bool has_job = argc >= 3 && argv[2][0] != '-';
-    const Args args(argc, argv, has_job ? 3 : 2,
-                    {"-o", "--points", "--samples", "--target-stderr", "--max-samples",
-                     "--seed", "--threads", "--reference-cache", "--scene"},
-                    {"--monte-carlo"});
+    const Args args(
+        argc, argv, has_job ? 3 : 2,
+        {"-o", "--points", "--samples", "--target-stderr", "--time-budget",
+         "--max-samples", "--seed", "--threads", "--reference-cache", "--scene"},
+        {"--monte-carlo"});
     const auto points_file = args.get("--points");
     if (!points_file)
         throw UsageError("probe: --points POINTS.json is required");
     const bool monte_carlo = args.has("--monte-carlo");
-    for (const char* flag : {"--samples", "--target-stderr", "--max-samples", "--seed"})
+    for (const char* flag :
+         {"--samples", "--target-stderr", "--time-budget", "--max-samples", "--seed"})
         if (args.has(flag) && !monte_carlo)
             throw UsageError(std::string("probe: ") + flag + " needs --monte-carlo");
-    if (args.has("--samples") && args.has("--target-stderr"))
-        throw UsageError("probe: give at most one of --samples and --target-stderr");
+    if (args.has("--samples") + args.has("--target-stderr") + args.has("--time-budget") >
+        1)
+        throw UsageError(
+            "probe: give at most one of --samples, --target-stderr and --time-budget");
+    const std::optional<double> budget = args.number<double>("--time-budget");
+    if (budget && !(*budget > 0.0 && *budget <= 1e7))
+        throw UsageError("probe: --time-budget: " + std::to_string(*budget) +
+                         " is not a number of seconds in (0, 1e7]");
     std::vector<std::string> read_warnings;
     femrad::JobSpec job = read_job(argv, has_job, args, read_warnings);
     const std::string text = femrad::io::detail::read_text_file(*points_file, "points");
@@ -481,9 +492,26 @@ int cmd_probe(int argc, char** argv) {
                 o.seed = static_cast<std::uint64_t>(*seed);
             }
             o.threads = job.form_factors.threads;
+            // A time budget becomes a number of paths: a pilot round of
+            // kMonteCarloRound paths a point is timed, and every point then gets as many
+            // rounds as fit (the pilot's paths are the first of them: paths are keyed by
+            // their index). The output says how many, so `--samples` reproduces it.
+            if (budget) {
+                o.samples = femrad::kMonteCarloRound;
+                const double pilot =
+                    femrad::probe_monte_carlo(job.scene, points, o, cancel).stats.seconds;
+                const double rounds = std::floor(*budget / std::max(pilot, 1e-9) + 1e-9);
+                o.samples = std::clamp<std::int64_t>(
+                    static_cast<std::int64_t>(std::min(rounds, 1e15)) *
+                        femrad::kMonteCarloRound,
+                    femrad::kMonteCarloRound, o.max_samples);
+            }
             const femrad::ProbeResult pr =
                 femrad::probe_monte_carlo(job.scene, points, o, cancel);
             doc = femrad::io::probe_to_json(points, pr);
+            if (budget)
+                doc["stats"]["time_budget"] = {{"seconds", *budget},
+                                               {"samples", o.samples}};
         } else {
             job.probes.emplace();
             job.probes->points = points;

@@ -120,10 +120,10 @@ def main():
           f"{args.samples} paths per point; the reference is degree 2 on a "
           f"discontinuity mesh of about {args.target_elements} elements, N = "
           f"{args.resolution}, the mean of {args.solves} seeds. z = (B_fe - B_mc) / "
-          "sqrt(se_mc² + se_fe²); |z| > 4 is a difference that neither estimate's "
+          "sqrt(se_mc² + se_fe²); abs(z) > 4 is a difference that neither estimate's "
           "noise explains.\n",
-          "| scene | surface | points | RMS rel. diff | RMS rel. diff, |z| ≤ 4 | "
-          "|z| > 4 | mean z | MC noise (rel.) | FE seed noise (rel.) |",
+          "| scene | surface | points | RMS rel. diff | RMS rel. diff, abs(z) ≤ 4 | "
+          "abs(z) > 4 | mean z | MC noise (rel.) | FE seed noise (rel.) |",
           "|---|---|---|---|---|---|---|---|---|"]
     with tempfile.TemporaryDirectory() as tmp:
         for scene_name in args.scenes.split(","):

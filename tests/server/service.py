@@ -523,6 +523,25 @@ class ServiceTest(unittest.TestCase):
         return got
 
 
+class SharedServerTest(ServiceTest):
+    """A class of tests sharing one server (one worker unless SERVER_ARGS says
+    otherwise), checked alive and healthy after every test."""
+
+    SERVER_ARGS = ("--workers", "1")
+
+    @classmethod
+    def setUpClass(cls):
+        cls.server = Server(extra_args=list(cls.SERVER_ARGS)).start()
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.server.__exit__(None, None, None)
+
+    def tearDown(self):
+        self.assertTrue(self.server.running(), "the server died:\n" + self.server.stderr())
+        self.server.healthy()
+
+
 def run_cli(args, timeout=120):
     return subprocess.run([BINARY] + list(args), capture_output=True, timeout=timeout)
 

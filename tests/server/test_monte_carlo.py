@@ -14,7 +14,7 @@ import tempfile
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import service  # noqa: E402
-from service import Server, ServiceTest  # noqa: E402
+from service import Server, ServiceTest, SharedServerTest  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "clients" / "python"))
@@ -31,19 +31,7 @@ def fig1_job(monte_carlo=None, seed=1):
                       "monte_carlo": dict(monte_carlo or MONTE_CARLO, seed=seed)}}
 
 
-class MonteCarlo(ServiceTest):
-    @classmethod
-    def setUpClass(cls):
-        cls.server = Server(extra_args=["--workers", "1"]).start()
-
-    @classmethod
-    def tearDownClass(cls):
-        cls.server.__exit__(None, None, None)
-
-    def tearDown(self):
-        self.assertTrue(self.server.running(), "the server died:\n" + self.server.stderr())
-        self.server.healthy()
-
+class MonteCarlo(SharedServerTest):
     def validate(self, job_doc, server=None):
         return (server or self.server).request("POST", "/v1/jobs:validate", body=job_doc)
 

@@ -15,7 +15,7 @@ import tempfile
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import service  # noqa: E402
-from service import Server, ServiceTest  # noqa: E402
+from service import ServiceTest, SharedServerTest  # noqa: E402
 
 # fig1 on a coarse mesh: 389 nodes, a tenth of a second.
 FIG1_JOB = {"scene": "fig1", "mesh": {"max_edge": 0.25}, "basis": {"degree": 1},
@@ -264,22 +264,18 @@ class ProbeCommand(ProbeTest):
         self.assertEqual(r.returncode, 2, "neither a job nor a scene")
 
 
-class ProbeJobs(ProbeTest):
+class ProbeJobs(SharedServerTest, ProbeTest):
     """A job's "probes" block through the service."""
 
     @classmethod
     def setUpClass(cls):
-        cls.server = Server(extra_args=["--workers", "1"]).start()
+        super().setUpClass()
         cls.dir = pathlib.Path(tempfile.mkdtemp(prefix="femrad-probe-"))
 
     @classmethod
     def tearDownClass(cls):
-        cls.server.__exit__(None, None, None)
+        super().tearDownClass()
         shutil.rmtree(cls.dir, ignore_errors=True)
-
-    def tearDown(self):
-        self.assertTrue(self.server.running(), "the server died:\n" + self.server.stderr())
-        self.server.healthy()
 
     def probe_job(self, positions, monte_carlo=None):
         doc = dict(FIG1_JOB, probes=points_doc(positions))

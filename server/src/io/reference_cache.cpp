@@ -281,30 +281,41 @@ bool ReferenceCache::has(const Scene& scene, const ReferenceRecipe& recipe) cons
     return std::filesystem::is_regular_file(path(key(scene, recipe)), ec);
 }
 
+template <typename T, typename Load, typename Compute, typename Save>
+std::shared_ptr<const T> ReferenceCache::load_or_compute(const std::string& k,
+                                                         std::string& origin,
+                                                         const Load& load,
+                                                         const Compute& compute,
+                                                         const Save& save) {
+    const std::shared_ptr<std::mutex> key_mutex = entry_mutex(k);
+    // One computation per entry: in this process by the entry's mutex, across
+    // processes by its lock file; whoever comes second finds the file.
+    std::lock_guard in_process(*key_mutex);
+    const FileLock across_processes(m_dir / (k + ".lock"));
+    if (std::shared_ptr<const T> found = load()) {
+        origin = "hit";
+        std::lock_guard lock(m_mutex);
+        ++m_stats.hits;
+        return found;
+    }
+    auto made = std::make_shared<T>(compute());
+    save(*made);
+    origin = "computed";
+    std::lock_guard lock(m_mutex);
+    ++m_stats.computed;
+    return made;
+}
+
 std::shared_ptr<const Reference> ReferenceCache::get(const Scene& scene,
                                                      const ReferenceRecipe& recipe,
                                                      ProgressSink& progress,
                                                      const CancelToken& cancel,
                                                      std::string& origin, int threads) {
     const std::string k = key(scene, recipe);
-    const std::shared_ptr<std::mutex> key_mutex = entry_mutex(k);
-    // One computation per entry: in this process by the entry's mutex, across
-    // processes by its lock file; whoever comes second finds the file.
-    std::lock_guard in_process(*key_mutex);
-    const FileLock across_processes(m_dir / (k + ".lock"));
-    if (auto ref = load(k, scene, recipe)) {
-        origin = "hit";
-        std::lock_guard lock(m_mutex);
-        ++m_stats.hits;
-        return ref;
-    }
-    auto ref = std::make_shared<Reference>(
-        compute_reference(scene, recipe, progress, cancel, threads));
-    store(k, scene, *ref);
-    origin = "computed";
-    std::lock_guard lock(m_mutex);
-    ++m_stats.computed;
-    return ref;
+    return load_or_compute<Reference>(
+        k, origin, [&] { return load(k, scene, recipe); },
+        [&] { return compute_reference(scene, recipe, progress, cancel, threads); },
+        [&](const Reference& ref) { store(k, scene, ref); });
 }
 
 std::string ReferenceCache::monte_carlo_key(const Scene& scene,
@@ -435,23 +446,10 @@ std::shared_ptr<const MonteCarloReference> ReferenceCache::get_monte_carlo(
     const Scene& scene, const MonteCarloSpec& spec, const CancelToken& cancel,
     std::string& origin, int threads) {
     const std::string k = monte_carlo_key(scene, spec);
-    const std::shared_ptr<std::mutex> key_mutex = entry_mutex(k);
-    // One computation per entry, as get() does.
-    std::lock_guard in_process(*key_mutex);
-    const FileLock across_processes(m_dir / (k + ".lock"));
-    if (auto ref = load_monte_carlo(k, scene, spec)) {
-        origin = "hit";
-        std::lock_guard lock(m_mutex);
-        ++m_stats.hits;
-        return ref;
-    }
-    auto ref = std::make_shared<MonteCarloReference>(
-        compute_monte_carlo_reference(scene, spec, cancel, threads));
-    store_monte_carlo(k, scene, *ref);
-    origin = "computed";
-    std::lock_guard lock(m_mutex);
-    ++m_stats.computed;
-    return ref;
+    return load_or_compute<MonteCarloReference>(
+        k, origin, [&] { return load_monte_carlo(k, scene, spec); },
+        [&] { return compute_monte_carlo_reference(scene, spec, cancel, threads); },
+        [&](const MonteCarloReference& ref) { store_monte_carlo(k, scene, ref); });
 }
 
 }  // namespace femrad::io

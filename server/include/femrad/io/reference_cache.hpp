@@ -70,6 +70,12 @@ class ReferenceCache : public ReferenceSource {
                            const MonteCarloReference& ref);
     // The in-process mutex of an entry, created on first use.
     std::shared_ptr<std::mutex> entry_mutex(const std::string& key);
+    // The entry `k` as load() finds it, or compute()d, save()d and counted; `origin`
+    // says which. One computation per entry (get, get_monte_carlo).
+    template <typename T, typename Load, typename Compute, typename Save>
+    std::shared_ptr<const T> load_or_compute(const std::string& k, std::string& origin,
+                                             const Load& load, const Compute& compute,
+                                             const Save& save);
     // Reports an untrusted file on standard error (`entry` names it) and counts it;
     // returns nullptr.
     std::nullptr_t reject(const std::string& entry, const char* why);
