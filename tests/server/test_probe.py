@@ -209,6 +209,28 @@ class ProbeCommand(ProbeTest):
         for b, se in zip(capped["radiosity"], capped["standard_error_luminance"]):
             self.assertGreater(se, 0.001 * luminance(b))
 
+    def test_time_budget(self):
+        # A budget becomes whole rounds of 64 paths a point, reported, so that
+        # --samples with that count reproduces the estimates exactly.
+        doc = self.probe("--monte-carlo", "--time-budget", "0.2", "--seed", "3")
+        chosen = doc["stats"]["time_budget"]
+        self.assertEqual(chosen["seconds"], 0.2)
+        n = chosen["samples"]
+        self.assertGreaterEqual(n, 64)
+        self.assertEqual(n % 64, 0)
+        self.assertEqual(doc["samples"], [n] * len(doc["radiosity"]))
+        again = self.probe("--monte-carlo", "--samples", str(n), "--seed", "3")
+        self.assertEqual(again["radiosity"], doc["radiosity"])
+        self.assertEqual(again["standard_error"], doc["standard_error"])
+        # A larger budget buys more paths, up to --max-samples.
+        capped = self.probe("--monte-carlo", "--time-budget", "5", "--max-samples", "128")
+        self.assertEqual(capped["stats"]["time_budget"]["samples"], 128)
+        for bad in (["--time-budget", "0"], ["--time-budget", "-1"],
+                    ["--time-budget", "1", "--samples", "64"],
+                    ["--time-budget", "1", "--target-stderr", "0.1"]):
+            self.assertIn("--", self.refused("--monte-carlo", *bad))
+        self.assertIn("--time-budget", self.refused("--time-budget", "1"))
+
     def test_point_on_no_surface(self):
         off = self.write_points("off.json", points_doc(
             [OPEN_FLOOR[0], [0.5, 1.0, 0.5], OPEN_FLOOR[1]]))  # 1 m above the floor
