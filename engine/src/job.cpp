@@ -1115,7 +1115,6 @@ Result solve_local(const JobSpec& job, ProgressSink& progress, const CancelToken
             pr.radiosity.push_back(field(p.surface, p.position));
         }
     }
-    progress.phase(Phase::kDone);
     return result;
 }
 
@@ -1179,6 +1178,7 @@ Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& canc
         o.threads = job.form_factors.threads;
         pr.monte_carlo = mc.estimate(mc.locate(job.probes->points), o, cancel, &pr.stats);
     }
+    progress.phase(Phase::kDone);
     return result;
 }
 

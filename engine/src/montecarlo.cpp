@@ -40,6 +40,11 @@ constexpr double kLocateCos = 0.906;
 // surface touching the emitter's edge is not counted where the float intersection
 // cannot tell it from the emitter (1e-5 of the segment, far above Embree's rounding).
 constexpr double kShadowShorten = 1e-5;
+// A back face is replaced by a front face this much further along the ray (relative,
+// and absolute in units of the scene's size): far above Embree's float rounding of t,
+// far below any gap a scene means (docs/scenes.md's coincidence tolerance is 1e-9 of a
+// polygon, its planarity 1e-5).
+constexpr double kFrontTie = 1e-6;
 // A bound on path length that Russian roulette makes unreachable in practice (ρ < 1).
 constexpr int kMaxPathVertices = 100000;
 
@@ -58,11 +63,14 @@ struct SurfaceInfo {
     double offset = 0.0;  // n · x on the plane, tracing frame
 };
 
-// Embree passes this back to the filter: the plane groups a ray must not see.
+// Embree passes this back to the filter: the plane groups a ray must not see, and, for
+// a ray that only looks for front faces, its direction and every triangle's normal.
 struct Query {
     RTCIntersectContext base;
     const int* prim_group;
     int exclude_a, exclude_b;
+    const Vec3* front_only_normals = nullptr;  // null: any face
+    Vec3 dir{0.0};
 };
 
 void reject_excluded(const RTCFilterFunctionNArguments* args) {
@@ -70,8 +78,10 @@ void reject_excluded(const RTCFilterFunctionNArguments* args) {
     for (unsigned i = 0; i < args->N; ++i) {
         if (args->valid[i] == 0)
             continue;
-        const int g = q.prim_group[RTCHitN_primID(args->hit, args->N, i)];
-        if (g == q.exclude_a || g == q.exclude_b)
+        const unsigned prim = RTCHitN_primID(args->hit, args->N, i);
+        const int g = q.prim_group[prim];
+        if (g == q.exclude_a || g == q.exclude_b ||
+            (q.front_only_normals && glm::dot(q.front_only_normals[prim], q.dir) >= 0.0))
             args->valid[i] = 0;
     }
 }
@@ -101,6 +111,7 @@ struct MonteCarloScene::Impl {
     std::vector<SurfaceInfo> surfaces;
     std::vector<Triangle> triangles;
     std::vector<int> prim_group;
+    std::vector<Vec3> prim_normal;  // each triangle's surface's front normal
     std::vector<double> light_cdf;  // over `lights`
     std::vector<int> lights;        // emitting triangles
     std::vector<double> area_cdf;   // over every triangle
@@ -117,13 +128,35 @@ struct MonteCarloScene::Impl {
         int triangle = -1;
         Vec3 position{0.0};
         bool front = false;
+        double t = 0.0;
     };
 
-    Hit intersect(const Vec3& o, const Vec3& d, int exclude, double tfar) const {
+    // The first face along o + t·d, t < tfar, outside plane group `exclude`. A front
+    // face beats a back face at the same distance, as in the hemicube (hemicube.cpp,
+    // kDepthTie): a two-sided wall modelled as two coincident surfaces back to back
+    // sends light from the side a ray arrives at, whichever of the two Embree reports
+    // first. So a back-face hit is looked at again for a front face up to just beyond
+    // it.
+    Hit intersect(const Vec3& o, const Vec3& d, int exclude, double tfar,
+                  bool front_only = false) const {
+        const Hit h = nearest(o, d, exclude, tfar, front_only);
+        if (h.triangle < 0 || h.front || front_only)
+            return h;
+        const Hit front =
+            nearest(o, d, exclude, h.t * (1.0 + kFrontTie) + kFrontTie, true);
+        return front.triangle >= 0 ? front : h;
+    }
+
+    Hit nearest(const Vec3& o, const Vec3& d, int exclude, double tfar,
+                bool front_only) const {
         Query q;
         rtcInitIntersectContext(&q.base);
         q.prim_group = prim_group.data();
         q.exclude_a = q.exclude_b = exclude;
+        if (front_only) {
+            q.front_only_normals = prim_normal.data();
+            q.dir = d;
+        }
         RTCRayHit rh;
         rh.ray.org_x = static_cast<float>(o.x);
         rh.ray.org_y = static_cast<float>(o.y);
@@ -150,6 +183,7 @@ struct MonteCarloScene::Impl {
         const double v = std::clamp(static_cast<double>(rh.hit.v), 0.0, 1.0 - u);
         h.position = t.v0 + u * t.e1 + v * t.e2;
         h.front = glm::dot(surfaces[t.surface].normal, d) < 0.0;
+        h.t = static_cast<double>(rh.ray.tfar);
         return h;
     }
 
@@ -329,6 +363,7 @@ MonteCarloScene::MonteCarloScene(const Scene& scene) : m_impl(std::make_unique<I
     for (int k = 0; k < static_cast<int>(m.triangles.size()); ++k) {
         const Triangle& t = m.triangles[k];
         m.prim_group.push_back(m.surfaces[t.surface].group);
+        m.prim_normal.push_back(m.surfaces[t.surface].normal);
         area += t.area;
         m.area_cdf.push_back(area);
         const Rgb& e = m.surfaces[t.surface].emission;
@@ -401,7 +436,7 @@ SurfaceSample MonteCarloScene::locate(const ProbePoint& point, int index) const 
         throw InputError("points", at + "/position", "lies far outside the scene");
     // Down the normal from just above the point: the first front face met.
     const Impl::Hit h =
-        m.intersect(x + kLocateDistance * n, -n, -1, 2.0 * kLocateDistance);
+        m.intersect(x + kLocateDistance * n, -n, -1, 2.0 * kLocateDistance, true);
     if (h.triangle >= 0 && h.front) {
         const int s = m.triangles[h.triangle].surface;
         const SurfaceInfo& info = m.surfaces[s];

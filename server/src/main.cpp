@@ -501,10 +501,13 @@ int cmd_probe(int argc, char** argv) {
                 const double pilot =
                     femrad::probe_monte_carlo(job.scene, points, o, cancel).stats.seconds;
                 const double rounds = std::floor(*budget / std::max(pilot, 1e-9) + 1e-9);
-                o.samples = std::clamp<std::int64_t>(
-                    static_cast<std::int64_t>(std::min(rounds, 1e15)) *
-                        femrad::kMonteCarloRound,
-                    femrad::kMonteCarloRound, o.max_samples);
+                // At least one round, at most max_samples (which may be below one).
+                o.samples = std::min<std::int64_t>(
+                    std::max<std::int64_t>(
+                        static_cast<std::int64_t>(std::min(rounds, 1e15)) *
+                            femrad::kMonteCarloRound,
+                        femrad::kMonteCarloRound),
+                    o.max_samples);
             }
             const femrad::ProbeResult pr =
                 femrad::probe_monte_carlo(job.scene, points, o, cancel);

@@ -80,6 +80,38 @@ TEST(MonteCarlo, FurnaceOnClosedSolidsAtAnyScale) {
     }
 }
 
+// Walls modelled two-sided, as two coincident surfaces back to back: a ray arriving at
+// a wall meets the front of the one and the back of the other at the same distance, and
+// the front wins, as in the hemicube. Inside the furnace with every face doubled by an
+// outward twin (another E and ρ, never seen from inside), B is still E/(1 − ρ), and every
+// point on an inner face is located on it.
+TEST(MonteCarlo, TwoSidedWallsSendLightFromTheSideSeen) {
+    Scene s = test::furnace(0.6);
+    const size_t n = s.surfaces.size();
+    for (size_t f = 0; f < n; ++f) {
+        Surface twin = s.surfaces[f];
+        std::reverse(twin.vertices.begin(), twin.vertices.end());
+        twin.name += "-outside";
+        twin.emission = {5, 5, 5};
+        twin.reflectance = {0.1, 0.1, 0.1};
+        s.surfaces.push_back(std::move(twin));
+    }
+    const MonteCarloScene mc(s);
+    std::vector<SurfaceSample> points;
+    for (const SurfaceSample& p : mc.area_samples(400, 2))
+        if (p.surface < static_cast<int>(n))
+            points.push_back(p);
+    ASSERT_GT(points.size(), 100u);
+    CancelToken cancel;
+    const auto est = mc.estimate(points, paths(128, 4), cancel);
+    for (size_t i = 0; i < points.size(); ++i) {
+        EXPECT_LT(std::abs(est[i].radiosity[0] - 2.5), 5.0 * est[i].standard_error[0])
+            << "point " << i << " on " << s.surfaces[points[i].surface].name;
+        const Vec3 normal = polygon_frame(s.surfaces[points[i].surface].vertices).normal;
+        EXPECT_EQ(mc.locate({points[i].position, normal}, 0).surface, points[i].surface);
+    }
+}
+
 // A planar receiver point lit by one emitting polygon (black, so nothing returns):
 // B(x) = ρ E F(x → polygon), Lambert's formula, for random polygons and points. The
 // z-scores (estimate − exact) / standard error over all points have unit scatter: the

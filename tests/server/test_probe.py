@@ -225,6 +225,9 @@ class ProbeCommand(ProbeTest):
         # A larger budget buys more paths, up to --max-samples.
         capped = self.probe("--monte-carlo", "--time-budget", "5", "--max-samples", "128")
         self.assertEqual(capped["stats"]["time_budget"]["samples"], 128)
+        below = self.probe("--monte-carlo", "--time-budget", "1", "--max-samples", "10")
+        self.assertEqual(below["stats"]["time_budget"]["samples"], 10)
+        self.assertEqual(below["samples"], [10] * len(below["radiosity"]))
         for bad in (["--time-budget", "0"], ["--time-budget", "-1"],
                     ["--time-budget", "1", "--samples", "64"],
                     ["--time-budget", "1", "--target-stderr", "0.1"]):
