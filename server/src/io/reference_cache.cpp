@@ -55,8 +55,10 @@ std::string solves_text(const json& solves) {
 }
 
 // The Monte Carlo entries have a layout of their own, versioned apart from the
-// finite-element references'.
-constexpr int kMonteCarloFormat = 1;
+// finite-element references'. The version is also the estimator's: it is part of the
+// key, so entries traced by an earlier estimator are not found and are traced again
+// (2: a front face beats a back face at the same distance).
+constexpr int kMonteCarloFormat = 2;
 
 // What identifies a Monte Carlo entry: the scene and what decides the estimates (the
 // points, how many paths each gets, the seed), as canonical JSON. Not the threads: every
