@@ -86,6 +86,24 @@ void reject_excluded(const RTCFilterFunctionNArguments* args) {
     }
 }
 
+// Embree's ray o + t·d, 0 ≤ t < tfar, in its floats.
+RTCRay embree_ray(const Vec3& o, const Vec3& d, double tfar) {
+    RTCRay r;
+    r.org_x = static_cast<float>(o.x);
+    r.org_y = static_cast<float>(o.y);
+    r.org_z = static_cast<float>(o.z);
+    r.dir_x = static_cast<float>(d.x);
+    r.dir_y = static_cast<float>(d.y);
+    r.dir_z = static_cast<float>(d.z);
+    r.tnear = 0.0f;
+    r.tfar = static_cast<float>(tfar);
+    r.time = 0.0f;
+    r.mask = ~0u;
+    r.id = 0;
+    r.flags = 0;
+    return r;
+}
+
 // An orthonormal frame about a unit normal [Duf17].
 void basis_about(const Vec3& n, Vec3& t, Vec3& b) {
     const double sign = std::copysign(1.0, n.z);
@@ -158,18 +176,7 @@ struct MonteCarloScene::Impl {
             q.dir = d;
         }
         RTCRayHit rh;
-        rh.ray.org_x = static_cast<float>(o.x);
-        rh.ray.org_y = static_cast<float>(o.y);
-        rh.ray.org_z = static_cast<float>(o.z);
-        rh.ray.dir_x = static_cast<float>(d.x);
-        rh.ray.dir_y = static_cast<float>(d.y);
-        rh.ray.dir_z = static_cast<float>(d.z);
-        rh.ray.tnear = 0.0f;
-        rh.ray.tfar = static_cast<float>(tfar);
-        rh.ray.time = 0.0f;
-        rh.ray.mask = ~0u;
-        rh.ray.id = 0;
-        rh.ray.flags = 0;
+        rh.ray = embree_ray(o, d, tfar);
         rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
         rtcIntersect1(bvh, &q.base, &rh);
         Hit h;
@@ -193,20 +200,7 @@ struct MonteCarloScene::Impl {
         q.prim_group = prim_group.data();
         q.exclude_a = exclude_a;
         q.exclude_b = exclude_b;
-        const Vec3 d = to - o;
-        RTCRay r;
-        r.org_x = static_cast<float>(o.x);
-        r.org_y = static_cast<float>(o.y);
-        r.org_z = static_cast<float>(o.z);
-        r.dir_x = static_cast<float>(d.x);
-        r.dir_y = static_cast<float>(d.y);
-        r.dir_z = static_cast<float>(d.z);
-        r.tnear = 0.0f;
-        r.tfar = static_cast<float>(1.0 - kShadowShorten);
-        r.time = 0.0f;
-        r.mask = ~0u;
-        r.id = 0;
-        r.flags = 0;
+        RTCRay r = embree_ray(o, to - o, 1.0 - kShadowShorten);
         rtcOccluded1(bvh, &q.base, &r);
         return r.tfar < 0.0f;  // Embree's mark of a blocked ray
     }

@@ -13,7 +13,7 @@ import time
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import service  # noqa: E402
-from service import Server, ServiceTest  # noqa: E402
+from service import Server, ServiceTest, SharedServerTest  # noqa: E402
 
 
 def polygon_scene(n):
@@ -29,18 +29,7 @@ def polygon_scene(n):
         {"name": "lamp", "vertices": lamp, "emission": [1, 1, 1]}]}
 
 
-class Admission(ServiceTest):
-    @classmethod
-    def setUpClass(cls):
-        cls.server = Server(extra_args=["--workers", "1"]).start()
-
-    @classmethod
-    def tearDownClass(cls):
-        cls.server.__exit__(None, None, None)
-
-    def tearDown(self):
-        self.assertTrue(self.server.running(), "the server died:\n" + self.server.stderr())
-        self.server.healthy()
+class Admission(SharedServerTest):
 
     def timed(self, job, path="/v1/jobs:validate"):
         t0 = time.monotonic()

@@ -18,7 +18,8 @@ import time
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import service  # noqa: E402
-from service import TINY_JOB, Server, ServiceTest, check_response, free_store  # noqa: E402
+from service import (  # noqa: E402
+    TINY_JOB, Server, ServiceTest, check_response, free_store, SharedServerTest)
 
 # How long one answer may take while the server is under a stall attack. A request on a
 # free loopback server takes a few milliseconds; a dropped SYN costs 1 s.
@@ -409,20 +410,10 @@ class Connections(ServiceTest):
             self.assertEqual({j["id"] for j in r.body["jobs"]}, set(acked))
 
 
-class EdgeCases(ServiceTest):
+class EdgeCases(SharedServerTest):
     """The request head: pipelining, header count, Content-Length, paths, ranges."""
 
-    @classmethod
-    def setUpClass(cls):
-        cls.server = Server().start()
-
-    @classmethod
-    def tearDownClass(cls):
-        cls.server.__exit__(None, None, None)
-
-    def tearDown(self):
-        self.assertTrue(self.server.running(), "the server died:\n" + self.server.stderr())
-        self.server.healthy()
+    SERVER_ARGS = ()
 
     def exchange(self, raw, timeout=10):
         sock = socket.create_connection((self.server.host, self.server.port), timeout=timeout)

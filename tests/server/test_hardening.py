@@ -15,7 +15,8 @@ import time
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import service  # noqa: E402
-from service import LONG_JOB, SMALL_JOB, TINY_JOB, Server, ServiceTest, check_response  # noqa: E402
+from service import (  # noqa: E402
+    LONG_JOB, SMALL_JOB, TINY_JOB, Server, ServiceTest, check_response, SharedServerTest)
 
 GOOD_ID = "0123456789abcdef0123456789abcdef"
 
@@ -53,18 +54,7 @@ class Headers(dict):
         return super().get(key.lower(), default)
 
 
-class Hardening(ServiceTest):
-    @classmethod
-    def setUpClass(cls):
-        cls.server = Server(extra_args=["--workers", "1"]).start()
-
-    @classmethod
-    def tearDownClass(cls):
-        cls.server.__exit__(None, None, None)
-
-    def tearDown(self):
-        self.assertTrue(self.server.running(), "the server died:\n" + self.server.stderr())
-        self.server.healthy()
+class Hardening(SharedServerTest):
 
     def post(self, raw, content_type="application/json", path="/v1/jobs", headers=None):
         h = {"Content-Type": content_type} if content_type else {}
