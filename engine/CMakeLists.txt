@@ -1,5 +1,6 @@
 # femrad::engine — the numerical engine. Public headers carry no JSON, HTTP or CGAL.
 add_library(femrad_engine STATIC
+  src/adaptive.cpp
   src/analytic.cpp
   src/assembly.cpp
   src/basis.cpp
@@ -16,6 +17,7 @@ add_library(femrad_engine STATIC
   src/mesher.cpp
   src/triangulate.cpp
   src/quadrature.cpp
+  src/refine.cpp
   src/raycast.cpp
   src/reconstruct.cpp
   src/scene.cpp

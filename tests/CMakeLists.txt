@@ -3,6 +3,7 @@ include(GoogleTest)
 
 # Engine tests: link the engine only, never the service.
 add_executable(engine_tests
+  engine/adaptive_test.cpp
   engine/analytic_test.cpp
   engine/basis_test.cpp
   engine/bias_test.cpp
@@ -18,6 +19,7 @@ add_executable(engine_tests
   engine/montecarlo_test.cpp
   engine/quadrature_test.cpp
   engine/raycast_test.cpp
+  engine/refine_test.cpp
   engine/kvalues_test.cpp
   engine/robustness_test.cpp
   engine/scene_test.cpp

@@ -28,6 +28,7 @@
 #include <array>
 #include <cmath>
 #include <cstddef>
+#include <limits>
 #include <numbers>
 #include <utility>
 
@@ -148,13 +149,18 @@ void clip_to_front(size_t m, SideOf s_of, Emit emit, EmitCut emit_cut) {
 
 // Kernel of [TM93, EQ 3] with V ≡ 1 at d = y − x: G = cosθ_x cosθ_y / (π r²), with the
 // cosines of the back sides clamped to 0 (EQ 7 integrates over x's front hemisphere).
-double kernel(const Vec3& n, const Vec3& n_e, const Vec3& d) {
+// On the element's plane r cosθ_y = −n_e · d is one number, x's height `height` above
+// that plane: taken once, not per point, since per point it is a difference of
+// coordinates of the element's size, whose rounding (ε × size) is no longer small against
+// it when x lies near the plane (a node's eye 1e−7 off a crease: every quadrature level
+// then disagreed with the next by more than the tolerance, and each element of the
+// neighbouring face ran the split budget out, 0.18 s each).
+double kernel(const Vec3& n, double height, const Vec3& d) {
     const double r2 = glm::dot(d, d);
     if (r2 == 0.0)
         return 0.0;
     const double cos_x_r = std::max(0.0, glm::dot(n, d));
-    const double cos_y_r = std::max(0.0, -glm::dot(n_e, d));
-    return cos_x_r * cos_y_r / (std::numbers::pi * r2 * r2);
+    return cos_x_r * std::max(0.0, height) / (std::numbers::pi * r2 * r2);
 }
 
 // A sub-triangle of the element: barycentric corners (for the shape functions) and the
@@ -186,15 +192,19 @@ struct Estimate {
 // The adaptive quadrature of [TM93, EQ 7] over one element.
 class BasisIntegrator {
   public:
-    BasisIntegrator(const Vec3& n, const Vec3& n_e, int degree, double rel_tol,
-                    double tol_per_area)
+    // `subtract`: N_j at the point of the element nearest x, taken out of every
+    // integrand (F[j] integrates G (N_j − subtract[j])).
+    BasisIntegrator(const Vec3& n, double height, int degree, double rel_tol,
+                    double tol_per_area,
+                    const std::array<double, kMaxNodesPerElement>& subtract)
         : m_n(n),
-          m_n_e(n_e),
+          m_height(height),
           m_degree(degree),
           m_nodes(nodes_per_element(degree)),
           m_rule(triangle_rule(kLeafRuleDegree)),
           m_rel_tol(rel_tol),
-          m_tol_per_area(tol_per_area) {}
+          m_tol_per_area(tol_per_area),
+          m_subtract(subtract) {}
 
     // Adds the integrals over `t` to `sum`.
     void integrate(const SubTriangle& t, Estimate& sum) const {
@@ -209,7 +219,7 @@ class BasisIntegrator {
         const std::span<double> Nspan(N.data(), static_cast<size_t>(m_nodes));
         for (const QuadraturePoint& q : m_rule.points) {
             const Vec3 d = q.bary[0] * t.P[0] + q.bary[1] * t.P[1] + q.bary[2] * t.P[2];
-            const double wG = q.weight * kernel(m_n, m_n_e, d);
+            const double wG = q.weight * kernel(m_n, m_height, d);
             if (wG == 0.0)
                 continue;
             Bary L;
@@ -219,7 +229,7 @@ class BasisIntegrator {
             shape_functions(m_degree, L, Nspan);
             e.G += wG;
             for (int j = 0; j < m_nodes; ++j)
-                e.F[j] += wG * N[j];
+                e.F[j] += wG * (N[j] - m_subtract[j]);
         }
         e.G *= t.area;
         for (int j = 0; j < m_nodes; ++j)
@@ -283,12 +293,47 @@ class BasisIntegrator {
             refine(child[c4], est[c4], depth + 1, sum);
     }
 
-    Vec3 m_n, m_n_e;
+    Vec3 m_n;
+    double m_height;  // x above the element's plane
     mutable int m_splits_left = kMaxSplits;
     int m_degree, m_nodes;
     const TriangleRule& m_rule;
     double m_rel_tol, m_tol_per_area;
+    std::array<double, kMaxNodesPerElement> m_subtract;
 };
+
+// Barycentric coordinates of the point of triangle v nearest x's projection onto its
+// plane (the projection itself when it falls inside).
+Bary nearest_bary(const std::array<Vec3, 3>& v, const Vec3& x) {
+    const Vec3 e1 = v[1] - v[0], e2 = v[2] - v[0], d = x - v[0];
+    const double a11 = glm::dot(e1, e1), a12 = glm::dot(e1, e2), a22 = glm::dot(e2, e2);
+    const double det = a11 * a22 - a12 * a12;
+    if (!(det > 0.0))
+        return {1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0};
+    const double b1 = glm::dot(e1, d), b2 = glm::dot(e2, d);
+    const double l2 = (a22 * b1 - a12 * b2) / det, l3 = (a11 * b2 - a12 * b1) / det;
+    if (l2 >= 0.0 && l3 >= 0.0 && l2 + l3 <= 1.0)
+        return {1.0 - l2 - l3, l2, l3};
+    // Outside: the nearest point of the three edges.
+    Bary best{1.0, 0.0, 0.0};
+    double best_d2 = std::numeric_limits<double>::infinity();
+    for (int k = 0; k < 3; ++k) {
+        const int a = k, b = (k + 1) % 3;
+        const Vec3 ab = v[b] - v[a];
+        const double len2 = glm::dot(ab, ab);
+        const double t =
+            len2 > 0.0 ? std::clamp(glm::dot(x - v[a], ab) / len2, 0.0, 1.0) : 0.0;
+        const Vec3 q = v[a] + t * ab;
+        const double d2 = glm::dot(x - q, x - q);
+        if (d2 < best_d2) {
+            best_d2 = d2;
+            best = {0.0, 0.0, 0.0};
+            best[static_cast<size_t>(a)] = 1.0 - t;
+            best[static_cast<size_t>(b)] = t;
+        }
+    }
+    return best;
+}
 
 }  // namespace
 
@@ -376,14 +421,27 @@ void point_element_basis_form_factors(const Vec3& x, const Vec3& n, const Mesh& 
     if (clipped_area <= 0.0)
         return;
 
+    // Singularity subtraction: F_j = N_j(y*) ∫_e G dA + ∫_e G (N_j − N_j(y*)) dA, y* the
+    // point of e nearest x. The first term is exact (Lambert's F_total); the second's
+    // integrand vanishes where G peaks, at y* when x is close to e. Without it, a point
+    // just off a crease (a node's eye moved 1e−7 into its element, hemicube_eye) puts
+    // all of its neighbour's G within ~1e−7 of the foot on the shared edge, the adaptive
+    // split runs out of budget along that edge, and up to 95 % of the row is lost
+    // (measured on a convex hull's acute creases; a cube's right angles hid it).
+    std::array<double, kMaxNodesPerElement> N_near{};
+    shape_functions(mesh.degree, nearest_bary(v, x),
+                    std::span<double>(N_near.data(), F.size()));
+    // x's height above the element's plane, from the vertex mean (Newell's plane, as
+    // strictly_in_front's).
     const Vec3 n_e = glm::normalize(glm::cross(v[1] - v[0], v[2] - v[0]));
-    const BasisIntegrator integrator(n, n_e, mesh.degree, rel_tol,
-                                     rel_tol * F_total / clipped_area);
+    const double height = glm::dot(n_e, x - (v[0] + v[1] + v[2]) / 3.0);
+    const BasisIntegrator integrator(n, height, mesh.degree, rel_tol,
+                                     rel_tol * F_total / clipped_area, N_near);
     Estimate sum;
     for (int i = 0; i < triangles; ++i)
         integrator.integrate(fan[i], sum);
     for (size_t j = 0; j < F.size(); ++j)
-        F[j] = sum.F[j];
+        F[j] = N_near[j] * F_total + sum.F[j];
 }
 
 double polygon_polygon_form_factor(std::span<const Vec3> from, std::span<const Vec3> to,

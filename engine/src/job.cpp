@@ -3,6 +3,7 @@
 #include <femrad/job.hpp>
 #include <femrad/names.hpp>
 
+#include <femrad/adaptive.hpp>
 #include <femrad/assembly.hpp>
 #include <femrad/discontinuity.hpp>
 #include <femrad/error.hpp>
@@ -11,6 +12,7 @@
 #include <femrad/metrics.hpp>
 #include <femrad/montecarlo.hpp>
 #include <femrad/quadrature.hpp>
+#include <femrad/refine.hpp>
 
 #include "energy.hpp"
 #include "format.hpp"
@@ -50,7 +52,8 @@ std::int64_t seed_value(std::uint64_t seed) {
 struct Range {
     bool integer;
     double lo, hi;
-    bool even = false;  // a hemicube resolution
+    bool even = false;       // a hemicube resolution
+    bool hi_closed = false;  // a real field that may be hi itself
 };
 
 Range range_of(JobField f) {
@@ -104,6 +107,18 @@ Range range_of(JobField f) {
             return {true, 0.0, static_cast<double>(kMaxSeed)};
         case JobField::kProbePoints:
             return {true, 1.0, kMaxProbePoints};
+        case JobField::kAdaptiveTargetError:
+            return {false, 0.0, 1.0};
+        case JobField::kAdaptiveMaxNodes:
+            return {true, 1.0, static_cast<double>(kMaxAdaptiveNodes)};
+        case JobField::kAdaptiveMaxRounds:
+            return {true, 1.0, kMaxAdaptiveRounds};
+        case JobField::kAdaptiveFraction:
+            return {false, 0.0, 1.0, false, true};
+        case JobField::kAdaptiveIndicatorPoints:
+            return {true, 1.0, 3.0};
+        case JobField::kAdaptiveTimeBudget:
+            return {false, 0.0, kInf};
         default:
             break;
     }
@@ -156,9 +171,9 @@ void check_value(JobField field, double value) {
     if (std::isinf(r.hi)) {
         if (!(value > r.lo && std::isfinite(value)))
             throw InputError(field, shortest(value) + " is not a positive number");
-    } else if (!(value > r.lo && value < r.hi)) {
+    } else if (!(value > r.lo && (value < r.hi || (r.hi_closed && value == r.hi)))) {
         throw InputError(field, shortest(value) + " is not in (" + shortest(r.lo) + ", " +
-                                    shortest(r.hi) + ")");
+                                    shortest(r.hi) + (r.hi_closed ? "]" : ")"));
     }
 }
 
@@ -170,6 +185,8 @@ void check_value(JobField field, std::int64_t value) {
     }
     const auto lo = static_cast<std::int64_t>(r.lo);
     const auto hi = static_cast<std::int64_t>(r.hi);
+    if (field == JobField::kAdaptiveIndicatorPoints && value != 1 && value != 3)
+        throw InputError(field, std::to_string(value) + " is not 1 or 3");
     if (value < lo || value > hi || (r.even && value % 2 != 0))
         throw InputError(field,
                          std::to_string(value) +
@@ -189,9 +206,29 @@ void check_parameters(const JobSpec& job) {
     check_value(JobField::kTolerance, job.solver.tolerance);
     check_value(JobField::kMaxIterations, std::int64_t{job.solver.max_iterations});
 
+    if (job.mesh_type == MeshType::kAdaptive) {
+        const AdaptiveOptions& a = job.adaptive;
+        if (a.start == MeshType::kAdaptive)
+            throw InputError(JobField::kAdaptiveStart,
+                             "the start mesh is \"uniform\" or \"discontinuity\"");
+        check_value(JobField::kAdaptiveTargetError, a.target_error);
+        check_value(JobField::kAdaptiveMaxNodes, a.max_nodes);
+        check_value(JobField::kAdaptiveMaxRounds, std::int64_t{a.max_rounds});
+        check_value(JobField::kAdaptiveFraction, a.fraction);
+        check_value(JobField::kAdaptiveIndicatorPoints, std::int64_t{a.indicator_points});
+        if (given(a.time_budget))
+            check_value(JobField::kAdaptiveTimeBudget, a.time_budget);
+    }
+
     const ErrorSpec& err = job.error;
     if (err.reference == ErrorSpec::Reference::kRecipe) {
         const ReferenceRecipe& r = err.recipe;
+        // A reference is one mesh that a cache can rebuild from its recipe (mesh_for);
+        // an adaptive mesh depends on the solves that made it.
+        if (r.mesh_type == MeshType::kAdaptive)
+            throw InputError(JobField::kReferenceMeshType,
+                             "a reference's mesh is \"uniform\" or \"discontinuity\", "
+                             "not \"adaptive\"");
         check_discretisation(JobField::kReference, JobField::kReferenceMaxEdge,
                              r.max_edge, JobField::kReferenceTargetElements,
                              r.target_elements, JobField::kReferenceDegree, r.degree,
@@ -372,8 +409,11 @@ std::optional<Warning> negative_radiosity_warning(const JobSpec& job,
 
 namespace {
 // The mesh of a job in the job's own coordinates (solve() calls it in the scene's frame).
+// An adaptive job's is its start mesh.
 Mesh mesh_in_place(const JobSpec& job, std::int64_t max_elements) {
-    if (job.mesh_type == MeshType::kDiscontinuity) {
+    const MeshType type =
+        job.mesh_type == MeshType::kAdaptive ? job.adaptive.start : job.mesh_type;
+    if (type == MeshType::kDiscontinuity) {
         DiscontinuityOptions o;
         o.degree = job.degree;
         o.max_edge = job.max_edge;
@@ -603,7 +643,9 @@ MeshCounts mesh_counts(const JobSpec& job) {
     mo.target_elements = job.target_elements;
     const UniformMeshSize size = uniform_mesh_size(job.scene, mo);
     MeshCounts c = uniform_counts(job.scene, job.degree, size.max_edge);
-    if (job.mesh_type == MeshType::kDiscontinuity) {
+    const MeshType type =
+        job.mesh_type == MeshType::kAdaptive ? job.adaptive.start : job.mesh_type;
+    if (type == MeshType::kDiscontinuity) {
         const double uniform = c.total_elements();
         const double wanted = job.target_elements > 0
                                   ? static_cast<double>(job.target_elements)
@@ -612,6 +654,20 @@ MeshCounts mesh_counts(const JobSpec& job) {
         for (size_t s = 0; s < c.elements.size(); ++s) {
             c.elements[s] *= scale;
             c.nodes[s] = c.elements[s] * nodes_per_element(job.degree);
+        }
+        c.exact = false;
+    }
+    // An adaptive mesh grows from its start mesh up to max_nodes: counted at that size,
+    // the start's proportions kept.
+    if (job.mesh_type == MeshType::kAdaptive) {
+        const double nodes = c.total_nodes();
+        const double scale =
+            nodes > 0.0
+                ? std::max(1.0, static_cast<double>(job.adaptive.max_nodes) / nodes)
+                : 1.0;
+        for (size_t s = 0; s < c.elements.size(); ++s) {
+            c.elements[s] *= scale;
+            c.nodes[s] *= scale;
         }
         c.exact = false;
     }
@@ -692,6 +748,19 @@ JobEstimate estimate_local(const JobSpec& job, std::int64_t mesh_limit) {
         counts.exact = false;  // the API's promise: above the limit, an extrapolation
     JobEstimate est = cost(job, counts);
     double memory = static_cast<double>(est.memory_bytes);
+    // An adaptive job solves once a round on a mesh no larger than its last, and gathers
+    // the residual at its indicator points (a hemicube each) after every solve. A mesh
+    // that grows by a factor g a round costs g / (g − 1) of its last round in all: taken
+    // as kAdaptiveRoundsCost (g = 4/3), at most max_rounds.
+    if (job.mesh_type == MeshType::kAdaptive) {
+        constexpr double kAdaptiveRoundsCost = 4.0;
+        const double rounds =
+            std::min(static_cast<double>(job.adaptive.max_rounds), kAdaptiveRoundsCost);
+        const double indicator = static_cast<double>(est.elements) *
+                                 job.adaptive.indicator_points *
+                                 static_cast<double>(est.cells_per_hemicube);
+        est.cell_visits = rounds * (est.cell_visits + indicator);
+    }
 
     // The reference (computed, not found in a cache): `solves` solves of its recipe on
     // one mesh, run while the job's own system is still held.
@@ -934,6 +1003,9 @@ void to_world(Result& result, const SceneFrame& f) {
         for (Vec3& p : result.probes->position)
             p = f.point_to_world(p);
     }
+    if (result.adaptive)
+        result.adaptive->undershoot.position =
+            f.point_to_world(result.adaptive->undershoot.position);
 }
 
 // A refusal from the scaled frame: its lengths are in the frame's units, and the
@@ -985,6 +1057,287 @@ class FramedReferences : public ReferenceSource {
     SceneFrame m_frame;
 };
 
+// Solves the job on result.mesh: form factors, assembly and the solver [TM93, §4], from
+// `initial` nodal values (none: each surface's emission). Sets the result's nodes,
+// counts, solver report and energy, and adds to its timings.
+void solve_on_mesh(const JobSpec& job, const std::array<std::vector<double>, 3>* initial,
+                   ProgressSink& progress, const CancelToken& cancel, Result& result) {
+    const Mesh& mesh = result.mesh;
+    Clock::time_point t;
+    // Form factors and assembly.
+    const bool galerkin = job.method == Method::kGalerkin;
+    const int precision = galerkin ? galerkin_precision(job) : 0;
+    FormFactorOptions ff = job.form_factors;
+    ff.seed = job.seed;
+    if (ff.kernel == FormFactorKernel::kHemicube) {
+        ff.hemicube_kernel = choose_hemicube_kernel(ff.hemicube_kernel,
+                                                    mesh.elements.size(), ff.resolution);
+        result.hemicube_kernel = ff.hemicube_kernel;
+    }
+    const std::size_t total_rows = static_cast<std::size_t>(
+        galerkin ? galerkin_points(mesh, precision) : collocation_points(mesh));
+    FormFactorHooks hooks;
+    hooks.cancel = cancel.flag();
+    hooks.progress = [&](std::size_t done) { progress.hemicubes(done, total_rows); };
+    progress.phase(Phase::kFormFactors);
+    t = Clock::now();
+    const RadiositySystem sys =
+        galerkin ? assemble_galerkin(job.scene, mesh, precision, ff, hooks,
+                                     job.solver.k_values)
+                 : assemble_collocation(job.scene, mesh, ff, hooks, job.solver.k_values);
+    // The rows (hemicubes) and the assembly after them, timed apart.
+    result.timings.assembly_s += sys.assembly_seconds;
+    result.timings.form_factors_s += seconds_since(t) - sys.assembly_seconds;
+    progress.phase(Phase::kAssembly);
+    result.counts.elements = static_cast<std::int64_t>(mesh.elements.size());
+    result.counts.nodes = static_cast<std::int64_t>(mesh.nodes.size());
+    result.counts.hemicubes = sys.hemicubes;
+    result.counts.k_nonzeros = static_cast<std::int64_t>(sys.F.nonzeros());
+    result.counts.k_value_bytes = sys.F.single() ? 4 : 8;
+    result.counts.k_bytes = static_cast<std::int64_t>(sys.F.bytes() + sys.A.bytes());
+    if (cancel.cancelled())
+        throw Cancelled();
+
+    // Solve (A − K) B = E per channel [TM93, EQ 5].
+    progress.phase(Phase::kSolve);
+    t = Clock::now();
+    const size_t n = mesh.nodes.size();
+    std::array<std::vector<double>, 3> B;
+    result.solver = SolverResult{};
+    result.solver.converged = true;
+    // The channels are independent systems: solved at once, one per thread (each
+    // sweeps the shared K; the answer does not depend on the thread count).
+    std::array<ChannelReport, 3> reports;
+    const int threads = job.form_factors.threads > 0
+                            ? job.form_factors.threads
+                            : tbb::this_task_arena::max_concurrency();
+    tbb::task_arena arena(std::min(threads, 3));
+    arena.execute([&] {
+        tbb::parallel_for(0, 3, [&](int c) {
+            // Start from the given values, or from the emission of each node's surface.
+            if (initial) {
+                B[c] = (*initial)[c];
+            } else {
+                B[c].resize(n);
+                for (size_t i = 0; i < n; ++i)
+                    B[c][i] = job.scene.surfaces[mesh.nodes[i].surface].emission[c];
+            }
+            reports[c] = solve_channel(sys.A, sys.A_is_identity, sys.F, sys.rho[c],
+                                       sys.E[c], B[c], job.solver, cancel.flag());
+        });
+    });
+    for (int c = 0; c < 3; ++c) {
+        ChannelReport& rep = reports[c];
+        result.solver.converged = result.solver.converged && rep.converged;
+        result.solver.iterations = std::max(result.solver.iterations, rep.iterations);
+        result.solver.residual = std::max(result.solver.residual, rep.residual);
+        if (result.solver.name.empty())
+            result.solver.name = rep.solver;
+        else if (result.solver.name.find(rep.solver) == std::string::npos)
+            result.solver.name += "+" + rep.solver;
+        result.solver.channels.push_back(std::move(rep));
+    }
+    result.timings.solve_s += seconds_since(t);
+
+    result.nodes.resize(n);
+    for (size_t i = 0; i < n; ++i)
+        result.nodes[i] = {
+            mesh.nodes[i].position, mesh.nodes[i].surface, {B[0][i], B[1][i], B[2][i]}};
+
+    result.energy = detail::power_balance(job.scene, mesh, sys, B, result.nodes);
+}
+
+// The references of one adaptive job, fetched once and kept for all its rounds.
+class KeptReferences : public ReferenceSource {
+  public:
+    explicit KeptReferences(ReferenceSource& outer) : m_outer(outer) {}
+    std::shared_ptr<const Reference> get(const Scene& scene,
+                                         const ReferenceRecipe& recipe,
+                                         ProgressSink& progress,
+                                         const CancelToken& cancel, std::string& origin,
+                                         int threads) override {
+        if (!m_reference)
+            m_reference =
+                m_outer.get(scene, recipe, progress, cancel, m_reference_origin, threads);
+        origin = m_reference_origin;
+        return m_reference;
+    }
+    std::shared_ptr<const MonteCarloReference> get_monte_carlo(const Scene& scene,
+                                                               const MonteCarloSpec& spec,
+                                                               const CancelToken& cancel,
+                                                               std::string& origin,
+                                                               int threads) override {
+        if (!m_monte_carlo)
+            m_monte_carlo = m_outer.get_monte_carlo(scene, spec, cancel,
+                                                    m_monte_carlo_origin, threads);
+        origin = m_monte_carlo_origin;
+        return m_monte_carlo;
+    }
+
+  private:
+    ReferenceSource& m_outer;
+    std::shared_ptr<const Reference> m_reference;
+    std::shared_ptr<const MonteCarloReference> m_monte_carlo;
+    std::string m_reference_origin, m_monte_carlo_origin;
+};
+
+bool measures(const ErrorSpec& e) {
+    return e.reference != ErrorSpec::Reference::kNone || e.residual_points > 0 ||
+           e.monte_carlo.has_value();
+}
+
+// Where the nodal values of a solution are negative (Undershoot), merged into `u`.
+void node_undershoot(const Result& result, Undershoot& u) {
+    double largest = 0.0;
+    for (const NodeResult& node : result.nodes)
+        for (double b : node.radiosity)
+            largest = std::max(largest, std::abs(b));
+    const double lowest_before = u.lowest;
+    for (const NodeResult& node : result.nodes) {
+        ++u.points;
+        const double lowest =
+            std::min({0.0, node.radiosity[0], node.radiosity[1], node.radiosity[2]});
+        if (lowest < 0.0) {
+            ++u.negative;
+            if (lowest < u.lowest) {
+                u.lowest = lowest;
+                u.surface = node.surface;
+                u.position = node.position;
+            }
+        }
+    }
+    // lowest_rel was relative to the points' largest |B̃|; the nodes' may be larger.
+    if (u.lowest < lowest_before || u.lowest_rel == 0.0)
+        u.lowest_rel = largest > 0.0 ? u.lowest / largest : 0.0;
+}
+
+// The largest-η² `keep` of `marked`, sorted by element.
+std::vector<int> strongest(std::vector<int> marked, std::span<const double> eta2,
+                           std::size_t keep) {
+    std::stable_sort(marked.begin(), marked.end(), [&](int a, int b) {
+        return eta2[static_cast<std::size_t>(a)] > eta2[static_cast<std::size_t>(b)];
+    });
+    marked.resize(std::min(keep, marked.size()));
+    std::sort(marked.begin(), marked.end());
+    return marked;
+}
+
+// Adaptive refinement (JobSpec::adaptive, femrad/adaptive.hpp) from the start mesh in
+// result.mesh: solve, estimate each element's residual, stop or refine the Dörfler set,
+// carry the solution to the new mesh as the next solve's start, and again. The result
+// holds the last round's solution, its measurements (job.error, taken every round) and
+// the report of every round. Returns the seconds spent measuring.
+double adapt(const JobSpec& job, Clock::time_point t_start, ProgressSink& progress,
+             const CancelToken& cancel, ReferenceSource& references, Result& result) {
+    const AdaptiveOptions& opt = job.adaptive;
+    KeptReferences kept(references);
+    AdaptiveReport& report = result.adaptive.emplace();
+    std::array<std::vector<double>, 3> start;
+    bool warm = false;
+    double measuring_s = 0.0;
+    FormFactorHooks hooks;
+    hooks.cancel = cancel.flag();
+    for (int round = 0;; ++round) {
+        AdaptiveRound r;
+        Clock::time_point t = Clock::now();
+        solve_on_mesh(job, warm ? &start : nullptr, progress, cancel, result);
+        r.solve_s = seconds_since(t);
+        r.elements = static_cast<std::int64_t>(result.mesh.elements.size());
+        r.nodes = static_cast<std::int64_t>(result.mesh.nodes.size());
+        r.hemicubes = result.counts.hemicubes;
+
+        // The residual at each element's points, with the solve's form factors.
+        progress.phase(Phase::kMetrics);
+        t = Clock::now();
+        FormFactorOptions ff = job.form_factors;
+        ff.seed = job.seed;
+        if (ff.kernel == FormFactorKernel::kHemicube)
+            ff.hemicube_kernel = choose_hemicube_kernel(
+                ff.hemicube_kernel, result.mesh.elements.size(), ff.resolution);
+        ElementIndicator ind = residual_indicator(job.scene, result.mesh, result.nodes,
+                                                  ff, opt.indicator_points, round, hooks);
+        if (cancel.cancelled())
+            throw Cancelled();
+        r.indicator_s = seconds_since(t);
+        result.timings.adapt_s += r.indicator_s;
+        r.indicator_hemicubes = ind.hemicubes;
+        r.indicator = ind.rms();
+        r.indicator_rel = ind.rms_rel();
+
+        // EQ 10 of every round, against references fetched once. Only the last round's
+        // measurement stays in the result, with its warnings.
+        if (measures(job.error)) {
+            t = Clock::now();
+            const std::size_t warnings = result.warnings.size();
+            measure(job, result, kept, progress, cancel);
+            const Metrics& m = *result.metrics;
+            if (m.error)
+                r.error_rel = m.error->rms_rel_luminance;
+            if (m.monte_carlo) {
+                r.monte_carlo_rel = m.monte_carlo->rms_rel_luminance;
+                r.monte_carlo_rel_uncertainty = m.monte_carlo->uncertainty_rel_luminance;
+            }
+            result.warnings.resize(warnings);
+            measuring_s += seconds_since(t);
+        }
+
+        // Stop at the target, the round limit, or when the next round would pass the
+        // time budget (its time taken as this round's, scaled by the nodes).
+        const double elapsed = seconds_since(t_start) - measuring_s;
+        const double round_s = r.solve_s + r.indicator_s;
+        if (r.indicator_rel <= opt.target_error)
+            report.stop = "target_error";
+        else if (round + 1 >= opt.max_rounds)
+            report.stop = "max_rounds";
+        else if (opt.time_budget > 0.0 && elapsed + round_s > opt.time_budget)
+            report.stop = "time_budget";
+
+        std::vector<int> marked;
+        RefinedMesh fine;
+        if (report.stop.empty()) {
+            // Refine the Dörfler set; above the node budget, only its strongest half,
+            // and so on, until the mesh fits.
+            t = Clock::now();
+            marked = dorfler_mark(ind.eta2, opt.fraction);
+            fine = refine(result.mesh, marked);
+            while (static_cast<std::int64_t>(fine.mesh.nodes.size()) > opt.max_nodes &&
+                   marked.size() > 1) {
+                marked = strongest(std::move(marked), ind.eta2, marked.size() / 2);
+                fine = refine(result.mesh, marked);
+            }
+            if (marked.empty() ||
+                static_cast<std::int64_t>(fine.mesh.nodes.size()) > opt.max_nodes)
+                report.stop = "max_nodes";
+            else if (elapsed + round_s * static_cast<double>(fine.mesh.nodes.size()) /
+                                   static_cast<double>(r.nodes) >
+                         opt.time_budget &&
+                     opt.time_budget > 0.0)
+                report.stop = "time_budget";
+            result.timings.mesh_s += seconds_since(t);
+        }
+        if (!report.stop.empty()) {
+            report.rounds.push_back(r);
+            report.indicator.resize(ind.eta2.size());
+            for (std::size_t e = 0; e < ind.eta2.size(); ++e)
+                report.indicator[e] = std::sqrt(ind.eta2[e]);
+            report.undershoot = ind.undershoot;
+            node_undershoot(result, report.undershoot);
+            return measuring_s;
+        }
+        r.marked = static_cast<std::int64_t>(marked.size());
+        report.rounds.push_back(r);
+
+        // The next round starts from this solution, carried to the refined mesh.
+        start = transfer(result.mesh, result.nodes, fine.mesh, fine.parent);
+        warm = true;
+        result.mesh = std::move(fine.mesh);
+        progress.phase(Phase::kMesh);
+        progress.meshed(cost(job, counts_of(job.scene, result.mesh)));
+        if (cancel.cancelled())
+            throw Cancelled();
+    }
+}
+
 Result solve_local(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel,
                    ReferenceSource& references) {
     const Clock::time_point t_start = Clock::now();
@@ -1001,107 +1354,39 @@ Result solve_local(const JobSpec& job, ProgressSink& progress, const CancelToken
     progress.phase(Phase::kMesh);
     Clock::time_point t = Clock::now();
     result.mesh = mesh_in_place(job, kMaxMeshElements);
-    const Mesh& mesh = result.mesh;
     result.timings.mesh_s = seconds_since(t);
     // The job's cost on its real mesh, before anything proportional to it is allocated:
     // a caller may refuse it here (ProgressSink::meshed).
-    progress.meshed(cost(job, counts_of(job.scene, mesh)));
+    progress.meshed(cost(job, counts_of(job.scene, result.mesh)));
     if (cancel.cancelled())
         throw Cancelled();
 
-    // Form factors and assembly.
     const bool galerkin = job.method == Method::kGalerkin;
-    const int precision = galerkin ? galerkin_precision(job) : 0;
-    result.precision = precision;
-    if (galerkin && precision < job.degree)
+    result.precision = galerkin ? galerkin_precision(job) : 0;
+    if (galerkin && result.precision < job.degree)
         result.warnings.push_back(Warning::about(
             JobField::kPrecision,
-            std::to_string(precision) + " is below the basis degree " +
+            std::to_string(result.precision) + " is below the basis degree " +
                 std::to_string(job.degree) +
                 ": the quadrature no longer integrates the basis functions exactly, so K "
                 "and A disagree and even a uniform radiosity is not reproduced exactly"));
-    FormFactorOptions ff = job.form_factors;
-    ff.seed = job.seed;
-    if (ff.kernel == FormFactorKernel::kHemicube) {
-        ff.hemicube_kernel = choose_hemicube_kernel(ff.hemicube_kernel,
-                                                    mesh.elements.size(), ff.resolution);
-        result.hemicube_kernel = ff.hemicube_kernel;
-    }
-    const std::size_t total_rows = static_cast<std::size_t>(
-        galerkin ? galerkin_points(mesh, precision) : collocation_points(mesh));
-    FormFactorHooks hooks;
-    hooks.cancel = cancel.flag();
-    hooks.progress = [&](std::size_t done) { progress.hemicubes(done, total_rows); };
-    progress.phase(Phase::kFormFactors);
-    t = Clock::now();
-    RadiositySystem sys =
-        galerkin ? assemble_galerkin(job.scene, mesh, precision, ff, hooks,
-                                     job.solver.k_values)
-                 : assemble_collocation(job.scene, mesh, ff, hooks, job.solver.k_values);
-    // The rows (hemicubes) and the assembly after them, timed apart.
-    result.timings.assembly_s = sys.assembly_seconds;
-    result.timings.form_factors_s = seconds_since(t) - sys.assembly_seconds;
-    progress.phase(Phase::kAssembly);
-    result.counts.elements = static_cast<std::int64_t>(mesh.elements.size());
-    result.counts.nodes = static_cast<std::int64_t>(mesh.nodes.size());
-    result.counts.hemicubes = sys.hemicubes;
-    result.counts.k_nonzeros = static_cast<std::int64_t>(sys.F.nonzeros());
-    result.counts.k_value_bytes = sys.F.single() ? 4 : 8;
-    result.counts.k_bytes = static_cast<std::int64_t>(sys.F.bytes() + sys.A.bytes());
-    if (cancel.cancelled())
-        throw Cancelled();
-
-    // Solve (A − K) B = E per channel [TM93, EQ 5].
-    progress.phase(Phase::kSolve);
-    t = Clock::now();
-    const size_t n = mesh.nodes.size();
-    std::array<std::vector<double>, 3> B;
-    result.solver.converged = true;
-    // The channels are independent systems: solved at once, one per thread (each
-    // sweeps the shared K; the answer does not depend on the thread count).
-    std::array<ChannelReport, 3> reports;
-    const int threads = job.form_factors.threads > 0
-                            ? job.form_factors.threads
-                            : tbb::this_task_arena::max_concurrency();
-    tbb::task_arena arena(std::min(threads, 3));
-    arena.execute([&] {
-        tbb::parallel_for(0, 3, [&](int c) {
-            // Start from the emission of each node's surface.
-            B[c].resize(n);
-            for (size_t i = 0; i < n; ++i)
-                B[c][i] = job.scene.surfaces[mesh.nodes[i].surface].emission[c];
-            reports[c] = solve_channel(sys.A, sys.A_is_identity, sys.F, sys.rho[c],
-                                       sys.E[c], B[c], job.solver, cancel.flag());
-        });
-    });
-    for (int c = 0; c < 3; ++c) {
-        ChannelReport& rep = reports[c];
-        result.solver.converged = result.solver.converged && rep.converged;
-        result.solver.iterations = std::max(result.solver.iterations, rep.iterations);
-        result.solver.residual = std::max(result.solver.residual, rep.residual);
-        if (result.solver.name.empty())
-            result.solver.name = rep.solver;
-        else if (result.solver.name.find(rep.solver) == std::string::npos)
-            result.solver.name += "+" + rep.solver;
-        result.solver.channels.push_back(std::move(rep));
-    }
-    result.timings.solve_s = seconds_since(t);
+    double measuring_s = 0.0;
+    if (job.mesh_type == MeshType::kAdaptive)
+        measuring_s = adapt(job, t_start, progress, cancel, references, result);
+    else
+        solve_on_mesh(job, nullptr, progress, cancel, result);
     if (!result.solver.converged)
         result.warnings.push_back(Warning::about(
             JobField::kSolver,
             "did not converge; the radiosity is the last iterate, not a solution"));
-
-    result.nodes.resize(n);
-    for (size_t i = 0; i < n; ++i)
-        result.nodes[i] = {
-            mesh.nodes[i].position, mesh.nodes[i].surface, {B[0][i], B[1][i], B[2][i]}};
     if (std::optional<Warning> w = negative_radiosity_warning(job, result))
         result.warnings.push_back(std::move(*w));
 
-    result.energy = detail::power_balance(job.scene, mesh, sys, B, result.nodes);
-    // The solve's time; measuring it is timed apart (Metrics::seconds).
-    result.timings.total_s = seconds_since(t_start);
-    measure(job, result, references, progress, cancel);
+    // The solve's time; measuring it is timed apart (Metrics::seconds). An adaptive
+    // job measured its last round already.
+    result.timings.total_s = seconds_since(t_start) - measuring_s;
+    if (job.mesh_type != MeshType::kAdaptive)
+        measure(job, result, references, progress, cancel);
     // The probes' B̃, here in the frame; their Monte Carlo estimates come in the scene's
     // own units (solve()).
     if (job.probes) {

@@ -397,8 +397,9 @@ TEST(JobJson, RejectsOutOfRangeValues) {
                     "-0.5 is not a positive number");
     expect_rejected(with(base, "/mesh/target_elements", 0), "/mesh/target_elements",
                     "0 is not in [1, 50000000]");
-    expect_rejected(with(base, "/mesh/type", "adaptive"), "/mesh/type",
-                    "\"adaptive\" is not one of \"uniform\", \"discontinuity\"");
+    expect_rejected(
+        with(base, "/mesh/type", "octree"), "/mesh/type",
+        "\"octree\" is not one of \"uniform\", \"discontinuity\", \"adaptive\"");
     expect_rejected(with(base, "/threads", -1), "/threads", "-1 is not in [0, 1024]");
     expect_rejected(with(base, "/threads", 1025), "/threads", "1025 is not in [0, 1024]");
     expect_rejected(with(base, "/seed", -1), "/seed",
@@ -420,6 +421,58 @@ TEST(JobJson, RejectsBothMeshSizes) {
                     "give at most one of \"max_edge\" and \"target_elements\"");
 }
 
+// An adaptive mesh's fields: read with their defaults, held to their ranges at their
+// pointers, and refused in the mesh block of any other type.
+TEST(JobJson, ReadsTheAdaptiveMesh) {
+    const json base = with(minimal_job(), "/mesh/type", "adaptive");
+    const JobSpec d = job_from_json(base);
+    EXPECT_EQ(d.mesh_type, MeshType::kAdaptive);
+    EXPECT_EQ(d.adaptive.start, MeshType::kDiscontinuity);
+    EXPECT_EQ(d.adaptive.max_nodes, 20000);
+    const json full = with(with(with(with(with(with(base, "/mesh/start", "uniform"),
+                                               "/mesh/target_error", 0.02),
+                                          "/mesh/max_nodes", 3000),
+                                     "/mesh/fraction", 1.0),
+                                "/mesh/indicator_points", 3),
+                           "/mesh/time_budget", 12.5);
+    const JobSpec f = job_from_json(full);
+    EXPECT_EQ(f.adaptive.start, MeshType::kUniform);
+    EXPECT_EQ(f.adaptive.target_error, 0.02);
+    EXPECT_EQ(f.adaptive.max_nodes, 3000);
+    EXPECT_EQ(f.adaptive.fraction, 1.0);
+    EXPECT_EQ(f.adaptive.indicator_points, 3);
+    EXPECT_EQ(f.adaptive.time_budget, 12.5);
+    EXPECT_EQ(job_to_json(job_from_json(job_to_json(f))), job_to_json(f));
+    expect_rejected(with(base, "/mesh/start", "adaptive"), "/mesh/start",
+                    "the start mesh is \"uniform\" or \"discontinuity\"");
+    expect_rejected(with(base, "/mesh/fraction", 0), "/mesh/fraction",
+                    "0 is not in (0, 1]");
+    expect_rejected(with(base, "/mesh/fraction", 1.5), "/mesh/fraction",
+                    "1.5 is not in (0, 1]");
+    expect_rejected(with(base, "/mesh/indicator_points", 2), "/mesh/indicator_points",
+                    "2 is not 1 or 3");
+    expect_rejected(with(base, "/mesh/target_error", 1), "/mesh/target_error",
+                    "1 is not in (0, 1)");
+    expect_rejected(with(base, "/mesh/max_nodes", 0), "/mesh/max_nodes",
+                    "0 is not in [1, 50000000]");
+    expect_rejected(with(base, "/mesh/max_rounds", 65), "/mesh/max_rounds",
+                    "65 is not in [1, 64]");
+    expect_rejected(with(base, "/mesh/time_budget", -1), "/mesh/time_budget",
+                    "-1 is not a positive number");
+    for (const char* key : {"start", "target_error", "max_nodes", "max_rounds",
+                            "fraction", "indicator_points", "time_budget"}) {
+        const std::string k = key;
+        const json value = k == "start"                             ? json("uniform")
+                           : k == "target_error" || k == "fraction" ? json(0.5)
+                                                                    : json(1);
+        expect_rejected(with(minimal_job(), std::string("/mesh/") + key, value),
+                        std::string("/mesh/") + key,
+                        "applies only to \"type\": \"adaptive\"");
+    }
+    expect_rejected(with(minimal_job(), "/error/reference", {{"mesh", "adaptive"}}),
+                    "/error/reference/mesh", "not \"adaptive\"");
+}
+
 TEST(JobJson, ReadsTheMeshType) {
     EXPECT_EQ(job_from_json(with(minimal_job(), "/mesh/type", "uniform")).mesh_type,
               MeshType::kUniform);
@@ -429,10 +482,11 @@ TEST(JobJson, ReadsTheMeshType) {
     EXPECT_EQ(w["mesh"], json({{"type", "discontinuity"}}));
     EXPECT_EQ(job_from_json(w).mesh_type, MeshType::kDiscontinuity);
     EXPECT_EQ(job_to_json(job_from_json(w)), w);
-    expect_rejected(with(minimal_job(), "/mesh/type", "adaptive"), "/mesh/type",
-                    "\"adaptive\" is not one of \"uniform\", \"discontinuity\"");
+    expect_rejected(
+        with(minimal_job(), "/mesh/type", "octree"), "/mesh/type",
+        "\"octree\" is not one of \"uniform\", \"discontinuity\", \"adaptive\"");
     expect_rejected(with(minimal_job(), "/mesh/type", ""), "/mesh/type",
-                    "is not one of \"uniform\", \"discontinuity\"");
+                    "is not one of \"uniform\", \"discontinuity\", \"adaptive\"");
 }
 
 TEST(JobJson, PrecisionOnlyForGalerkin) {
@@ -735,6 +789,7 @@ TEST(JobJson, WrittenJobsMatchTheSchema) {
     for (const json& j :
          {minimal_job(), full_job(), with(minimal_job(), "/mesh/target_elements", 10),
           with(minimal_job(), "/mesh/type", "discontinuity"),
+          with(with(minimal_job(), "/mesh/type", "adaptive"), "/mesh/max_nodes", 500),
           with(minimal_job(), "/error/reference", {{"mesh", "uniform"}}),
           with(minimal_job(), "/error", json::object())}) {
         EXPECT_TRUE(v.errors(j).empty()) << joined(v.errors(j));
@@ -745,7 +800,7 @@ TEST(JobJson, WrittenJobsMatchTheSchema) {
     EXPECT_FALSE(v.errors(with(minimal_job(), "/precision", 4)).empty());
     EXPECT_FALSE(v.errors(with(minimal_job(), "/hemicube/resolution", 101)).empty());
     EXPECT_FALSE(v.errors(with(minimal_job(), "/scene/surfaces/0/x", 1)).empty());
-    EXPECT_FALSE(v.errors(with(minimal_job(), "/mesh/type", "adaptive")).empty());
+    EXPECT_FALSE(v.errors(with(minimal_job(), "/mesh/type", "octree")).empty());
     EXPECT_FALSE(
         v.errors(with(minimal_job(), "/error/reference", {{"mesh", "square"}})).empty());
 }
@@ -753,12 +808,16 @@ TEST(JobJson, WrittenJobsMatchTheSchema) {
 TEST(JobJson, SchemaDefaultsMatchTheReader) {
     const json schema = load_json(kSchema + "/job.schema.json");
     const json w = job_to_json(job_from_json(minimal_job()));
+    // The refinement's fields are written for an adaptive mesh only.
+    const json adaptive =
+        job_to_json(job_from_json(with(minimal_job(), "/mesh/type", "adaptive")));
     const json& props = schema["properties"];
     for (const char* block : {"mesh", "basis", "hemicube", "solver"}) {
         EXPECT_EQ(props[block]["default"], w[block]) << block;
         for (const auto& [key, sub] : props[block]["properties"].items()) {
             if (sub.contains("default")) {
-                EXPECT_EQ(sub["default"], w[block][key]) << block << "/" << key;
+                const json& written = w[block].contains(key) ? w : adaptive;
+                EXPECT_EQ(sub["default"], written[block][key]) << block << "/" << key;
             }
         }
     }
@@ -867,6 +926,7 @@ TEST(JobJson, ResultHasEveryKey) {
         EXPECT_EQ(j["timings"], json({{"mesh_s", 0.001},
                                       {"form_factors_s", 0.25},
                                       {"assembly_s", 0.002},
+                                      {"adapt_s", 0.0},
                                       {"solve_s", 0.003},
                                       {"total_s", 0.256}}));
         const json& s = j["solver"];
@@ -1149,7 +1209,9 @@ TEST(JobJson, TheFieldTableIsTheSchema) {
     };
     const std::map<JobField, std::set<std::string>> enums = {
         {JobField::kMeshType, words(names(MeshType{}))},
-        {JobField::kReferenceMeshType, words(names(MeshType{}))},
+        // A reference's mesh and an adaptive mesh's start are one mesh: not adaptive.
+        {JobField::kReferenceMeshType, {"uniform", "discontinuity"}},
+        {JobField::kAdaptiveStart, {"uniform", "discontinuity"}},
         {JobField::kMethod, words(names(Method{}))},
         {JobField::kReferenceMethod, words(names(Method{}))},
         {JobField::kKernel, words(names(FormFactorKernel{}))},
@@ -1167,6 +1229,7 @@ TEST(JobJson, TheFieldTableIsTheSchema) {
 
     // Defaults: the job's own, an error block's, a recipe's and a Monte Carlo block's.
     JobSpec job;
+    job.mesh_type = MeshType::kAdaptive;  // its fields are written for it only
     job.error = ErrorSpec::measuring();
     job.error.reference = ErrorSpec::Reference::kRecipe;
     job.error.monte_carlo.emplace();
@@ -1181,7 +1244,9 @@ TEST(JobJson, TheFieldTableIsTheSchema) {
     for (const auto& [pointer, node] : declared) {
         if (!node.contains("default") || pointer.rfind("/scene", 0) == 0)
             continue;
-        const json& w = pointer == "/error/reference" ? written_auto : written;
+        const bool plain = pointer == "/error/reference" || pointer == "/mesh" ||
+                           pointer == "/mesh/type";
+        const json& w = plain ? written_auto : written;
         const json::json_pointer at(pointer);
         ASSERT_TRUE(w.contains(at)) << pointer << " is not written";
         EXPECT_EQ(w.at(at), node.at("default")) << pointer;

@@ -30,7 +30,27 @@ enum class Method {
 enum class MeshType {
     kUniform,        // femrad/mesher.hpp
     kDiscontinuity,  // femrad/discontinuity.hpp
+    kAdaptive,       // a start mesh of either kind, refined where the residual is
+                     // large (femrad/adaptive.hpp, AdaptiveOptions)
 };
+
+// Adaptive refinement (femrad/adaptive.hpp): solve on the start mesh, estimate each
+// element's share of the EQ 4 residual, refine the elements that hold `fraction` of it
+// (Dörfler marking) by conforming longest-edge bisection, solve again from the last
+// solution, until the residual's area RMS relative to B̃'s is at most target_error, the
+// next mesh would pass max_nodes, max_rounds solves are done or time_budget seconds are
+// spent. The start mesh is the job's max_edge or target_elements, of type `start`.
+struct AdaptiveOptions {
+    MeshType start = MeshType::kDiscontinuity;
+    double target_error = 0.01;
+    std::int64_t max_nodes = 20'000;
+    int max_rounds = 8;
+    double fraction = 0.5;     // Dörfler's θ in (0, 1]
+    int indicator_points = 1;  // residual points per element: 1 or 3
+    double time_budget = 0.0;  // seconds; 0: none
+};
+constexpr int kMaxAdaptiveRounds = 64;
+constexpr std::int64_t kMaxAdaptiveNodes = 50'000'000;
 
 // How EQ 10 samples the surfaces (femrad/metrics.hpp).
 enum class SamplePattern { kCentred, kJittered };
@@ -154,6 +174,7 @@ struct JobSpec {
     std::uint64_t seed = 1;
     ErrorSpec error;
     std::optional<ProbeSpec> probes;
+    AdaptiveOptions adaptive;  // mesh_type kAdaptive only
 };
 
 // The limits of a job's fields that no other header defines (docs/jobs.md): the rest
@@ -242,8 +263,11 @@ struct Counts {
     int k_value_bytes = 8;  // 4 when K is stored in single precision (KValues)
 };
 
+// Seconds of each stage; an adaptive job's are summed over its rounds, and `adapt_s`
+// holds its residual indicators and refinements.
 struct Timings {
     double mesh_s = 0, form_factors_s = 0, assembly_s = 0, solve_s = 0, total_s = 0;
+    double adapt_s = 0;
 };
 
 struct SolverResult {
@@ -325,6 +349,47 @@ struct ProbeResult {
     MonteCarloStats stats;
 };
 
+// One round of adaptive refinement: the mesh it solved on, the residual indicator of
+// its solution (the area RMS of the EQ 4 residual's luminance, absolute and relative to
+// B̃'s), how many elements it marked for the next round, its seconds (solve: mesh,
+// form factors, assembly and solver; indicator: the residual's hemicubes), and EQ 10
+// against the job's references when it asks for them (the luminance's relative RMS).
+struct AdaptiveRound {
+    std::int64_t elements = 0;
+    std::int64_t nodes = 0;
+    std::int64_t hemicubes = 0;            // the solve's rows
+    std::int64_t indicator_hemicubes = 0;  // the residual's points
+    double indicator = 0.0;
+    double indicator_rel = 0.0;
+    std::int64_t marked = 0;
+    double solve_s = 0.0, indicator_s = 0.0;
+    std::optional<double> error_rel;        // against the finite-element reference
+    std::optional<double> monte_carlo_rel;  // against the Monte Carlo ground truth
+    std::optional<double> monte_carlo_rel_uncertainty;  // its 95 % half-width
+};
+
+// Where the reconstruction B̃ of the final mesh is negative: at its nodes and at the
+// indicator's residual points (an undershoot of degree ≥ 2 at a contact lies between
+// nodes). `lowest` relative to the largest |B̃| seen.
+struct Undershoot {
+    std::int64_t points = 0;    // nodes and residual points looked at
+    std::int64_t negative = 0;  // of them below zero in some channel
+    double lowest = 0.0;        // the most negative channel value (0: none)
+    double lowest_rel = 0.0;
+    int surface = -1;
+    Vec3 position{0.0};
+};
+
+struct AdaptiveReport {
+    std::vector<AdaptiveRound> rounds;
+    // Why it stopped: "target_error", "max_nodes", "max_rounds", "time_budget".
+    std::string stop;
+    // η_T of each element of the final mesh: sqrt(∫_T r² dA) of the residual's
+    // luminance, estimated at its residual points.
+    std::vector<double> indicator;
+    Undershoot undershoot;
+};
+
 struct Result {
     std::string scene_name;
     Method method = Method::kCollocation;
@@ -340,8 +405,9 @@ struct Result {
     SolverResult solver;
     Energy energy;
     std::vector<Warning> warnings;
-    std::optional<Metrics> metrics;     // when job.error asks for any
-    std::optional<ProbeResult> probes;  // when the job has probes
+    std::optional<Metrics> metrics;          // when job.error asks for any
+    std::optional<ProbeResult> probes;       // when the job has probes
+    std::optional<AdaptiveReport> adaptive;  // mesh_type kAdaptive
 };
 
 // Runs a job. Throws InputError for a bad job (with the field at fault),

@@ -41,26 +41,33 @@ enum class JobField {
     kReferenceResolution,
     kReferenceSolves,
     kReferenceSeed,
-    kSampleSpacing,           // SampleOptions::spacing
-    kSamplePattern,           // SampleOptions::pattern
-    kResidualPoints,          // ErrorSpec::residual_points
-    kResidualResolution,      // ErrorSpec::residual_resolution
-    kMonteCarlo,              // ErrorSpec::monte_carlo as a whole
-    kMonteCarloPoints,        // MonteCarloSpec::points
-    kMonteCarloSamples,       // MonteCarloOptions::samples
-    kMonteCarloTargetStderr,  // MonteCarloOptions::target_stderr
-    kMonteCarloMaxSamples,    // MonteCarloOptions::max_samples
-    kMonteCarloSeed,          // MonteCarloOptions::seed
-    kProbes,                  // JobSpec::probes as a whole
-    kProbePoints,             // ProbeSpec::points
-    kProbeMonteCarlo,         // ProbeSpec::monte_carlo as a whole
-    kProbeSamples,            // ... its samples
-    kProbeTargetStderr,       // ... its target_stderr
-    kProbeMaxSamples,         // ... its max_samples
-    kProbeSeed,               // ... its seed
+    kSampleSpacing,            // SampleOptions::spacing
+    kSamplePattern,            // SampleOptions::pattern
+    kResidualPoints,           // ErrorSpec::residual_points
+    kResidualResolution,       // ErrorSpec::residual_resolution
+    kMonteCarlo,               // ErrorSpec::monte_carlo as a whole
+    kMonteCarloPoints,         // MonteCarloSpec::points
+    kMonteCarloSamples,        // MonteCarloOptions::samples
+    kMonteCarloTargetStderr,   // MonteCarloOptions::target_stderr
+    kMonteCarloMaxSamples,     // MonteCarloOptions::max_samples
+    kMonteCarloSeed,           // MonteCarloOptions::seed
+    kProbes,                   // JobSpec::probes as a whole
+    kProbePoints,              // ProbeSpec::points
+    kProbeMonteCarlo,          // ProbeSpec::monte_carlo as a whole
+    kProbeSamples,             // ... its samples
+    kProbeTargetStderr,        // ... its target_stderr
+    kProbeMaxSamples,          // ... its max_samples
+    kProbeSeed,                // ... its seed
+    kAdaptiveStart,            // AdaptiveOptions::start
+    kAdaptiveTargetError,      // AdaptiveOptions::target_error
+    kAdaptiveMaxNodes,         // AdaptiveOptions::max_nodes
+    kAdaptiveMaxRounds,        // AdaptiveOptions::max_rounds
+    kAdaptiveFraction,         // AdaptiveOptions::fraction
+    kAdaptiveIndicatorPoints,  // AdaptiveOptions::indicator_points
+    kAdaptiveTimeBudget,       // AdaptiveOptions::time_budget
 };
 // One past the last field, for tables that cover every field.
-constexpr int kJobFieldCount = static_cast<int>(JobField::kProbeSeed) + 1;
+constexpr int kJobFieldCount = static_cast<int>(JobField::kAdaptiveTimeBudget) + 1;
 
 // The field's name in the engine's terms: the member of JobSpec that holds it
 // ("form_factors.resolution", "error.recipe.degree").
@@ -162,6 +169,20 @@ constexpr std::string_view name(JobField f) {
             return "probes.monte_carlo.max_samples";
         case JobField::kProbeSeed:
             return "probes.monte_carlo.seed";
+        case JobField::kAdaptiveStart:
+            return "adaptive.start";
+        case JobField::kAdaptiveTargetError:
+            return "adaptive.target_error";
+        case JobField::kAdaptiveMaxNodes:
+            return "adaptive.max_nodes";
+        case JobField::kAdaptiveMaxRounds:
+            return "adaptive.max_rounds";
+        case JobField::kAdaptiveFraction:
+            return "adaptive.fraction";
+        case JobField::kAdaptiveIndicatorPoints:
+            return "adaptive.indicator_points";
+        case JobField::kAdaptiveTimeBudget:
+            return "adaptive.time_budget";
     }
     return "job";
 }

@@ -24,7 +24,9 @@ using EnumName = std::pair<E, std::string_view>;
 inline constexpr EnumName<Method> kMethodNames[] = {{Method::kCollocation, "collocation"},
                                                     {Method::kGalerkin, "galerkin"}};
 inline constexpr EnumName<MeshType> kMeshTypeNames[] = {
-    {MeshType::kUniform, "uniform"}, {MeshType::kDiscontinuity, "discontinuity"}};
+    {MeshType::kUniform, "uniform"},
+    {MeshType::kDiscontinuity, "discontinuity"},
+    {MeshType::kAdaptive, "adaptive"}};
 inline constexpr EnumName<FormFactorKernel> kKernelNames[] = {
     {FormFactorKernel::kHemicube, "hemicube"}, {FormFactorKernel::kAnalytic, "analytic"}};
 inline constexpr EnumName<HemicubeRotation> kRotationNames[] = {

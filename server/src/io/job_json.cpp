@@ -306,6 +306,9 @@ MonteCarloOptions& monte_carlo(JobSpec& job) {
         job.error.monte_carlo.emplace();
     return job.error.monte_carlo->options;
 }
+bool adaptive(const JobSpec& job) {
+    return job.mesh_type == MeshType::kAdaptive;
+}
 bool has_recipe(const JobSpec& job) {
     return job.error.reference == ErrorSpec::Reference::kRecipe;
 }
@@ -341,312 +344,417 @@ json none(S) {
     return nullptr;
 }
 
-const FieldRow kFields[] = {
-    {"", JobField::kJob, nullptr, none},
-    {"/mesh", JobField::kMesh, nullptr, none},
-    {"/mesh/type", JobField::kMeshType,
-     [](J j, P p, JobSpec& s) { s.mesh_type = read_enum<MeshType>(j, p); },
-     [](S s) -> json { return name_of(s.mesh_type); }},
-    {"/mesh/max_edge", JobField::kMaxEdge,
-     [](J j, P p, JobSpec& s) { s.max_edge = read_real(j, p, JobField::kMaxEdge); },
-     [](S s) -> json { return s.max_edge > 0.0 ? json(s.max_edge) : json(nullptr); }},
-    {"/mesh/target_elements", JobField::kTargetElements,
-     [](J j, P p, JobSpec& s) {
-         s.target_elements = read_int64(j, p, JobField::kTargetElements);
-     },
-     [](S s) -> json {
-         return s.target_elements > 0 ? json(s.target_elements) : json(nullptr);
-     }},
-    {"/basis", std::nullopt, nullptr, none},
-    {"/basis/degree", JobField::kDegree,
-     [](J j, P p, JobSpec& s) { s.degree = read_int(j, p, JobField::kDegree); },
-     [](S s) -> json { return s.degree; }},
-    {"/method", JobField::kMethod,
-     [](J j, P p, JobSpec& s) { s.method = read_enum<Method>(j, p); },
-     [](S s) -> json { return name_of(s.method); }},
-    {"/precision", JobField::kPrecision,
-     [](J j, P p, JobSpec& s) { s.precision = read_int(j, p, JobField::kPrecision); },
-     [](S s) -> json {
-         return s.method == Method::kGalerkin ? json(galerkin_precision(s))
-                                              : json(nullptr);
-     }},
-    {"/form_factors", JobField::kKernel,
-     [](J j, P p, JobSpec& s) {
-         s.form_factors.kernel = read_enum<FormFactorKernel>(j, p);
-     },
-     [](S s) -> json { return name_of(s.form_factors.kernel); }},
-    {"/hemicube", std::nullopt, nullptr, none},
-    {"/hemicube/resolution", JobField::kResolution,
-     [](J j, P p, JobSpec& s) {
-         s.form_factors.resolution = read_int(j, p, JobField::kResolution);
-     },
-     [](S s) -> json { return s.form_factors.resolution; }},
-    {"/hemicube/rotation", JobField::kRotation,
-     [](J j, P p, JobSpec& s) {
-         s.form_factors.rotation = read_enum<HemicubeRotation>(j, p);
-     },
-     [](S s) -> json { return name_of(s.form_factors.rotation); }},
-    {"/hemicube/cells", JobField::kCells,
-     [](J j, P p, JobSpec& s) {
-         s.form_factors.cells = read_enum<CellFormFactors>(j, p);
-     },
-     [](S s) -> json { return name_of(s.form_factors.cells); }},
-    {"/hemicube/kernel", JobField::kHemicubeKernel,
-     [](J j, P p, JobSpec& s) {
-         s.form_factors.hemicube_kernel = read_enum<HemicubeKernel>(j, p);
-     },
-     [](S s) -> json { return name_of(s.form_factors.hemicube_kernel); }},
-    {"/solver", JobField::kSolver, nullptr, none},
-    {"/solver/kind", JobField::kSolverKind,
-     [](J j, P p, JobSpec& s) { s.solver.kind = read_enum<SolverKind>(j, p); },
-     [](S s) -> json { return name_of(s.solver.kind); }},
-    {"/solver/tolerance", JobField::kTolerance,
-     [](J j, P p, JobSpec& s) {
-         s.solver.tolerance = read_real(j, p, JobField::kTolerance);
-     },
-     [](S s) -> json { return s.solver.tolerance; }},
-    {"/solver/max_iterations", JobField::kMaxIterations,
-     [](J j, P p, JobSpec& s) {
-         s.solver.max_iterations = read_int(j, p, JobField::kMaxIterations);
-     },
-     [](S s) -> json { return s.solver.max_iterations; }},
-    {"/solver/k_values", JobField::kKValues,
-     [](J j, P p, JobSpec& s) { s.solver.k_values = read_enum<KValues>(j, p); },
-     [](S s) -> json { return name_of(s.solver.k_values); }},
-    {"/threads", JobField::kThreads,
-     [](J j, P p, JobSpec& s) {
-         s.form_factors.threads = read_int(j, p, JobField::kThreads);
-     },
-     [](S s) -> json { return s.form_factors.threads; }},
-    {"/seed", JobField::kSeed,
-     [](J j, P p, JobSpec& s) { s.seed = read_seed(j, p, JobField::kSeed); },
-     [](S s) -> json { return s.seed; }},
-    // An error block asks for what ErrorSpec::measuring() gives unless it says otherwise.
-    {"/error", JobField::kError,
-     [](J j, P p, JobSpec& s) {
-         require_object(j, p);
-         s.error = ErrorSpec::measuring();
-     },
-     none},
-    {"/error/reference", JobField::kReference,
-     [](J j, P p, JobSpec& s) {
-         if (j.is_object()) {
-             s.error.reference = ErrorSpec::Reference::kRecipe;
-             return;
-         }
-         if (!j.is_string())
-             fail(p, "expected \"auto\", \"none\" or a recipe object, got " + what(j));
-         const std::string v = j.get<std::string>();
-         if (v == "auto")
-             s.error.reference = ErrorSpec::Reference::kAuto;
-         else if (v == "none")
-             s.error.reference = ErrorSpec::Reference::kNone;
-         else
-             fail(p, "\"" + v + "\" is not one of \"auto\", \"none\" or a recipe object");
-     },
-     [](S s) -> json {
-         if (!measuring(s) || has_recipe(s))
-             return nullptr;
-         return s.error.reference == ErrorSpec::Reference::kAuto ? "auto" : "none";
-     }},
-    {"/error/reference/mesh", JobField::kReferenceMeshType,
-     [](J j, P p, JobSpec& s) { s.error.recipe.mesh_type = read_enum<MeshType>(j, p); },
-     [](S s) -> json {
-         return has_recipe(s) ? json(name_of(s.error.recipe.mesh_type)) : json(nullptr);
-     }},
-    {"/error/reference/degree", JobField::kReferenceDegree,
-     [](J j, P p, JobSpec& s) {
-         s.error.recipe.degree = read_int(j, p, JobField::kReferenceDegree);
-     },
-     [](S s) -> json {
-         return has_recipe(s) ? json(s.error.recipe.degree) : json(nullptr);
-     }},
-    {"/error/reference/method", JobField::kReferenceMethod,
-     [](J j, P p, JobSpec& s) { s.error.recipe.method = read_enum<Method>(j, p); },
-     [](S s) -> json {
-         return has_recipe(s) ? json(name_of(s.error.recipe.method)) : json(nullptr);
-     }},
-    {"/error/reference/precision", JobField::kReferencePrecision,
-     [](J j, P p, JobSpec& s) {
-         s.error.recipe.precision = read_int(j, p, JobField::kReferencePrecision);
-     },
-     [](S s) -> json {
-         return has_recipe(s) ? recipe_precision(s.error.recipe) : nullptr;
-     }},
-    {"/error/reference/max_edge", JobField::kReferenceMaxEdge,
-     [](J j, P p, JobSpec& s) {
-         s.error.recipe.max_edge = read_real(j, p, JobField::kReferenceMaxEdge);
-     },
-     [](S s) -> json {
-         return has_recipe(s) && s.error.recipe.max_edge > 0.0
-                    ? json(s.error.recipe.max_edge)
-                    : json(nullptr);
-     }},
-    {"/error/reference/target_elements", JobField::kReferenceTargetElements,
-     [](J j, P p, JobSpec& s) {
-         s.error.recipe.target_elements =
-             read_int64(j, p, JobField::kReferenceTargetElements);
-     },
-     [](S s) -> json { return has_recipe(s) ? recipe_target(s.error.recipe) : nullptr; }},
-    {"/error/reference/resolution", JobField::kReferenceResolution,
-     [](J j, P p, JobSpec& s) {
-         s.error.recipe.resolution = read_int(j, p, JobField::kReferenceResolution);
-     },
-     [](S s) -> json {
-         return has_recipe(s) ? json(s.error.recipe.resolution) : json(nullptr);
-     }},
-    {"/error/reference/solves", JobField::kReferenceSolves,
-     [](J j, P p, JobSpec& s) {
-         s.error.recipe.solves = read_int(j, p, JobField::kReferenceSolves);
-     },
-     [](S s) -> json {
-         return has_recipe(s) ? json(s.error.recipe.solves) : json(nullptr);
-     }},
-    {"/error/reference/seed", JobField::kReferenceSeed,
-     [](J j, P p, JobSpec& s) {
-         s.error.recipe.seed = read_seed(j, p, JobField::kReferenceSeed);
-     },
-     [](S s) -> json {
-         return has_recipe(s) ? json(s.error.recipe.seed) : json(nullptr);
-     }},
-    {"/error/sample_spacing", JobField::kSampleSpacing,
-     [](J j, P p, JobSpec& s) {
-         s.error.sampling.spacing = read_real(j, p, JobField::kSampleSpacing);
-     },
-     [](S s) -> json {
-         return measuring(s) && s.error.sampling.spacing > 0.0
-                    ? json(s.error.sampling.spacing)
-                    : json(nullptr);
-     }},
-    {"/error/sampling", JobField::kSamplePattern,
-     [](J j, P p, JobSpec& s) {
-         s.error.sampling.pattern = read_enum<SamplePattern>(j, p);
-     },
-     [](S s) -> json {
-         return measuring(s) ? json(name_of(s.error.sampling.pattern)) : json(nullptr);
-     }},
-    {"/error/residual", std::nullopt, nullptr, none},
-    {"/error/residual/points", JobField::kResidualPoints,
-     [](J j, P p, JobSpec& s) {
-         s.error.residual_points = read_int(j, p, JobField::kResidualPoints);
-     },
-     [](S s) -> json {
-         return measuring(s) ? json(s.error.residual_points) : json(nullptr);
-     }},
-    {"/error/residual/resolution", JobField::kResidualResolution,
-     [](J j, P p, JobSpec& s) {
-         s.error.residual_resolution = read_int(j, p, JobField::kResidualResolution);
-     },
-     [](S s) -> json {
-         return measuring(s) ? json(s.error.residual_resolution) : json(nullptr);
-     }},
-    // B at given points: the solution's, and the Monte Carlo estimate's
-    // (docs/metrics.md).
-    {"/probes", JobField::kProbes,
-     [](J j, P p, JobSpec& s) {
-         require_object(j, p);
-         if (!j.contains("points"))
-             fail(p, "missing required field \"points\"");
-         s.probes.emplace();
-     },
-     none},
-    {"/probes/points", JobField::kProbePoints,
-     [](J j, P p, JobSpec& s) { s.probes->points = read_probe_points(j, p, kReader); },
-     [](S s) -> json {
-         return s.probes ? points_to_json(s.probes->points) : json(nullptr);
-     }},
-    {"/probes/monte_carlo", JobField::kProbeMonteCarlo,
-     [](J j, P p, JobSpec& s) {
-         require_object(j, p);
-         s.probes->monte_carlo.emplace();
-     },
-     none},
-    {"/probes/monte_carlo/samples", JobField::kProbeSamples,
-     [](J j, P p, JobSpec& s) {
-         s.probes->monte_carlo->samples = read_int64(j, p, JobField::kProbeSamples);
-     },
-     [](S s) -> json {
-         const MonteCarloOptions* o = probe_monte_carlo(s);
-         if (!o || o->target_stderr > 0.0)
-             return nullptr;
-         return o->samples > 0 ? o->samples : kDefaultMonteCarloSamples;
-     }},
-    {"/probes/monte_carlo/target_stderr", JobField::kProbeTargetStderr,
-     [](J j, P p, JobSpec& s) {
-         s.probes->monte_carlo->target_stderr =
-             read_real(j, p, JobField::kProbeTargetStderr);
-     },
-     [](S s) -> json {
-         const MonteCarloOptions* o = probe_monte_carlo(s);
-         return o && o->target_stderr > 0.0 ? json(o->target_stderr) : json(nullptr);
-     }},
-    {"/probes/monte_carlo/max_samples", JobField::kProbeMaxSamples,
-     [](J j, P p, JobSpec& s) {
-         s.probes->monte_carlo->max_samples =
-             read_int64(j, p, JobField::kProbeMaxSamples);
-     },
-     [](S s) -> json {
-         const MonteCarloOptions* o = probe_monte_carlo(s);
-         return o ? json(o->max_samples) : json(nullptr);
-     }},
-    {"/probes/monte_carlo/seed", JobField::kProbeSeed,
-     [](J j, P p, JobSpec& s) {
-         s.probes->monte_carlo->seed = read_seed(j, p, JobField::kProbeSeed);
-     },
-     [](S s) -> json {
-         const MonteCarloOptions* o = probe_monte_carlo(s);
-         return o ? json(o->seed) : json(nullptr);
-     }},
-    // EQ 10 against the Monte Carlo ground truth, beside the reference (docs/metrics.md).
-    {"/error/monte_carlo", JobField::kMonteCarlo,
-     [](J j, P p, JobSpec& s) {
-         require_object(j, p);
-         s.error.monte_carlo.emplace();
-     },
-     none},
-    {"/error/monte_carlo/points", JobField::kMonteCarloPoints,
-     [](J j, P p, JobSpec& s) {
-         (void)monte_carlo(s);
-         s.error.monte_carlo->points = read_int(j, p, JobField::kMonteCarloPoints);
-     },
-     [](S s) -> json {
-         return s.error.monte_carlo ? json(s.error.monte_carlo->points) : json(nullptr);
-     }},
-    {"/error/monte_carlo/samples", JobField::kMonteCarloSamples,
-     [](J j, P p, JobSpec& s) {
-         monte_carlo(s).samples = read_int64(j, p, JobField::kMonteCarloSamples);
-     },
-     [](S s) -> json {
-         const MonteCarloOptions* o = monte_carlo(s);
-         if (!o || o->target_stderr > 0.0)
-             return nullptr;
-         return o->samples > 0 ? o->samples : kDefaultMonteCarloSamples;
-     }},
-    {"/error/monte_carlo/target_stderr", JobField::kMonteCarloTargetStderr,
-     [](J j, P p, JobSpec& s) {
-         monte_carlo(s).target_stderr =
-             read_real(j, p, JobField::kMonteCarloTargetStderr);
-     },
-     [](S s) -> json {
-         const MonteCarloOptions* o = monte_carlo(s);
-         return o && o->target_stderr > 0.0 ? json(o->target_stderr) : json(nullptr);
-     }},
-    {"/error/monte_carlo/max_samples", JobField::kMonteCarloMaxSamples,
-     [](J j, P p, JobSpec& s) {
-         monte_carlo(s).max_samples = read_int64(j, p, JobField::kMonteCarloMaxSamples);
-     },
-     [](S s) -> json {
-         const MonteCarloOptions* o = monte_carlo(s);
-         return o ? json(o->max_samples) : json(nullptr);
-     }},
-    {"/error/monte_carlo/seed", JobField::kMonteCarloSeed,
-     [](J j, P p, JobSpec& s) {
-         monte_carlo(s).seed = read_seed(j, p, JobField::kMonteCarloSeed);
-     },
-     [](S s) -> json {
-         const MonteCarloOptions* o = monte_carlo(s);
-         return o ? json(o->seed) : json(nullptr);
-     }},
+const FieldRow
+    kFields
+        [] =
+            {
+                {"", JobField::kJob, nullptr, none},
+                {"/mesh", JobField::kMesh, nullptr, none},
+                {"/mesh/type", JobField::kMeshType,
+                 [](J j, P p, JobSpec& s) { s.mesh_type = read_enum<MeshType>(j, p); },
+                 [](S s) -> json { return name_of(s.mesh_type); }},
+                {"/mesh/max_edge", JobField::kMaxEdge,
+                 [](J j, P p, JobSpec& s) {
+                     s.max_edge = read_real(j, p, JobField::kMaxEdge);
+                 },
+                 [](S s) -> json {
+                     return s.max_edge > 0.0 ? json(s.max_edge) : json(nullptr);
+                 }},
+                {"/mesh/target_elements", JobField::kTargetElements,
+                 [](J j, P p, JobSpec& s) {
+                     s.target_elements = read_int64(j, p, JobField::kTargetElements);
+                 },
+                 [](S s) -> json {
+                     return s.target_elements > 0 ? json(s.target_elements)
+                                                  : json(nullptr);
+                 }},
+                // An adaptive mesh's refinement (AdaptiveOptions); written for an
+                // adaptive job only, and refused in the mesh block of any other
+                // (job_from_json).
+                {"/mesh/start", JobField::kAdaptiveStart,
+                 [](J j, P p, JobSpec& s) {
+                     s.adaptive.start = read_enum<MeshType>(j, p);
+                 },
+                 [](S s) -> json {
+                     return adaptive(s) ? json(name_of(s.adaptive.start)) : json(nullptr);
+                 }},
+                {"/mesh/target_error", JobField::kAdaptiveTargetError,
+                 [](J j, P p, JobSpec& s) {
+                     s.adaptive.target_error =
+                         read_real(j, p, JobField::kAdaptiveTargetError);
+                 },
+                 [](S s) -> json {
+                     return adaptive(s) ? json(s.adaptive.target_error) : json(nullptr);
+                 }},
+                {"/mesh/max_nodes", JobField::kAdaptiveMaxNodes,
+                 [](J j, P p, JobSpec& s) {
+                     s.adaptive.max_nodes = read_int64(j, p, JobField::kAdaptiveMaxNodes);
+                 },
+                 [](S s) -> json {
+                     return adaptive(s) ? json(s.adaptive.max_nodes) : json(nullptr);
+                 }},
+                {"/mesh/max_rounds", JobField::kAdaptiveMaxRounds,
+                 [](J j, P p, JobSpec& s) {
+                     s.adaptive.max_rounds = read_int(j, p, JobField::kAdaptiveMaxRounds);
+                 },
+                 [](S s) -> json {
+                     return adaptive(s) ? json(s.adaptive.max_rounds) : json(nullptr);
+                 }},
+                {"/mesh/fraction", JobField::kAdaptiveFraction,
+                 [](J j, P p, JobSpec& s) {
+                     s.adaptive.fraction = read_real(j, p, JobField::kAdaptiveFraction);
+                 },
+                 [](S s) -> json {
+                     return adaptive(s) ? json(s.adaptive.fraction) : json(nullptr);
+                 }},
+                {"/mesh/indicator_points", JobField::kAdaptiveIndicatorPoints,
+                 [](J j, P p, JobSpec& s) {
+                     s.adaptive.indicator_points =
+                         read_int(j, p, JobField::kAdaptiveIndicatorPoints);
+                 },
+                 [](S s) -> json {
+                     return adaptive(s) ? json(s.adaptive.indicator_points)
+                                        : json(nullptr);
+                 }},
+                {"/mesh/time_budget", JobField::kAdaptiveTimeBudget,
+                 [](J j, P p, JobSpec& s) {
+                     s.adaptive.time_budget =
+                         read_real(j, p, JobField::kAdaptiveTimeBudget);
+                 },
+                 [](S s) -> json {
+                     return adaptive(s) && s.adaptive.time_budget > 0.0
+                                ? json(s.adaptive.time_budget)
+                                : json(nullptr);
+                 }},
+                {"/basis", std::nullopt, nullptr, none},
+                {"/basis/degree", JobField::kDegree,
+                 [](J j, P p, JobSpec& s) {
+                     s.degree = read_int(j, p, JobField::kDegree);
+                 },
+                 [](S s) -> json { return s.degree; }},
+                {"/method", JobField::kMethod,
+                 [](J j, P p, JobSpec& s) { s.method = read_enum<Method>(j, p); },
+                 [](S s) -> json { return name_of(s.method); }},
+                {"/precision", JobField::kPrecision,
+                 [](J j, P p, JobSpec& s) {
+                     s.precision = read_int(j, p, JobField::kPrecision);
+                 },
+                 [](S s) -> json {
+                     return s.method == Method::kGalerkin ? json(galerkin_precision(s))
+                                                          : json(nullptr);
+                 }},
+                {"/form_factors", JobField::kKernel,
+                 [](J j, P p, JobSpec& s) {
+                     s.form_factors.kernel = read_enum<FormFactorKernel>(j, p);
+                 },
+                 [](S s) -> json { return name_of(s.form_factors.kernel); }},
+                {"/hemicube", std::nullopt, nullptr, none},
+                {"/hemicube/resolution", JobField::kResolution,
+                 [](J j, P p, JobSpec& s) {
+                     s.form_factors.resolution = read_int(j, p, JobField::kResolution);
+                 },
+                 [](S s) -> json { return s.form_factors.resolution; }},
+                {"/hemicube/rotation", JobField::kRotation,
+                 [](J j, P p, JobSpec& s) {
+                     s.form_factors.rotation = read_enum<HemicubeRotation>(j, p);
+                 },
+                 [](S s) -> json { return name_of(s.form_factors.rotation); }},
+                {"/hemicube/cells", JobField::kCells,
+                 [](J j, P p, JobSpec& s) {
+                     s.form_factors.cells = read_enum<CellFormFactors>(j, p);
+                 },
+                 [](S s) -> json { return name_of(s.form_factors.cells); }},
+                {"/hemicube/kernel", JobField::kHemicubeKernel,
+                 [](J j, P p, JobSpec& s) {
+                     s.form_factors.hemicube_kernel = read_enum<HemicubeKernel>(j, p);
+                 },
+                 [](S s) -> json { return name_of(s.form_factors.hemicube_kernel); }},
+                {"/solver", JobField::kSolver, nullptr, none},
+                {"/solver/kind", JobField::kSolverKind,
+                 [](J j, P p, JobSpec& s) {
+                     s.solver.kind = read_enum<SolverKind>(j, p);
+                 },
+                 [](S s) -> json { return name_of(s.solver.kind); }},
+                {"/solver/tolerance", JobField::kTolerance,
+                 [](J j, P p, JobSpec& s) {
+                     s.solver.tolerance = read_real(j, p, JobField::kTolerance);
+                 },
+                 [](S s) -> json { return s.solver.tolerance; }},
+                {"/solver/max_iterations", JobField::kMaxIterations,
+                 [](J j, P p, JobSpec& s) {
+                     s.solver.max_iterations = read_int(j, p, JobField::kMaxIterations);
+                 },
+                 [](S s) -> json { return s.solver.max_iterations; }},
+                {"/solver/k_values", JobField::kKValues,
+                 [](J j, P p, JobSpec& s) {
+                     s.solver.k_values = read_enum<KValues>(j, p);
+                 },
+                 [](S s) -> json { return name_of(s.solver.k_values); }},
+                {"/threads", JobField::kThreads,
+                 [](J j, P p, JobSpec& s) {
+                     s.form_factors.threads = read_int(j, p, JobField::kThreads);
+                 },
+                 [](S s) -> json { return s.form_factors.threads; }},
+                {"/seed", JobField::kSeed,
+                 [](J j, P p, JobSpec& s) { s.seed = read_seed(j, p, JobField::kSeed); },
+                 [](S s) -> json { return s.seed; }},
+                // An error block asks for what ErrorSpec::measuring() gives unless it
+                // says otherwise.
+                {"/error", JobField::kError,
+                 [](J j, P p, JobSpec& s) {
+                     require_object(j, p);
+                     s.error = ErrorSpec::measuring();
+                 },
+                 none},
+                {"/error/reference", JobField::kReference,
+                 [](J j, P p, JobSpec& s) {
+                     if (j.is_object()) {
+                         s.error.reference = ErrorSpec::Reference::kRecipe;
+                         return;
+                     }
+                     if (!j.is_string())
+                         fail(p, "expected \"auto\", \"none\" or a recipe object, got " +
+                                     what(j));
+                     const std::string v = j.get<std::string>();
+                     if (v == "auto")
+                         s.error.reference = ErrorSpec::Reference::kAuto;
+                     else if (v == "none")
+                         s.error.reference = ErrorSpec::Reference::kNone;
+                     else
+                         fail(p, "\"" + v +
+                                     "\" is not one of \"auto\", \"none\" or a recipe "
+                                     "object");
+                 },
+                 [](S s) -> json {
+                     if (!measuring(s) || has_recipe(s))
+                         return nullptr;
+                     return s.error.reference == ErrorSpec::Reference::kAuto ? "auto"
+                                                                             : "none";
+                 }},
+                {"/error/reference/mesh", JobField::kReferenceMeshType,
+                 [](J j, P p, JobSpec& s) {
+                     s.error.recipe.mesh_type = read_enum<MeshType>(j, p);
+                 },
+                 [](S s) -> json {
+                     return has_recipe(s) ? json(name_of(s.error.recipe.mesh_type))
+                                          : json(nullptr);
+                 }},
+                {"/error/reference/degree", JobField::kReferenceDegree,
+                 [](J j, P p, JobSpec& s) {
+                     s.error.recipe.degree = read_int(j, p, JobField::kReferenceDegree);
+                 },
+                 [](S s) -> json {
+                     return has_recipe(s) ? json(s.error.recipe.degree) : json(nullptr);
+                 }},
+                {"/error/reference/method", JobField::kReferenceMethod,
+                 [](J j, P p, JobSpec& s) {
+                     s.error.recipe.method = read_enum<Method>(j, p);
+                 },
+                 [](S s) -> json {
+                     return has_recipe(s) ? json(name_of(s.error.recipe.method))
+                                          : json(nullptr);
+                 }},
+                {"/error/reference/precision", JobField::kReferencePrecision,
+                 [](J j, P p, JobSpec& s) {
+                     s.error.recipe.precision =
+                         read_int(j, p, JobField::kReferencePrecision);
+                 },
+                 [](S s) -> json {
+                     return has_recipe(s) ? recipe_precision(s.error.recipe) : nullptr;
+                 }},
+                {"/error/reference/max_edge", JobField::kReferenceMaxEdge,
+                 [](J j, P p, JobSpec& s) {
+                     s.error.recipe.max_edge =
+                         read_real(j, p, JobField::kReferenceMaxEdge);
+                 },
+                 [](S s) -> json {
+                     return has_recipe(s) && s.error.recipe.max_edge > 0.0
+                                ? json(s.error.recipe.max_edge)
+                                : json(nullptr);
+                 }},
+                {"/error/reference/target_elements", JobField::kReferenceTargetElements,
+                 [](J j, P p, JobSpec& s) {
+                     s.error.recipe.target_elements =
+                         read_int64(j, p, JobField::kReferenceTargetElements);
+                 },
+                 [](S s) -> json {
+                     return has_recipe(s) ? recipe_target(s.error.recipe) : nullptr;
+                 }},
+                {"/error/reference/resolution", JobField::kReferenceResolution,
+                 [](J j, P p, JobSpec& s) {
+                     s.error.recipe.resolution =
+                         read_int(j, p, JobField::kReferenceResolution);
+                 },
+                 [](S s) -> json {
+                     return has_recipe(s) ? json(s.error.recipe.resolution)
+                                          : json(nullptr);
+                 }},
+                {"/error/reference/solves", JobField::kReferenceSolves,
+                 [](J j, P p, JobSpec& s) {
+                     s.error.recipe.solves = read_int(j, p, JobField::kReferenceSolves);
+                 },
+                 [](S s) -> json {
+                     return has_recipe(s) ? json(s.error.recipe.solves) : json(nullptr);
+                 }},
+                {"/error/reference/seed", JobField::kReferenceSeed,
+                 [](J j, P p, JobSpec& s) {
+                     s.error.recipe.seed = read_seed(j, p, JobField::kReferenceSeed);
+                 },
+                 [](S s) -> json {
+                     return has_recipe(s) ? json(s.error.recipe.seed) : json(nullptr);
+                 }},
+                {"/error/sample_spacing", JobField::kSampleSpacing,
+                 [](J j, P p, JobSpec& s) {
+                     s.error.sampling.spacing = read_real(j, p, JobField::kSampleSpacing);
+                 },
+                 [](S s) -> json {
+                     return measuring(s) && s.error.sampling.spacing > 0.0
+                                ? json(s.error.sampling.spacing)
+                                : json(nullptr);
+                 }},
+                {"/error/sampling", JobField::kSamplePattern,
+                 [](J j, P p, JobSpec& s) {
+                     s.error.sampling.pattern = read_enum<SamplePattern>(j, p);
+                 },
+                 [](S s) -> json {
+                     return measuring(s) ? json(name_of(s.error.sampling.pattern))
+                                         : json(nullptr);
+                 }},
+                {"/error/residual", std::nullopt, nullptr, none},
+                {"/error/residual/points", JobField::kResidualPoints,
+                 [](J j, P p, JobSpec& s) {
+                     s.error.residual_points = read_int(j, p, JobField::kResidualPoints);
+                 },
+                 [](S s) -> json {
+                     return measuring(s) ? json(s.error.residual_points) : json(nullptr);
+                 }},
+                {"/error/residual/resolution", JobField::kResidualResolution,
+                 [](J j, P p, JobSpec& s) {
+                     s.error.residual_resolution =
+                         read_int(j, p, JobField::kResidualResolution);
+                 },
+                 [](S s) -> json {
+                     return measuring(s) ? json(s.error.residual_resolution)
+                                         : json(nullptr);
+                 }},
+                // B at given points: the solution's, and the Monte Carlo estimate's
+                // (docs/metrics.md).
+                {"/probes", JobField::kProbes,
+                 [](J j, P p, JobSpec& s) {
+                     require_object(j, p);
+                     if (!j.contains("points"))
+                         fail(p, "missing required field \"points\"");
+                     s.probes.emplace();
+                 },
+                 none},
+                {"/probes/points", JobField::kProbePoints,
+                 [](J j, P p, JobSpec& s) {
+                     s.probes->points = read_probe_points(j, p, kReader);
+                 },
+                 [](S s) -> json {
+                     return s.probes ? points_to_json(s.probes->points) : json(nullptr);
+                 }},
+                {"/probes/monte_carlo", JobField::kProbeMonteCarlo,
+                 [](J j, P p, JobSpec& s) {
+                     require_object(j, p);
+                     s.probes->monte_carlo.emplace();
+                 },
+                 none},
+                {"/probes/monte_carlo/samples", JobField::kProbeSamples,
+                 [](J j, P p, JobSpec& s) {
+                     s.probes->monte_carlo->samples =
+                         read_int64(j, p, JobField::kProbeSamples);
+                 },
+                 [](S s) -> json {
+                     const MonteCarloOptions* o = probe_monte_carlo(s);
+                     if (!o || o->target_stderr > 0.0)
+                         return nullptr;
+                     return o->samples > 0 ? o->samples : kDefaultMonteCarloSamples;
+                 }},
+                {"/probes/monte_carlo/target_stderr", JobField::kProbeTargetStderr,
+                 [](J j, P p, JobSpec& s) {
+                     s.probes->monte_carlo->target_stderr =
+                         read_real(j, p, JobField::kProbeTargetStderr);
+                 },
+                 [](S s) -> json {
+                     const MonteCarloOptions* o = probe_monte_carlo(s);
+                     return o && o->target_stderr > 0.0 ? json(o->target_stderr)
+                                                        : json(nullptr);
+                 }},
+                {"/probes/monte_carlo/max_samples", JobField::kProbeMaxSamples,
+                 [](J j, P p, JobSpec& s) {
+                     s.probes->monte_carlo->max_samples =
+                         read_int64(j, p, JobField::kProbeMaxSamples);
+                 },
+                 [](S s) -> json {
+                     const MonteCarloOptions* o = probe_monte_carlo(s);
+                     return o ? json(o->max_samples) : json(nullptr);
+                 }},
+                {"/probes/monte_carlo/seed", JobField::kProbeSeed,
+                 [](J j, P p, JobSpec& s) {
+                     s.probes->monte_carlo->seed = read_seed(j, p, JobField::kProbeSeed);
+                 },
+                 [](S s) -> json {
+                     const MonteCarloOptions* o = probe_monte_carlo(s);
+                     return o ? json(o->seed) : json(nullptr);
+                 }},
+                // EQ 10 against the Monte Carlo ground truth, beside the reference
+                // (docs/metrics.md).
+                {
+                    "/error/monte_carlo", JobField::kMonteCarlo,
+                    [](J j, P p, JobSpec& s) {
+                        require_object(j, p);
+                        s.error.monte_carlo.emplace();
+                    },
+                    none},
+                {"/error/monte_carlo/points", JobField::kMonteCarloPoints,
+                 [](J j, P p, JobSpec& s) {
+                     (void)monte_carlo(s);
+                     s.error.monte_carlo->points =
+                         read_int(j, p, JobField::kMonteCarloPoints);
+                 },
+                 [](S s) -> json {
+                     return s.error.monte_carlo ? json(s.error.monte_carlo->points)
+                                                : json(nullptr);
+                 }},
+                {"/error/monte_carlo/samples", JobField::kMonteCarloSamples,
+                 [](J j, P p, JobSpec& s) {
+                     monte_carlo(s).samples =
+                         read_int64(j, p, JobField::kMonteCarloSamples);
+                 },
+                 [](S s) -> json {
+                     const MonteCarloOptions* o = monte_carlo(s);
+                     if (!o || o->target_stderr > 0.0)
+                         return nullptr;
+                     return o->samples > 0 ? o->samples : kDefaultMonteCarloSamples;
+                 }},
+                {"/error/monte_carlo/target_stderr", JobField::kMonteCarloTargetStderr,
+                 [](J j, P p, JobSpec& s) {
+                     monte_carlo(s).target_stderr =
+                         read_real(j, p, JobField::kMonteCarloTargetStderr);
+                 },
+                 [](S s) -> json {
+                     const MonteCarloOptions* o = monte_carlo(s);
+                     return o && o->target_stderr > 0.0 ? json(o->target_stderr)
+                                                        : json(nullptr);
+                 }},
+                {"/error/monte_carlo/max_samples", JobField::kMonteCarloMaxSamples,
+                 [](J j, P p, JobSpec& s) {
+                     monte_carlo(s).max_samples =
+                         read_int64(j, p, JobField::kMonteCarloMaxSamples);
+                 },
+                 [](S s) -> json {
+                     const MonteCarloOptions* o = monte_carlo(s);
+                     return o ? json(o->max_samples) : json(nullptr);
+                 }},
+                {"/error/monte_carlo/seed", JobField::kMonteCarloSeed,
+                 [](J j, P p, JobSpec& s) {
+                     monte_carlo(s).seed = read_seed(j, p, JobField::kMonteCarloSeed);
+                 },
+                 [](S s) -> json {
+                     const MonteCarloOptions* o = monte_carlo(s);
+                     return o ? json(o->seed) : json(nullptr);
+                 }},
 };
 
 const FieldRow* row_at(std::string_view pointer) {
@@ -806,6 +914,15 @@ JobSpec job_from_json(const json& j, std::vector<std::string>* warnings,
     JobSpec job;
     read_members(j, root, job);
     job.form_factors.seed = job.seed;
+    // The refinement's fields belong to an adaptive mesh.
+    if (job.mesh_type != MeshType::kAdaptive && j.contains("mesh") &&
+        j["mesh"].is_object())
+        for (const char* key : {"start", "target_error", "max_nodes", "max_rounds",
+                                "fraction", "indicator_points", "time_budget"})
+            if (j["mesh"].contains(key))
+                fail(root / "mesh" / key,
+                     "applies only to \"type\": \"adaptive\" (the mesh is \"" +
+                         name_of(job.mesh_type) + "\")");
     // Every field alone and together, before the scene is read and validated.
     check_parameters(job);
     job.scene = read_scene(j.at("scene"), root / "scene", warnings, options);
@@ -976,6 +1093,40 @@ json metrics_to_json(const Metrics& m) {
     return j;
 }
 
+// The rounds of an adaptive job, why it stopped, where B̃ is negative, and (with the
+// mesh) each element's indicator.
+json adaptive_to_json(const AdaptiveReport& a, bool include_mesh) {
+    json rounds = json::array();
+    for (const AdaptiveRound& r : a.rounds)
+        rounds.push_back({{"elements", r.elements},
+                          {"nodes", r.nodes},
+                          {"hemicubes", r.hemicubes},
+                          {"indicator_hemicubes", r.indicator_hemicubes},
+                          {"indicator", num(r.indicator)},
+                          {"indicator_rel", num(r.indicator_rel)},
+                          {"log10_indicator_rel", log10_or_null(r.indicator_rel)},
+                          {"marked", r.marked},
+                          {"solve_s", num(r.solve_s)},
+                          {"indicator_s", num(r.indicator_s)},
+                          {"error_rel_luminance", optional_num(r.error_rel)},
+                          {"monte_carlo_rel_luminance", optional_num(r.monte_carlo_rel)},
+                          {"monte_carlo_uncertainty_rel_luminance",
+                           optional_num(r.monte_carlo_rel_uncertainty)}});
+    const Undershoot& u = a.undershoot;
+    json j = {{"rounds", std::move(rounds)},
+              {"stop", a.stop},
+              {"undershoot",
+               {{"points", u.points},
+                {"negative", u.negative},
+                {"lowest", num(u.lowest)},
+                {"lowest_rel", num(u.lowest_rel)},
+                {"surface", u.negative > 0 ? json(u.surface) : json(nullptr)},
+                {"position", u.negative > 0 ? vec3(u.position) : json(nullptr)}}}};
+    if (include_mesh)
+        j["indicator"] = doubles(a.indicator);
+    return j;
+}
+
 }  // namespace
 
 json result_to_json(const Result& r, bool include_mesh) {
@@ -1027,6 +1178,7 @@ json result_to_json(const Result& r, bool include_mesh) {
           {"form_factors_s", num(t.form_factors_s)},
           {"assembly_s", num(t.assembly_s)},
           {"solve_s", num(t.solve_s)},
+          {"adapt_s", num(t.adapt_s)},
           {"total_s", num(t.total_s)}}},
         {"solver",
          {{"name", r.solver.name},
@@ -1045,6 +1197,8 @@ json result_to_json(const Result& r, bool include_mesh) {
         j["metrics"] = metrics_to_json(*r.metrics);
     if (r.probes)
         j["probes"] = probes_to_json(*r.probes);
+    if (r.adaptive)
+        j["adaptive"] = adaptive_to_json(*r.adaptive, include_mesh);
     if (r.mesh.discontinuity)
         j["discontinuity"] = discontinuity_to_json(*r.mesh.discontinuity);
 

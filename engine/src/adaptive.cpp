@@ -1,0 +1,180 @@
+// femrad — the residual indicator of adaptive refinement, bulk marking, and the carrying
+// of a solution to a refined mesh [TM93, EQ 4; Dör96].
+#include <femrad/adaptive.hpp>
+
+#include <femrad/error.hpp>
+
+#include <glm/geometric.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+namespace femrad {
+
+std::vector<std::array<double, 3>> indicator_points(int element, int round, int points) {
+    FEMRAD_CHECK(points == 1 || points == 3);
+    // The degree-2 Gauss rule's points [Dun85]: every permutation of (2/3, 1/6, 1/6).
+    constexpr double kA = 2.0 / 3.0, kB = 1.0 / 6.0;
+    static constexpr std::array<std::array<double, 3>, 3> kRule{
+        {{kA, kB, kB}, {kB, kA, kB}, {kB, kB, kA}}};
+    if (points == 3)
+        return {kRule.begin(), kRule.end()};
+    const auto k =
+        static_cast<std::size_t>((static_cast<std::int64_t>(element) + round) % 3);
+    return {kRule[k]};
+}
+
+double ElementIndicator::rms() const {
+    return area > 0.0 ? std::sqrt(std::accumulate(eta2.begin(), eta2.end(), 0.0) / area)
+                      : 0.0;
+}
+
+double ElementIndicator::rms_rel() const {
+    const double b = area > 0.0 ? std::sqrt(reconstructed2 / area) : 0.0;
+    return b > 0.0 ? rms() / b : 0.0;
+}
+
+ElementIndicator residual_indicator(const Scene& scene, const Mesh& mesh,
+                                    const std::vector<NodeResult>& nodes,
+                                    const FormFactorOptions& options, int points,
+                                    int round, const FormFactorHooks& hooks) {
+    FEMRAD_CHECK(points == 1 || points == 3);
+    FEMRAD_CHECK_EQ(nodes.size(), mesh.nodes.size());
+    ElementIndicator ind;
+    const std::size_t n_elements = mesh.elements.size();
+    ind.eta2.assign(n_elements, 0.0);
+    std::vector<FormFactorPoint> pts;
+    std::vector<std::array<double, 3>> bary;
+    pts.reserve(n_elements * static_cast<std::size_t>(points));
+    bary.reserve(pts.capacity());
+    for (std::size_t e = 0; e < n_elements; ++e) {
+        ind.area += mesh.elements[e].area;
+        for (const auto& L : indicator_points(static_cast<int>(e), round, points)) {
+            pts.push_back({mesh.point(static_cast<int>(e), L), static_cast<int>(e)});
+            bary.push_back(L);
+        }
+    }
+    // A round's hemicubes are rotated afresh: the seed of round k is the job's mixed
+    // with k (SplitMix64's increment), so that no two rounds share a rotation.
+    FormFactorOptions ff = options;
+    ff.seed =
+        options.seed + 0x9e3779b97f4a7c15ULL * static_cast<std::uint64_t>(round + 1);
+    double largest = 0.0;
+    const double weight = 1.0 / points;
+    form_factor_rows(
+        mesh, pts, ff, false,
+        [&](std::size_t i, SparseRow& row, SparseRow&) {
+            const int e = pts[i].element;
+            const Element& el = mesh.elements[static_cast<std::size_t>(e)];
+            const Surface& s = scene.surfaces[static_cast<std::size_t>(el.surface)];
+            const Rgb bt = reconstruct(mesh, nodes, e, bary[i]);
+            // ∫ G B̃ dA = Σ_j F_j(x) B_j [TM93, EQ 7].
+            Rgb gathered{};
+            for (std::size_t k = 0; k < row.index.size(); ++k)
+                for (int c = 0; c < 3; ++c)
+                    gathered[c] +=
+                        row.value[k] *
+                        nodes[static_cast<std::size_t>(row.index[k])].radiosity[c];
+            Rgb r{};
+            for (int c = 0; c < 3; ++c)
+                r[c] = bt[c] - s.emission[c] - s.reflectance[c] * gathered[c];  // EQ 4
+            const double y = luminance(r), b = luminance(bt);
+            ind.eta2[static_cast<std::size_t>(e)] += el.area * weight * y * y;
+            ind.reconstructed2 += el.area * weight * b * b;
+            ++ind.hemicubes;
+            Undershoot& u = ind.undershoot;
+            ++u.points;
+            double lowest = 0.0;
+            for (int c = 0; c < 3; ++c) {
+                largest = std::max(largest, std::abs(bt[c]));
+                lowest = std::min(lowest, bt[c]);
+            }
+            if (lowest < 0.0) {
+                ++u.negative;
+                if (lowest < u.lowest) {
+                    u.lowest = lowest;
+                    u.surface = el.surface;
+                    u.position = pts[i].position;
+                }
+            }
+        },
+        hooks);
+    ind.undershoot.lowest_rel = largest > 0.0 ? ind.undershoot.lowest / largest : 0.0;
+    return ind;
+}
+
+std::vector<int> dorfler_mark(std::span<const double> eta2, double fraction) {
+    FEMRAD_CHECK(fraction > 0.0 && fraction <= 1.0);
+    std::vector<int> order(eta2.size());
+    std::iota(order.begin(), order.end(), 0);
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+        return eta2[static_cast<std::size_t>(a)] > eta2[static_cast<std::size_t>(b)];
+    });
+    const double total = std::accumulate(eta2.begin(), eta2.end(), 0.0);
+    std::vector<int> marked;
+    if (!(total > 0.0))
+        return marked;
+    double sum = 0.0;
+    for (int e : order) {
+        if (sum >= fraction * total)
+            break;
+        marked.push_back(e);
+        sum += eta2[static_cast<std::size_t>(e)];
+    }
+    std::sort(marked.begin(), marked.end());
+    return marked;
+}
+
+namespace {
+
+// Barycentric coordinates of x in triangle (a, b, c), x projected onto its plane,
+// clamped into it.
+std::array<double, 3> barycentric(const std::array<Vec3, 3>& v, const Vec3& x) {
+    const Vec3 e1 = v[1] - v[0], e2 = v[2] - v[0], d = x - v[0];
+    const double a11 = glm::dot(e1, e1), a12 = glm::dot(e1, e2), a22 = glm::dot(e2, e2);
+    const double b1 = glm::dot(e1, d), b2 = glm::dot(e2, d);
+    const double det = a11 * a22 - a12 * a12;
+    double l2 = det > 0.0 ? (a22 * b1 - a12 * b2) / det : 0.0;
+    double l3 = det > 0.0 ? (a11 * b2 - a12 * b1) / det : 0.0;
+    l2 = std::max(l2, 0.0);
+    l3 = std::max(l3, 0.0);
+    const double s = l2 + l3;
+    if (s > 1.0) {
+        l2 /= s;
+        l3 /= s;
+    }
+    return {1.0 - l2 - l3, l2, l3};
+}
+
+}  // namespace
+
+std::array<std::vector<double>, 3> transfer(const Mesh& coarse,
+                                            const std::vector<NodeResult>& coarse_nodes,
+                                            const Mesh& fine,
+                                            std::span<const int> parent) {
+    FEMRAD_CHECK_EQ(parent.size(), fine.elements.size());
+    std::array<std::vector<double>, 3> B;
+    for (auto& b : B)
+        b.assign(fine.nodes.size(), 0.0);
+    std::vector<bool> done(fine.nodes.size(), false);
+    const int per = fine.nodes_per_element();
+    for (std::size_t e = 0; e < fine.elements.size(); ++e) {
+        const int P = parent[e];
+        for (int k = 0; k < per; ++k) {
+            const auto i = static_cast<std::size_t>(fine.elements[e].nodes[k]);
+            if (done[i])
+                continue;
+            done[i] = true;
+            const auto L =
+                barycentric(coarse.elements[static_cast<std::size_t>(P)].vertices,
+                            fine.nodes[i].position);
+            const Rgb b = reconstruct(coarse, coarse_nodes, P, L);
+            for (int c = 0; c < 3; ++c)
+                B[c][i] = b[c];
+        }
+    }
+    return B;
+}
+
+}  // namespace femrad
