@@ -1234,6 +1234,7 @@ double adapt(const JobSpec& job, Clock::time_point t_start, ProgressSink& progre
     AdaptiveReport& report = result.adaptive.emplace();
     std::array<std::vector<double>, 3> start;
     bool warm = false;
+    bool cut = false;  // a refinement was cut to the node budget
     double measuring_s = 0.0;
     FormFactorHooks hooks;
     hooks.cancel = cancel.flag();
@@ -1285,10 +1286,25 @@ double adapt(const JobSpec& job, Clock::time_point t_start, ProgressSink& progre
         // time budget (its time taken as this round's, scaled by the nodes).
         const double elapsed = seconds_since(t_start) - measuring_s;
         const double round_s = r.solve_s + r.indicator_s;
+        // Stalled: the indicator fell by less than kStall in each of the last two
+        // rounds. It cannot fall below the hemicube's own noise in the gathered light
+        // (about 1e−3 of B at N = 100, docs/performance.md), and there it only ranks
+        // noise.
+        constexpr double kStall = 0.05;
+        const auto& done = report.rounds;
+        const bool stalled =
+            done.size() >= 2 &&
+            r.indicator_rel > (1.0 - kStall) * done[done.size() - 1].indicator_rel &&
+            done[done.size() - 1].indicator_rel >
+                (1.0 - kStall) * done[done.size() - 2].indicator_rel;
         if (r.indicator_rel <= opt.target_error)
             report.stop = "target_error";
         else if (round + 1 >= opt.max_rounds)
             report.stop = "max_rounds";
+        else if (stalled)
+            report.stop = "stalled";
+        else if (cut)
+            report.stop = "max_nodes";  // the last refinement was cut to fit already
         else if (opt.time_budget > 0.0 && elapsed + round_s > opt.time_budget)
             report.stop = "time_budget";
 
@@ -1304,6 +1320,7 @@ double adapt(const JobSpec& job, Clock::time_point t_start, ProgressSink& progre
                    marked.size() > 1) {
                 marked = strongest(std::move(marked), ind.eta2, marked.size() / 2);
                 fine = refine(result.mesh, marked);
+                cut = true;
             }
             if (marked.empty() ||
                 static_cast<std::int64_t>(fine.mesh.nodes.size()) > opt.max_nodes)

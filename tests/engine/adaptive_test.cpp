@@ -8,6 +8,7 @@
 #include <femrad/job.hpp>
 #include <femrad/mesher.hpp>
 #include <femrad/metrics.hpp>
+#include <femrad/montecarlo.hpp>
 #include <femrad/refine.hpp>
 #include <femrad/scene.hpp>
 
@@ -282,6 +283,127 @@ TEST(Adaptive, PerpendicularConvergesFasterThanUniform) {
         EXPECT_GT(slope(un, ue), -0.75)
             << "p=" << p << ": uniform meshes kept their order";
     }
+}
+
+}  // namespace
+}  // namespace femrad
+
+namespace femrad {
+namespace {
+
+JobSpec small_adaptive_job() {
+    JobSpec job;
+    job.scene = builtin_scene("fig1");
+    job.degree = 1;
+    job.target_elements = 150;
+    job.mesh_type = MeshType::kAdaptive;
+    job.adaptive.start = MeshType::kUniform;
+    job.adaptive.target_error = 1e-6;
+    job.adaptive.max_rounds = 3;
+    job.form_factors.resolution = 32;
+    return job;
+}
+
+// The rounds a job reports: one per solve, meshes growing, the marked counts, the
+// result being the last round's, every stop reason where it applies, and the same
+// answer on any thread count.
+TEST(Adaptive, JobReportsItsRoundsAndStops) {
+    JobSpec job = small_adaptive_job();
+    job.error.reference = ErrorSpec::Reference::kNone;
+    job.error.monte_carlo.emplace();
+    job.error.monte_carlo->points = 64;
+    job.error.monte_carlo->options.samples = 64;
+    const Result r = test::run(job);
+    ASSERT_TRUE(r.adaptive);
+    const AdaptiveReport& a = *r.adaptive;
+    ASSERT_EQ(a.rounds.size(), 3u);
+    EXPECT_EQ(a.stop, "max_rounds");
+    for (std::size_t k = 0; k < a.rounds.size(); ++k) {
+        const AdaptiveRound& round = a.rounds[k];
+        EXPECT_GT(round.indicator_rel, 0.0);
+        EXPECT_EQ(round.indicator_hemicubes, round.elements);
+        EXPECT_TRUE(round.monte_carlo_rel.has_value());
+        EXPECT_FALSE(round.error_rel.has_value());
+        if (k + 1 < a.rounds.size()) {
+            EXPECT_GT(round.marked, 0);
+            EXPECT_GT(a.rounds[k + 1].elements, round.elements + round.marked);
+            EXPECT_GT(a.rounds[k + 1].nodes, round.nodes);
+        } else {
+            EXPECT_EQ(round.marked, 0);
+        }
+    }
+    EXPECT_EQ(r.counts.nodes, a.rounds.back().nodes);
+    EXPECT_EQ(static_cast<std::int64_t>(r.nodes.size()), a.rounds.back().nodes);
+    EXPECT_EQ(a.indicator.size(), r.mesh.elements.size());
+    EXPECT_GT(r.timings.adapt_s, 0.0);
+    ASSERT_TRUE(r.metrics && r.metrics->monte_carlo);
+    EXPECT_EQ(r.metrics->monte_carlo->rms_rel_luminance,
+              *a.rounds.back().monte_carlo_rel);
+
+    // The same on one thread and on two.
+    JobSpec one = job, two = job;
+    one.form_factors.threads = 1;
+    two.form_factors.threads = 2;
+    const Result r1 = test::run(one), r2 = test::run(two);
+    ASSERT_EQ(r1.nodes.size(), r2.nodes.size());
+    for (std::size_t i = 0; i < r1.nodes.size(); ++i)
+        EXPECT_EQ(r1.nodes[i].radiosity, r2.nodes[i].radiosity) << "node " << i;
+
+    // A target met at once: one round.
+    JobSpec easy = small_adaptive_job();
+    easy.adaptive.target_error = 0.9;
+    const Result re = test::run(easy);
+    ASSERT_EQ(re.adaptive->rounds.size(), 1u);
+    EXPECT_EQ(re.adaptive->stop, "target_error");
+
+    // A node budget: never passed, and the job stops at it.
+    JobSpec tight = small_adaptive_job();
+    tight.adaptive.max_rounds = 10;
+    tight.adaptive.max_nodes = a.rounds[0].nodes + 20;
+    const Result rt = test::run(tight);
+    EXPECT_EQ(rt.adaptive->stop, "max_nodes");
+    for (const AdaptiveRound& round : rt.adaptive->rounds)
+        EXPECT_LE(round.nodes, tight.adaptive.max_nodes);
+    EXPECT_GE(rt.adaptive->rounds.size(), 2u);
+}
+
+// Refusals at their fields: a start that is itself adaptive, out-of-range options, an
+// adaptive reference.
+TEST(Adaptive, RefusesBadOptionsAtTheirFields) {
+    auto field_of = [](const JobSpec& job) -> std::optional<JobField> {
+        try {
+            check_parameters(job);
+        } catch (const InputError& e) {
+            return e.field();
+        }
+        return std::nullopt;
+    };
+    JobSpec job = small_adaptive_job();
+    EXPECT_EQ(field_of(job), std::nullopt);
+    JobSpec bad = job;
+    bad.adaptive.start = MeshType::kAdaptive;
+    EXPECT_EQ(field_of(bad), JobField::kAdaptiveStart);
+    bad = job;
+    bad.adaptive.fraction = 0.0;
+    EXPECT_EQ(field_of(bad), JobField::kAdaptiveFraction);
+    bad.adaptive.fraction = 1.0;
+    EXPECT_EQ(field_of(bad), std::nullopt);
+    bad.adaptive.indicator_points = 2;
+    EXPECT_EQ(field_of(bad), JobField::kAdaptiveIndicatorPoints);
+    bad = job;
+    bad.adaptive.max_nodes = 0;
+    EXPECT_EQ(field_of(bad), JobField::kAdaptiveMaxNodes);
+    bad = job;
+    bad.adaptive.target_error = 1.0;
+    EXPECT_EQ(field_of(bad), JobField::kAdaptiveTargetError);
+    bad = job;
+    bad.adaptive.max_rounds = kMaxAdaptiveRounds + 1;
+    EXPECT_EQ(field_of(bad), JobField::kAdaptiveMaxRounds);
+    bad = job;
+    bad.error = ErrorSpec::measuring();
+    bad.error.reference = ErrorSpec::Reference::kRecipe;
+    bad.error.recipe.mesh_type = MeshType::kAdaptive;
+    EXPECT_EQ(field_of(bad), JobField::kReferenceMeshType);
 }
 
 }  // namespace

@@ -382,7 +382,8 @@ struct Undershoot {
 
 struct AdaptiveReport {
     std::vector<AdaptiveRound> rounds;
-    // Why it stopped: "target_error", "max_nodes", "max_rounds", "time_budget".
+    // Why it stopped: "target_error", "max_nodes", "max_rounds", "time_budget", or
+    // "stalled" (the indicator fell by less than 5 % in each of the last two rounds).
     std::string stop;
     // η_T of each element of the final mesh: sqrt(∫_T r² dA) of the residual's
     // luminance, estimated at its residual points.
