@@ -273,6 +273,25 @@ function basisChecks() {
   const N = basis.shapeFunctions(2, 0.75, 0.25, 0);
   const f = N.reduce((s, w, i) => s + w * values[i], 0);
   check('basis p=2 reproduces a quadratic between its nodes', Math.abs(f - 0.0625) < 1e-12, `got ${f}`);
+
+  // The adaptive indicator's colour scale: η/√A per element, so that four times the
+  // area with twice the η is the same density; log-scaled into [0, 1] from the 5th
+  // percentile to the largest; nothing without an indicator for every element.
+  const tri = (s) => [[0, 0, 0], [s, 0, 0], [0, s, 0]];
+  const doc = (eta, sizes) => ({ elements: { vertices: sizes.map(tri) }, adaptive: { indicator: eta } });
+  const same = basis.indicatorScale(doc([1, 2, 100], [1, 2, 1]));
+  check('indicator scale: density η/√A', same && Math.abs(same.value[0] - same.value[1]) < 1e-12 && same.value[2] === 1,
+    JSON.stringify(same));
+  const ramp = basis.indicatorScale(doc([1e-6, 1e-5, 1e-4, 1e-3, 0], [1, 1, 1, 1, 1]));
+  check('indicator scale: monotone, log, zero for no residual',
+    ramp && ramp.value[0] <= ramp.value[1] && ramp.value[1] < ramp.value[2] && ramp.value[3] === 1 && ramp.value[4] === 0 &&
+      Math.abs(ramp.hi - (-3 - Math.log10(Math.sqrt(0.5)))) < 1e-12, JSON.stringify(ramp));
+  check('indicator scale: none without an indicator per element',
+    basis.indicatorScale(doc([1, 2], [1, 1, 1])) === null && basis.indicatorScale({ elements: { vertices: [tri(1)] } }) === null);
+  const Y = (c) => 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
+  let monotone = true;
+  for (let i = 1; i <= 20; i++) monotone = monotone && Y(basis.falseColour(i / 20)) > Y(basis.falseColour((i - 1) / 20));
+  check('false colours rise in luminance', monotone);
 }
 
 let running = null; // the server, for the watchdog
@@ -531,6 +550,42 @@ async function main() {
       check('choosing a scene from the list drops the model', (await page.evaluate(() => document.getElementById('f-model').files.length)) === 0);
     } else {
       console.log(`# no OBJ models at ${models}: the upload is not tried`);
+    }
+
+    // --- An adaptive job: its indicator per element as false colours -------------------
+    {
+      const adaptiveJob = {
+        scene: 'fig1',
+        mesh: { type: 'adaptive', start: 'uniform', target_elements: 150, max_rounds: 3 },
+        hemicube: { resolution: 32 },
+      };
+      const posted = await fetch(`${server.url}/v1/jobs`, {
+        method: 'POST',
+        headers: { 'Content-Type': 'application/json' },
+        body: JSON.stringify(adaptiveJob),
+      });
+      const { id: adaptiveId } = await posted.json();
+      let solved = null;
+      for (let i = 0; i < 300 && !solved; i++) {
+        const r = await fetch(`${server.url}/v1/jobs/${adaptiveId}/result`);
+        if (r.status === 200) solved = await r.json();
+        else await new Promise((ok) => setTimeout(ok, 200));
+      }
+      check('an adaptive job reports its rounds', solved?.adaptive?.rounds?.length === 3 && solved.adaptive.indicator.length === solved.elements.nodes.length);
+      await page.goto(`${server.url}/#job=${adaptiveId}`);
+      await page.waitForSelector(`#viewer[data-state="ready"][data-job-id="${adaptiveId}"]`, { timeout: 45000 });
+      const offered = await page.evaluate(() => !document.querySelector('#colour-by option[value="indicator"]').disabled);
+      check('the indicator view is offered for an adaptive job', offered);
+      const lit = decodePng(await canvas.screenshot());
+      await page.selectOption('#colour-by', 'indicator');
+      await page.waitForFunction((id) => {
+        const v = document.getElementById('viewer');
+        return v.dataset.state === 'ready' && v.dataset.jobId === id && /indicator/.test(document.getElementById('viewer-caption').textContent);
+      }, adaptiveId, { timeout: 45000 });
+      const coloured = decodePng(await canvas.screenshot({ path: path.join(artifacts, 'viewer-indicator.png') }));
+      const changed = differingPixels(lit, coloured);
+      check('the indicator view recolours the elements', changed > 0.2, `${pct(changed)} of the pixels changed`);
+      await page.selectOption('#colour-by', 'radiosity');
     }
 
     check('no script errors on the page', pageErrors.length === 0, pageErrors.join(' | '));

@@ -495,7 +495,12 @@ async function showJob(id) {
     if (!result.elements) throw new Error('the result has no mesh');
     const wireframe = $('wireframe').checked;
     const tonemap = currentToneMap();
-    const info = state.sceneView.show(job, result, { wireframe, tonemap });
+    // The indicator view is offered for an adaptive job only.
+    const indicatorOption = $('colour-by').querySelector('option[value="indicator"]');
+    indicatorOption.disabled = !result.adaptive?.indicator;
+    if (indicatorOption.disabled) $('colour-by').value = 'radiosity';
+    const colour = $('colour-by').value;
+    const info = state.sceneView.show(job, result, { wireframe, tonemap, colour });
     state.sceneView.setToneMap(tonemap);
 
     // The floor height field: shown first, so that its canvas has a size.
@@ -516,8 +521,12 @@ async function showJob(id) {
     setExposure(info.exposure);
 
     const name = job.scene?.name || 'inline scene';
+    const rounds = result.adaptive ? ` · adaptive, ${result.adaptive.rounds.length} rounds (${result.adaptive.stop})` : '';
+    const legend = info.indicator
+      ? ` · indicator η/√A: 10^${info.indicator.lo.toFixed(1)} (blue) to 10^${info.indicator.hi.toFixed(1)} (yellow)`
+      : '';
     $('viewer-caption').textContent =
-      `${name} · p = ${result.degree} ${result.method} · ${integer(info.elements)} elements, drawn ${info.k}×${info.k} each (${integer(info.triangles)} triangles)`;
+      `${name} · p = ${result.degree} ${result.method} · ${integer(info.elements)} elements, drawn ${info.k}×${info.k} each (${integer(info.triangles)} triangles)${rounds}${legend}`;
     renderMetrics(job, result, status);
     $('view-overlay').hidden = true;
     history.replaceState(null, '', `#job=${id}`);
@@ -708,6 +717,9 @@ function init() {
     state.sceneView?.setEdgesVisible(on);
   });
   $('floor-wireframe').addEventListener('change', () => state.floorView?.setEdgesVisible($('floor-wireframe').checked));
+  $('colour-by').addEventListener('change', () => {
+    if (state.shown) showJob(state.shown);
+  });
   $('reset-camera').addEventListener('click', () => {
     state.sceneView?.resetCamera();
     state.floorView?.resetCamera();

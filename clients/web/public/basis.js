@@ -114,3 +114,53 @@ export function subdivisionFor(p, elements, maxTriangles = 2_000_000) {
 export function luminance(r, g, b) {
   return 0.2126 * r + 0.7152 * g + 0.0722 * b;
 }
+
+// An adaptive job's indicator per element (result.adaptive.indicator, η_T = the residual's
+// √∫_T r² dA) as a density η_T / √area_T, so that a small element and a large one with the
+// same residual look the same, and its log10 scaled to [0, 1] over the range of the
+// elements' values from the 5th percentile to the largest (elements below it show 0).
+// Returns null when the result has no indicator for every element.
+export function indicatorScale(result) {
+  const eta = result.adaptive?.indicator;
+  const verts = result.elements?.vertices;
+  if (!eta || !verts || eta.length !== verts.length || eta.length === 0) return null;
+  const density = eta.map((x, e) => {
+    const [a, b, c] = verts[e];
+    const u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+    const v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+    const area =
+      0.5 * Math.hypot(u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]);
+    return Number.isFinite(x) && x > 0 && area > 0 ? Math.log10(x / Math.sqrt(area)) : -Infinity;
+  });
+  const finite = density.filter(Number.isFinite).sort((x, y) => x - y);
+  if (finite.length === 0) return null;
+  const lo = finite[Math.floor(0.05 * (finite.length - 1))];
+  const hi = finite[finite.length - 1];
+  const span = hi > lo ? hi - lo : 1;
+  return {
+    lo,
+    hi,
+    value: density.map((d) => (Number.isFinite(d) ? Math.min(1, Math.max(0, (d - lo) / span)) : 0)),
+  };
+}
+
+// A false-colour ramp for t in [0, 1]: dark blue, through teal and green, to yellow
+// (linear RGB, monotone in luminance so that it reads in grey too).
+export function falseColour(t) {
+  const stops = [
+    [0.0, [0.02, 0.02, 0.2]],
+    [0.35, [0.0, 0.25, 0.45]],
+    [0.65, [0.1, 0.6, 0.25]],
+    [1.0, [1.0, 0.9, 0.1]],
+  ];
+  const x = Math.min(1, Math.max(0, Number.isFinite(t) ? t : 0));
+  for (let i = 1; i < stops.length; i++) {
+    const [t1, c1] = stops[i];
+    const [t0, c0] = stops[i - 1];
+    if (x <= t1) {
+      const w = (x - t0) / (t1 - t0);
+      return c0.map((c, k) => c + w * (c1[k] - c));
+    }
+  }
+  return stops[stops.length - 1][1];
+}

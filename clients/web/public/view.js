@@ -8,7 +8,7 @@
 // Reinhard, and the output is sRGB: a pixel shows B̃ and nothing else.
 import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
-import { luminance, shapeTable, subdivisionFor } from './basis.js';
+import { falseColour, indicatorScale, luminance, shapeTable, subdivisionFor } from './basis.js';
 
 // ---------------------------------------------------------------------------------------
 // Reconstruction
@@ -225,7 +225,18 @@ class CanvasView {
   }
 }
 
-function meshObject(rec, colours) {
+// Every vertex of element m (nv sub-vertices each) in the false colour of its element's
+// indicator (indicatorScale).
+function indicatorColours(scale, ids, nv) {
+  const out = new Float32Array(ids.length * nv * 3);
+  ids.forEach((e, m) => {
+    const c = falseColour(scale.value[e]);
+    for (let v = 0; v < nv; v++) out.set(c, (m * nv + v) * 3);
+  });
+  return out;
+}
+
+function meshObject(rec, colours, toneMapped = true) {
   const geometry = new THREE.BufferGeometry();
   geometry.setAttribute('position', new THREE.BufferAttribute(rec.positions, 3));
   geometry.setAttribute('color', new THREE.BufferAttribute(colours, 3));
@@ -238,6 +249,8 @@ function meshObject(rec, colours) {
     polygonOffset: true,
     polygonOffsetFactor: 1,
     polygonOffsetUnits: 1,
+    // False colours are shown as they are, not exposed.
+    toneMapped,
   });
   return new THREE.Mesh(geometry, material);
 }
@@ -272,7 +285,8 @@ export class SceneView extends CanvasView {
   // Shows `result` (a result document with its mesh) of `job` (the normalised job, with
   // the scene inline). Returns what the page reports: subdivision, counts, the
   // auto exposure.
-  show(job, result, { wireframe = false, tonemap = 'clamp' } = {}) {
+  // colour: 'radiosity', or 'indicator' for an adaptive job's indicator per element.
+  show(job, result, { wireframe = false, tonemap = 'clamp', colour = 'radiosity' } = {}) {
     const p = result.elements.degree;
     const count = result.elements.nodes.length;
     const k = subdivisionFor(p, count);
@@ -280,7 +294,9 @@ export class SceneView extends CanvasView {
     const rec = reconstruct(result, ids, k);
 
     const group = new THREE.Group();
-    group.add(meshObject(rec, displayColours(rec.rgb)));
+    const scale = colour === 'indicator' ? indicatorScale(result) : null;
+    if (scale) group.add(meshObject(rec, indicatorColours(scale, ids, rec.vertexCount / Math.max(1, count)), false));
+    else group.add(meshObject(rec, displayColours(rec.rgb)));
     group.add(edgesObject(rec, wireframe));
     this.setContent(group);
 
@@ -309,7 +325,7 @@ export class SceneView extends CanvasView {
     } else {
       this.placeCamera(fitCamera(box, 40));
     }
-    return { k, elements: count, triangles: rec.index.length / 3, exposure };
+    return { k, elements: count, triangles: rec.index.length / 3, exposure, indicator: scale && { lo: scale.lo, hi: scale.hi } };
   }
 }
 
