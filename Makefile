@@ -17,7 +17,7 @@ DEB_PACKAGES := cmake g++ make pkg-config clang-format \
 
 CMAKE_FLAGS := -DCMAKE_BUILD_TYPE=$(BUILD_TYPE) -DFEMRAD_WERROR=$(WERROR)
 
-.PHONY: all deps web-deps configure build test test-all slow sweep bench bench-service \
+.PHONY: all deps web-deps configure build test test-all slow sweep adaptive bench bench-service \
 	run format format-check clean
 
 all: build
@@ -67,6 +67,13 @@ sweep: build
 	/usr/bin/python3 tests/bench/sweep.py --femrad $(BUILD_DIR)/server/femrad \
 	    --reference-cache $(BUILD_DIR)/sweep/references --out docs/sweep \
 	    --mesh-types uniform,discontinuity $(SWEEP_ARGS)
+
+# Adaptive refinement against the sweep (docs/sweep/adaptive.md): p = 1, 2, 3, both
+# weightings, both scenes, against the sweep's cached references. An idle machine too.
+adaptive: build
+	/usr/bin/python3 tests/bench/adaptive.py --femrad $(BUILD_DIR)/server/femrad \
+	    --reference-cache $(BUILD_DIR)/sweep/references --out docs/sweep \
+	    --sweep-csv docs/sweep/sweep.csv
 
 bench: build
 	$(BUILD_DIR)/tests/bench/femrad_bench
