@@ -24,6 +24,7 @@
 // The ray test is a sampling test, which is exact for regions sealed by the surfaces
 // touching them, the case D0 lines detect.
 #include "discontinuity_internal.hpp"
+#include "union_find.hpp"
 
 #include <femrad/basis.hpp>
 #include <femrad/error.hpp>
@@ -309,19 +310,7 @@ void drop_closed_regions(Triangulation& t, const detail::PlaneFrame& frame,
     }
 }
 
-struct UnionFind {
-    std::vector<int> parent;
-    explicit UnionFind(size_t n) : parent(n) {
-        std::iota(parent.begin(), parent.end(), 0);
-    }
-    int find(int x) {
-        while (parent[static_cast<size_t>(x)] != x)
-            x = parent[static_cast<size_t>(x)] =
-                parent[static_cast<size_t>(parent[static_cast<size_t>(x)])];
-        return x;
-    }
-    void unite(int a, int b) { parent[static_cast<size_t>(find(a))] = find(b); }
-};
+using detail::UnionFind;
 
 // Appends one receiver's elements and nodes to the mesh.
 void add_elements(const Triangulation& t, const detail::PlaneFrame& frame, int surface,

@@ -30,6 +30,7 @@
 #include <femrad/error.hpp>
 
 #include "memory.hpp"
+#include "union_find.hpp"
 
 #include <glm/geometric.hpp>
 
@@ -55,19 +56,7 @@ std::vector<T> large(size_t n, T value) {
     return v;
 }
 
-struct UnionFind {
-    std::vector<int> parent;
-    explicit UnionFind(size_t n) : parent(large(n, 0)) {
-        std::iota(parent.begin(), parent.end(), 0);
-    }
-    int find(int x) {
-        while (parent[static_cast<size_t>(x)] != x)
-            x = parent[static_cast<size_t>(x)] =
-                parent[static_cast<size_t>(parent[static_cast<size_t>(x)])];
-        return x;
-    }
-    void unite(int a, int b) { parent[static_cast<size_t>(find(a))] = find(b); }
-};
+using detail::UnionFind;
 
 // Local indices of the degree-p nodes on edge k of an element (from vertex k to
 // vertex k + 1), in order along it, ends included: the lattice points whose index at

@@ -7,6 +7,7 @@
 #include <femrad/metrics.hpp>
 #include <femrad/names.hpp>
 
+#include "solids.hpp"
 #include "support.hpp"
 
 #include <gtest/gtest.h>
@@ -26,19 +27,7 @@ namespace {
 
 using test::run;
 
-// A horizontal square [x0, x1] × [z0, z1] at height y, facing up or down.
-Surface horizontal(const std::string& name, double x0, double x1, double z0, double z1,
-                   double y, bool up, Rgb rho, Rgb emission = {0, 0, 0}) {
-    Surface s;
-    s.name = name;
-    if (up)
-        s.vertices = {{x0, y, z0}, {x0, y, z1}, {x1, y, z1}, {x1, y, z0}};
-    else
-        s.vertices = {{x0, y, z0}, {x1, y, z0}, {x1, y, z1}, {x0, y, z1}};
-    s.reflectance = rho;
-    s.emission = emission;
-    return s;
-}
+using test::horizontal;
 
 // Emitter [−a, a]² at height 2 facing down, a black occluder [−b, b]² at height 1,
 // a receiver [−2, 2]² at height 0. By similar triangles, a ray from emitter edge

@@ -13,6 +13,7 @@
 #include <femrad/mesher.hpp>
 #include <femrad/refine.hpp>
 
+#include "solids.hpp"
 #include "support.hpp"
 
 #include <gtest/gtest.h>
@@ -38,19 +39,7 @@ using test::members;
 
 // ---- Scenes ---------------------------------------------------------------------
 
-// A horizontal square [x0, x1] × [z0, z1] at height y, facing up or down.
-Surface horizontal(const std::string& name, double x0, double x1, double z0, double z1,
-                   double y, bool up, Rgb rho, Rgb emission = {0, 0, 0}) {
-    Surface s;
-    s.name = name;
-    if (up)
-        s.vertices = {{x0, y, z0}, {x0, y, z1}, {x1, y, z1}, {x1, y, z0}};
-    else
-        s.vertices = {{x0, y, z0}, {x1, y, z0}, {x1, y, z1}, {x0, y, z1}};
-    s.reflectance = rho;
-    s.emission = emission;
-    return s;
-}
+using test::horizontal;
 
 // A vertical rectangle over a → b, height h, front normal up × (b − a).
 Surface wall(const std::string& name, Vec3 a, Vec3 b, double h) {

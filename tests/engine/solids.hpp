@@ -3,6 +3,7 @@
 #pragma once
 
 #include <femrad/mesh.hpp>
+#include <femrad/scene.hpp>
 
 #include <glm/geometric.hpp>
 
@@ -82,6 +83,21 @@ inline std::vector<Polygon> prism(const std::vector<Vec3>& base, const Vec3& axi
             std::reverse(faces.back().begin(), faces.back().end());
     }
     return faces;
+}
+
+// A horizontal square [x0, x1] × [z0, z1] at height y, facing up or down.
+inline Surface horizontal(const std::string& name, double x0, double x1, double z0,
+                          double z1, double y, bool up, Rgb rho,
+                          Rgb emission = {0, 0, 0}) {
+    Surface s;
+    s.name = name;
+    if (up)
+        s.vertices = {{x0, y, z0}, {x0, y, z1}, {x1, y, z1}, {x1, y, z0}};
+    else
+        s.vertices = {{x0, y, z0}, {x1, y, z0}, {x1, y, z1}, {x0, y, z1}};
+    s.reflectance = rho;
+    s.emission = emission;
+    return s;
 }
 
 // A random closed solid: a convex hull, a prism with an edge of a random dihedral
