@@ -62,6 +62,24 @@ class ClientTest(service.ServiceTest):
         with self.assertRaises(ValueError):
             self.client.image(st["id"], "../etc/passwd")
 
+    def test_adaptive_job_reports_its_rounds(self):
+        doc = job("fig1", degree=1, adaptive={"start": "uniform", "max_rounds": 2}, **SMALL)
+        self.assertEqual(doc["mesh"], {"type": "adaptive", "start": "uniform",
+                                       "max_rounds": 2, "target_elements": 50})
+        st = self.client.submit(doc)
+        self.assertEqual(self.client.wait(st["id"], poll=0.02)["status"], "succeeded")
+        r = self.client.result(st["id"])
+        self.schemas.validate_result(r)
+        rounds = r["adaptive"]["rounds"]
+        self.assertEqual(len(rounds), 2)
+        self.assertGreater(rounds[1]["nodes"], rounds[0]["nodes"])
+        self.assertEqual(len(r["adaptive"]["indicator"]), len(r["elements"]["nodes"]))
+        # Another mesh type with the refinement's fields: refused at the field.
+        with self.assertRaises(ProblemError) as e:
+            self.client.submit(job("fig1", mesh_type="uniform", adaptive={"max_nodes": 99},
+                                   **SMALL))
+        self.assertIn("/mesh/max_nodes", str(e.exception))
+
     def test_scene_as_name_file_or_dict(self):
         scene = {"surfaces": [
             {"name": "light", "vertices": [[0, 1, 0], [1, 1, 0], [1, 1, 1], [0, 1, 1]],

@@ -67,7 +67,8 @@ def job(scene: Union[str, os.PathLike, Json], *, degree: Optional[int] = None,
         target_elements: Optional[int] = None, mesh_type: Optional[str] = None,
         seed: Optional[int] = None, error: Union[None, str, Json] = None,
         monte_carlo: Union[None, int, Json] = None,
-        import_options: Optional[Json] = None, **fields: Any) -> Json:
+        import_options: Optional[Json] = None, adaptive: Optional[Json] = None,
+        **fields: Any) -> Json:
     """A job document (docs/jobs.md). `scene` is a built-in scene's name, the path of
     a scene JSON file (read and put inline: a job never names a file), the path of an
     OBJ model (sent as its text with the MTL files its mtllib lines name, docs/jobs.md
@@ -76,7 +77,10 @@ def job(scene: Union[str, os.PathLike, Json], *, degree: Optional[int] = None,
     against the Monte Carlo ground truth (docs/metrics.md): its number of points, or
     the whole block ({"points": 4096, "samples": 1024} or {"target_stderr": 0.02}); the
     result has it in metrics.monte_carlo (`monte_carlo_error`). Without `error` it is
-    measured alone (no reference, no residual). Other job fields pass through."""
+    measured alone (no reference, no residual). `adaptive` makes the mesh adaptive
+    (docs/jobs.md, "Adaptive meshes"): its fields, e.g. {"start": "discontinuity",
+    "max_nodes": 12000}, go into the mesh block, and the result's `adaptive` reports
+    every round. Other job fields pass through."""
     doc: Json = {"scene": _scene(scene, import_options)}
     mesh: Json = {}
     if mesh_type is not None:
@@ -85,6 +89,9 @@ def job(scene: Union[str, os.PathLike, Json], *, degree: Optional[int] = None,
         mesh["max_edge"] = max_edge
     if target_elements is not None:
         mesh["target_elements"] = target_elements
+    if adaptive is not None:
+        mesh.setdefault("type", "adaptive")  # another type given: the server refuses
+        mesh.update(adaptive)
     if mesh:
         doc["mesh"] = mesh
     if degree is not None:

@@ -70,6 +70,18 @@ def _write(path: str, data: bytes) -> None:
         f.write(data)
 
 
+def _adaptive_from_args(a):
+    """The adaptive mesh's fields given on the command line (None: none given)."""
+    fields = {}
+    if getattr(a, "max_nodes", None) is not None:
+        fields["max_nodes"] = a.max_nodes
+    if getattr(a, "target_error", None) is not None:
+        fields["target_error"] = a.target_error
+    if not fields and getattr(a, "mesh_type", None) != "adaptive":
+        return None
+    return fields
+
+
 def _monte_carlo_from_args(a: argparse.Namespace) -> Optional[Dict[str, Any]]:
     """The error block's monte_carlo from --monte-carlo POINTS and --monte-carlo-samples."""
     if a.monte_carlo is None:
@@ -100,7 +112,7 @@ def _job_from_args(a: argparse.Namespace) -> Dict[str, Any]:
     built = job(a.scene or base.get("scene"), degree=a.degree, method=a.method,
                 hemicube=a.hemicube, precision=a.precision, max_edge=a.max_edge,
                 target_elements=a.target_elements, mesh_type=a.mesh_type, seed=a.seed,
-                error=error, monte_carlo=mc)
+                error=error, monte_carlo=mc, adaptive=_adaptive_from_args(a))
     # Command-line options override the file's fields, block by block.
     for key, value in built.items():
         if isinstance(value, dict) and isinstance(base.get(key), dict) and key != "scene":
@@ -322,7 +334,10 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--precision", type=int, help="Galerkin degree of precision")
     s.add_argument("--max-edge", type=float)
     s.add_argument("--target-elements", type=int)
-    s.add_argument("--mesh-type", choices=["uniform", "discontinuity"])
+    s.add_argument("--mesh-type", choices=["uniform", "discontinuity", "adaptive"])
+    s.add_argument("--max-nodes", type=int, help="an adaptive mesh's node budget")
+    s.add_argument("--target-error", type=float,
+                   help="an adaptive mesh's target indicator (relative)")
     s.add_argument("--seed", type=int)
     s.add_argument("--error", choices=["auto", "none"],
                    help="measure the solution: auto, the EQ 10 error against the default "
