@@ -4,7 +4,7 @@
 
 #include <femrad/error.hpp>
 
-#include <glm/geometric.hpp>
+#include "barycentric.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -60,7 +60,6 @@ ElementIndicator residual_indicator(const Scene& scene, const Mesh& mesh,
     FormFactorOptions ff = options;
     ff.seed =
         options.seed + 0x9e3779b97f4a7c15ULL * static_cast<std::uint64_t>(round + 1);
-    double largest = 0.0;
     const double weight = 1.0 / points;
     form_factor_rows(
         mesh, pts, ff, false,
@@ -87,7 +86,7 @@ ElementIndicator residual_indicator(const Scene& scene, const Mesh& mesh,
             ++u.points;
             double lowest = 0.0;
             for (int c = 0; c < 3; ++c) {
-                largest = std::max(largest, std::abs(bt[c]));
+                ind.largest = std::max(ind.largest, std::abs(bt[c]));
                 lowest = std::min(lowest, bt[c]);
             }
             if (lowest < 0.0) {
@@ -100,7 +99,8 @@ ElementIndicator residual_indicator(const Scene& scene, const Mesh& mesh,
             }
         },
         hooks);
-    ind.undershoot.lowest_rel = largest > 0.0 ? ind.undershoot.lowest / largest : 0.0;
+    ind.undershoot.lowest_rel =
+        ind.largest > 0.0 ? ind.undershoot.lowest / ind.largest : 0.0;
     return ind;
 }
 
@@ -126,29 +126,6 @@ std::vector<int> dorfler_mark(std::span<const double> eta2, double fraction) {
     return marked;
 }
 
-namespace {
-
-// Barycentric coordinates of x in triangle (a, b, c), x projected onto its plane,
-// clamped into it.
-std::array<double, 3> barycentric(const std::array<Vec3, 3>& v, const Vec3& x) {
-    const Vec3 e1 = v[1] - v[0], e2 = v[2] - v[0], d = x - v[0];
-    const double a11 = glm::dot(e1, e1), a12 = glm::dot(e1, e2), a22 = glm::dot(e2, e2);
-    const double b1 = glm::dot(e1, d), b2 = glm::dot(e2, d);
-    const double det = a11 * a22 - a12 * a12;
-    double l2 = det > 0.0 ? (a22 * b1 - a12 * b2) / det : 0.0;
-    double l3 = det > 0.0 ? (a11 * b2 - a12 * b1) / det : 0.0;
-    l2 = std::max(l2, 0.0);
-    l3 = std::max(l3, 0.0);
-    const double s = l2 + l3;
-    if (s > 1.0) {
-        l2 /= s;
-        l3 /= s;
-    }
-    return {1.0 - l2 - l3, l2, l3};
-}
-
-}  // namespace
-
 std::array<std::vector<double>, 3> transfer(const Mesh& coarse,
                                             const std::vector<NodeResult>& coarse_nodes,
                                             const Mesh& fine,
@@ -166,9 +143,12 @@ std::array<std::vector<double>, 3> transfer(const Mesh& coarse,
             if (done[i])
                 continue;
             done[i] = true;
-            const auto L =
-                barycentric(coarse.elements[static_cast<std::size_t>(P)].vertices,
-                            fine.nodes[i].position);
+            // Inside the parent up to rounding: the projection, clamped into it.
+            const auto l = detail::projected_barycentric(
+                coarse.elements[static_cast<std::size_t>(P)].vertices,
+                fine.nodes[i].position);
+            const auto L = l ? detail::clamp_barycentric((*l)[0], (*l)[1])
+                             : std::array<double, 3>{1.0, 0.0, 0.0};
             const Rgb b = reconstruct(coarse, coarse_nodes, P, L);
             for (int c = 0; c < 3; ++c)
                 B[c][i] = b[c];

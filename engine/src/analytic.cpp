@@ -22,6 +22,8 @@
 #include <femrad/error.hpp>
 #include <femrad/quadrature.hpp>
 
+#include "barycentric.hpp"
+
 #include <glm/geometric.hpp>
 
 #include <algorithm>
@@ -305,13 +307,10 @@ class BasisIntegrator {
 // Barycentric coordinates of the point of triangle v nearest x's projection onto its
 // plane (the projection itself when it falls inside).
 Bary nearest_bary(const std::array<Vec3, 3>& v, const Vec3& x) {
-    const Vec3 e1 = v[1] - v[0], e2 = v[2] - v[0], d = x - v[0];
-    const double a11 = glm::dot(e1, e1), a12 = glm::dot(e1, e2), a22 = glm::dot(e2, e2);
-    const double det = a11 * a22 - a12 * a12;
-    if (!(det > 0.0))
+    const auto l = detail::projected_barycentric(v, x);
+    if (!l)
         return {1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0};
-    const double b1 = glm::dot(e1, d), b2 = glm::dot(e2, d);
-    const double l2 = (a22 * b1 - a12 * b2) / det, l3 = (a11 * b2 - a12 * b1) / det;
+    const auto [l2, l3] = *l;
     if (l2 >= 0.0 && l3 >= 0.0 && l2 + l3 <= 1.0)
         return {1.0 - l2 - l3, l2, l3};
     // Outside: the nearest point of the three edges.

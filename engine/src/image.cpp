@@ -28,6 +28,8 @@
 #include <femrad/error.hpp>
 #include <femrad/locate.hpp>
 
+#include "barycentric.hpp"
+
 #include <ImfChannelList.h>
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
@@ -78,13 +80,7 @@ void check_image(const Image& image) {
                     static_cast<size_t>(image.width) * image.height * 3);
 }
 
-// Barycentric coordinates (1 − b2 − b3, b2, b3) with rounding at element edges clamped
-// into the element.
-std::array<double, 3> clamp_barycentric(double L2, double L3) {
-    const double b2 = std::clamp(L2, 0.0, 1.0);
-    const double b3 = std::clamp(L3, 0.0, 1.0 - b2);
-    return {1.0 - b2 - b3, b2, b3};
-}
+using detail::clamp_barycentric;
 
 // ---------------------------------------------------------------------------------
 // Camera view

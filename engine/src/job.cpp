@@ -822,12 +822,17 @@ JobEstimate estimate_local(const JobSpec& job, std::int64_t mesh_limit) {
 
 namespace {
 
+// Whether an error block asks for any measurement.
+bool measures(const ErrorSpec& e) {
+    return e.reference != ErrorSpec::Reference::kNone || e.residual_points > 0 ||
+           e.monte_carlo.has_value();
+}
+
 // Measures a solved job as job.error asks [TM93, EQ 10 and EQ 4].
 void measure(const JobSpec& job, Result& result, ReferenceSource& references,
              ProgressSink& progress, const CancelToken& cancel) {
     const ErrorSpec& spec = job.error;
-    if (spec.reference == ErrorSpec::Reference::kNone && spec.residual_points == 0 &&
-        !spec.monte_carlo)
+    if (!measures(spec))
         return;
     Metrics m;
     double seconds = 0.0;
@@ -1057,6 +1062,17 @@ class FramedReferences : public ReferenceSource {
     SceneFrame m_frame;
 };
 
+// The job's form-factor options on `mesh`: its seed, and the hemicube kernel (kAuto
+// resolved for the mesh's size).
+FormFactorOptions mesh_form_factors(const JobSpec& job, const Mesh& mesh) {
+    FormFactorOptions ff = job.form_factors;
+    ff.seed = job.seed;
+    if (ff.kernel == FormFactorKernel::kHemicube)
+        ff.hemicube_kernel = choose_hemicube_kernel(ff.hemicube_kernel,
+                                                    mesh.elements.size(), ff.resolution);
+    return ff;
+}
+
 // Solves the job on result.mesh: form factors, assembly and the solver [TM93, §4], from
 // `initial` nodal values (none: each surface's emission). Sets the result's nodes,
 // counts, solver report and energy, and adds to its timings.
@@ -1067,13 +1083,9 @@ void solve_on_mesh(const JobSpec& job, const std::array<std::vector<double>, 3>*
     // Form factors and assembly.
     const bool galerkin = job.method == Method::kGalerkin;
     const int precision = galerkin ? galerkin_precision(job) : 0;
-    FormFactorOptions ff = job.form_factors;
-    ff.seed = job.seed;
-    if (ff.kernel == FormFactorKernel::kHemicube) {
-        ff.hemicube_kernel = choose_hemicube_kernel(ff.hemicube_kernel,
-                                                    mesh.elements.size(), ff.resolution);
+    const FormFactorOptions ff = mesh_form_factors(job, mesh);
+    if (ff.kernel == FormFactorKernel::kHemicube)
         result.hemicube_kernel = ff.hemicube_kernel;
-    }
     const std::size_t total_rows = static_cast<std::size_t>(
         galerkin ? galerkin_points(mesh, precision) : collocation_points(mesh));
     FormFactorHooks hooks;
@@ -1181,22 +1193,16 @@ class KeptReferences : public ReferenceSource {
     std::string m_reference_origin, m_monte_carlo_origin;
 };
 
-bool measures(const ErrorSpec& e) {
-    return e.reference != ErrorSpec::Reference::kNone || e.residual_points > 0 ||
-           e.monte_carlo.has_value();
-}
-
 // Where the nodal values of a solution are negative (Undershoot), merged into `u`.
-void node_undershoot(const Result& result, Undershoot& u) {
-    double largest = 0.0;
-    for (const NodeResult& node : result.nodes)
-        for (double b : node.radiosity)
-            largest = std::max(largest, std::abs(b));
-    const double lowest_before = u.lowest;
+// `largest`: the largest |B̃| of the points already in `u`.
+void node_undershoot(const Result& result, double largest, Undershoot& u) {
     for (const NodeResult& node : result.nodes) {
         ++u.points;
-        const double lowest =
-            std::min({0.0, node.radiosity[0], node.radiosity[1], node.radiosity[2]});
+        double lowest = 0.0;
+        for (double b : node.radiosity) {
+            largest = std::max(largest, std::abs(b));
+            lowest = std::min(lowest, b);
+        }
         if (lowest < 0.0) {
             ++u.negative;
             if (lowest < u.lowest) {
@@ -1206,9 +1212,7 @@ void node_undershoot(const Result& result, Undershoot& u) {
             }
         }
     }
-    // lowest_rel was relative to the points' largest |B̃|; the nodes' may be larger.
-    if (u.lowest < lowest_before || u.lowest_rel == 0.0)
-        u.lowest_rel = largest > 0.0 ? u.lowest / largest : 0.0;
+    u.lowest_rel = largest > 0.0 ? u.lowest / largest : 0.0;
 }
 
 // The largest-η² `keep` of `marked`, sorted by element.
@@ -1250,13 +1254,9 @@ double adapt(const JobSpec& job, Clock::time_point t_start, ProgressSink& progre
         // The residual at each element's points, with the solve's form factors.
         progress.phase(Phase::kMetrics);
         t = Clock::now();
-        FormFactorOptions ff = job.form_factors;
-        ff.seed = job.seed;
-        if (ff.kernel == FormFactorKernel::kHemicube)
-            ff.hemicube_kernel = choose_hemicube_kernel(
-                ff.hemicube_kernel, result.mesh.elements.size(), ff.resolution);
         ElementIndicator ind = residual_indicator(job.scene, result.mesh, result.nodes,
-                                                  ff, opt.indicator_points, round, hooks);
+                                                  mesh_form_factors(job, result.mesh),
+                                                  opt.indicator_points, round, hooks);
         if (cancel.cancelled())
             throw Cancelled();
         r.indicator_s = seconds_since(t);
@@ -1338,7 +1338,7 @@ double adapt(const JobSpec& job, Clock::time_point t_start, ProgressSink& progre
             for (std::size_t e = 0; e < ind.eta2.size(); ++e)
                 report.indicator[e] = std::sqrt(ind.eta2[e]);
             report.undershoot = ind.undershoot;
-            node_undershoot(result, report.undershoot);
+            node_undershoot(result, ind.largest, report.undershoot);
             return measuring_s;
         }
         r.marked = static_cast<std::int64_t>(marked.size());

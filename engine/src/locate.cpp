@@ -4,6 +4,8 @@
 
 #include <femrad/error.hpp>
 
+#include "barycentric.hpp"
+
 #include <glm/geometric.hpp>
 
 #include <algorithm>
@@ -23,13 +25,7 @@ constexpr double kInsideTolerance = 1e-9;
 constexpr double kCellsPerElement = 1.0;
 constexpr double kMaxGridSide = 4096.0;
 
-// Barycentric coordinates (1 − b2 − b3, b2, b3) with rounding at element edges clamped
-// into the element.
-std::array<double, 3> clamp_barycentric(double L2, double L3) {
-    const double b2 = std::clamp(L2, 0.0, 1.0);
-    const double b3 = std::clamp(L3, 0.0, 1.0 - b2);
-    return {1.0 - b2 - b3, b2, b3};
-}
+using detail::clamp_barycentric;
 
 }  // namespace
 

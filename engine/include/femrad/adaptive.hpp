@@ -40,6 +40,7 @@ struct ElementIndicator {
     double reconstructed2 = 0.0;  // Σ_T area × mean luminance(B̃)² at the points
     std::int64_t hemicubes = 0;   // points evaluated
     Undershoot undershoot;        // at the points (not the nodes)
+    double largest = 0.0;         // the largest |B̃| of any channel at the points
 
     // The area RMS of the residual's luminance, and relative to B̃'s.
     double rms() const;

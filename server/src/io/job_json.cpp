@@ -306,6 +306,9 @@ MonteCarloOptions& monte_carlo(JobSpec& job) {
         job.error.monte_carlo.emplace();
     return job.error.monte_carlo->options;
 }
+bool is_adaptive_field(JobField f) {
+    return f >= JobField::kAdaptiveStart && f <= JobField::kAdaptiveTimeBudget;
+}
 bool adaptive(const JobSpec& job) {
     return job.mesh_type == MeshType::kAdaptive;
 }
@@ -914,15 +917,15 @@ JobSpec job_from_json(const json& j, std::vector<std::string>* warnings,
     JobSpec job;
     read_members(j, root, job);
     job.form_factors.seed = job.seed;
-    // The refinement's fields belong to an adaptive mesh.
-    if (job.mesh_type != MeshType::kAdaptive && j.contains("mesh") &&
-        j["mesh"].is_object())
-        for (const char* key : {"start", "target_error", "max_nodes", "max_rounds",
-                                "fraction", "indicator_points", "time_budget"})
-            if (j["mesh"].contains(key))
-                fail(root / "mesh" / key,
-                     "applies only to \"type\": \"adaptive\" (the mesh is \"" +
-                         name_of(job.mesh_type) + "\")");
+    // The refinement's fields (the table's adaptive rows) belong to an adaptive mesh.
+    if (job.mesh_type != MeshType::kAdaptive)
+        for (const FieldRow& row : kFields)
+            if (row.field && is_adaptive_field(*row.field)) {
+                const Pointer at{std::string(row.pointer)};
+                if (j.contains(at))
+                    fail(at, "applies only to \"type\": \"adaptive\" (the mesh is \"" +
+                                 name_of(job.mesh_type) + "\")");
+            }
     // Every field alone and together, before the scene is read and validated.
     check_parameters(job);
     job.scene = read_scene(j.at("scene"), root / "scene", warnings, options);
