@@ -27,6 +27,14 @@ find_package(OpenEXR REQUIRED)
 find_package(PNG REQUIRED)
 find_package(CGAL REQUIRED)
 find_package(embree 3 REQUIRED)
+# MPI (Debian's libopenmpi-dev): `femrad solve` under mpirun solves one job on several
+# processes (docs/cluster.md). On by default where MPI is found; without it the program
+# is the same but for that.
+find_package(MPI COMPONENTS CXX)
+option(FEMRAD_MPI "Build femrad solve for mpirun" ${MPI_CXX_FOUND})
+if(FEMRAD_MPI AND NOT MPI_CXX_FOUND)
+  message(FATAL_ERROR "FEMRAD_MPI is ON but no MPI was found (apt-get install libopenmpi-dev)")
+endif()
 
 enable_testing()
 

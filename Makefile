@@ -11,6 +11,7 @@ WERROR ?= $(if $(CI),ON,OFF)
 DEB_PACKAGES := cmake g++ make pkg-config clang-format \
 	libglm-dev nlohmann-json3-dev libtinyobjloader-dev libeigen3-dev libtbb-dev \
 	libcpp-httplib-dev libopenexr-dev libcgal-dev libgmp-dev libpng-dev libembree-dev \
+	libopenmpi-dev openmpi-bin \
 	libgtest-dev libbenchmark-dev python3-jsonschema \
 	python3-venv python3-setuptools python3-pip python3-numpy python3-matplotlib \
 	chromium

@@ -4,6 +4,7 @@ add_library(femrad_engine STATIC
   src/analytic.cpp
   src/assembly.cpp
   src/basis.cpp
+  src/cluster.cpp
   src/discontinuity.cpp
   src/discontinuity_mesh.cpp
   src/energy.cpp

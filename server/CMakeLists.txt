@@ -54,6 +54,11 @@ target_compile_definitions(femrad_service PRIVATE FEMRAD_VERSION="${PROJECT_VERS
 # The `femrad` executable: subcommands scenes, mesh, solve and serve.
 add_executable(femrad src/main.cpp)
 target_link_libraries(femrad PRIVATE femrad_service femrad::io femrad::engine femrad_warnings)
+if(FEMRAD_MPI)
+  target_sources(femrad PRIVATE src/cluster/mpi_cluster.cpp)
+  target_link_libraries(femrad PRIVATE MPI::MPI_CXX)
+  target_compile_definitions(femrad PRIVATE FEMRAD_MPI=1)
+endif()
 # The browser viewer's directory (clients/web), served at / unless --web says otherwise.
 target_compile_definitions(femrad PRIVATE FEMRAD_WEB_DIR="${PROJECT_SOURCE_DIR}/clients/web"
                                           FEMRAD_VERSION="${PROJECT_VERSION}")

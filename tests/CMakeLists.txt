@@ -6,6 +6,7 @@ add_executable(engine_tests
   engine/adaptive_test.cpp
   engine/analytic_test.cpp
   engine/basis_test.cpp
+  engine/cluster_test.cpp
   engine/bias_test.cpp
   engine/check_test.cpp
   engine/creases_test.cpp

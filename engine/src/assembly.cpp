@@ -76,15 +76,15 @@ CsrMatrix to_csr(std::vector<SparseRow>& rows, KValues k_values = KValues::kDoub
     return m;
 }
 
-// E and ρ per node from the node's surface [TM93, §3.1: constant per surface].
+// E and ρ per row from the row's node's surface [TM93, §3.1: constant per surface].
 void fill_surface_data(const Scene& scene, const Mesh& mesh, RadiositySystem& sys,
-                       bool collocation) {
-    const size_t n = mesh.nodes.size();
+                       bool collocation, int rows) {
+    const size_t n = static_cast<size_t>(rows);
     for (int c = 0; c < 3; ++c) {
         sys.E[c].assign(n, 0.0);
         sys.rho[c].resize(n);
         for (size_t i = 0; i < n; ++i) {
-            const Surface& s = scene.surfaces[mesh.nodes[i].surface];
+            const Surface& s = scene.surfaces[mesh.nodes[sys.first_row + i].surface];
             sys.rho[c][i] = s.reflectance[c];
             if (collocation)
                 sys.E[c][i] = s.emission[c];  // [TM93, EQ 7] E_i = E(x_i)
@@ -110,10 +110,19 @@ std::int64_t galerkin_points(const Mesh& mesh, int precision) {
 RadiositySystem assemble_collocation(const Scene& scene, const Mesh& mesh,
                                      const FormFactorOptions& options,
                                      const FormFactorHooks& hooks, KValues k_values,
-                                     std::size_t single_above) {
+                                     std::size_t single_above, RowRange part) {
     RadiositySystem sys;
     sys.A_is_identity = true;
-    const std::vector<FormFactorPoint> points = node_points(mesh);
+    const int n_nodes = static_cast<int>(mesh.nodes.size());
+    sys.first_row = part.all() ? 0 : part.begin;
+    const int n_rows = part.size(n_nodes);
+    FEMRAD_CHECK(sys.first_row >= 0 && n_rows >= 0 && sys.first_row + n_rows <= n_nodes);
+    // This part's nodes, each hemicube rotated as its node's index says.
+    std::vector<FormFactorPoint> points = node_points(mesh);
+    points.erase(points.begin() + sys.first_row + n_rows, points.end());
+    points.erase(points.begin(), points.begin() + sys.first_row);
+    for (int r = 0; r < n_rows; ++r)
+        points[r].index = sys.first_row + r;
     // [TM93, EQ 7] K_ij = ρ_{s(i)} F_j(x_i): each node's row appended to F as it comes,
     // so that F is the only copy of the rows (PodArray grows without copying).
     std::vector<double> row_sum(points.size(), 0.0);
@@ -155,13 +164,16 @@ RadiositySystem assemble_collocation(const Scene& scene, const Mesh& mesh,
         for (size_t k = 0; k < ids.size(); ++k) {
             if (V[k] == 0.0)
                 continue;  // quadratic vertices carry no weight
+            if (ids[k] < sys.first_row || ids[k] >= sys.first_row + n_rows)
+                continue;  // another part's row
+            const double row_sum_k = row_sum[ids[k] - sys.first_row];
             sys.energy_points.push_back(
                 {e, node_barycentric(mesh.degree, static_cast<int>(k)),
-                 mesh.elements[e].area * V[k], row_sum[ids[k]]});
+                 mesh.elements[e].area * V[k], row_sum_k});
             sys.energy_node.push_back(ids[k]);
         }
     }
-    fill_surface_data(scene, mesh, sys, true);
+    fill_surface_data(scene, mesh, sys, true, n_rows);
     // The appending, done while the rows were computed, counts as assembly.
     sys.assembly_seconds =
         appending +
@@ -172,20 +184,33 @@ RadiositySystem assemble_collocation(const Scene& scene, const Mesh& mesh,
 RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int precision,
                                   const FormFactorOptions& options,
                                   const FormFactorHooks& hooks, KValues k_values,
-                                  std::size_t single_above) {
+                                  std::size_t single_above, RowRange part) {
     RadiositySystem sys;
     sys.A_is_identity = false;
     const TriangleRule& rule = triangle_rule(precision);
     const int n_g = static_cast<int>(rule.points.size());
     const int per = mesh.nodes_per_element();
     const int n_nodes = static_cast<int>(mesh.nodes.size());
+    const int n_elements = static_cast<int>(mesh.elements.size());
+    sys.first_row = part.all() ? 0 : part.begin;
+    const int n_rows = part.size(n_nodes);
+    const int row_end = sys.first_row + n_rows;
+    FEMRAD_CHECK(sys.first_row >= 0 && n_rows >= 0 && row_end <= n_nodes);
+    auto own = [&](int i) { return i >= sys.first_row && i < row_end; };
 
-    // One hemicube per Gauss point of every element [TM93, §4.2].
+    // One hemicube per Gauss point of every element [TM93, §4.2] that touches one of
+    // this part's rows; slot[e] is the first of element e's points (−1: not computed).
+    std::vector<int> slot(n_elements, -1);
     std::vector<FormFactorPoint> points;
-    points.reserve(mesh.elements.size() * n_g);
-    for (int e = 0; e < static_cast<int>(mesh.elements.size()); ++e)
-        for (const QuadraturePoint& q : rule.points)
-            points.push_back({mesh.point(e, q.bary), e});
+    for (int e = 0; e < n_elements; ++e) {
+        const auto ids = mesh.element_nodes(e);
+        if (!part.all() && std::none_of(ids.begin(), ids.end(), own))
+            continue;
+        slot[e] = static_cast<int>(points.size());
+        for (int g = 0; g < n_g; ++g)
+            points.push_back({mesh.point(e, rule.points[g].bary), e,
+                              static_cast<std::int64_t>(e) * n_g + g});
+    }
     FormFactorRows rows = form_factor_rows(mesh, points, options, false, hooks);
     sys.hemicubes = static_cast<std::int64_t>(points.size());
     const auto t0 = std::chrono::steady_clock::now();
@@ -196,23 +221,30 @@ RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int prec
         shape_functions(mesh.degree, rule.points[g].bary,
                         std::span<double>(Ng.data() + static_cast<size_t>(g) * per, per));
 
-    for (int e = 0; e < static_cast<int>(mesh.elements.size()); ++e)
+    for (int e = 0; e < n_elements; ++e) {
+        // Each element's points are held by the part that owns its smallest node.
+        if (slot[e] < 0)
+            continue;
+        const auto ids = mesh.element_nodes(e);
+        if (!own(*std::min_element(ids.begin(), ids.end())))
+            continue;
         for (int g = 0; g < n_g; ++g) {
-            const size_t r = static_cast<size_t>(e) * n_g + g;
+            const size_t r = static_cast<size_t>(slot[e]) + g;
             sys.energy_points.push_back({e, rule.points[g].bary,
                                          mesh.elements[e].area * rule.points[g].weight,
                                          rows.basis[r].sum()});
         }
+    }
 
     // [TM93, EQ 9] F_ij = Σ_{e ∋ i} Σ_g a_e w_g N_i(x_g) F_j(x_g), one row at a time
     // through the node's elements, in parallel over nodes.
-    std::vector<SparseRow> F_rows(n_nodes);
+    std::vector<SparseRow> F_rows(n_rows);
     tbb::enumerable_thread_specific<detail::SparseAccumulator> scratch(
         [&] { return detail::SparseAccumulator(static_cast<size_t>(n_nodes)); });
     tbb::task_arena arena(hardware_threads(options));
     arena.execute([&] {
         tbb::parallel_for(
-            tbb::blocked_range<int>(0, n_nodes, 16), [&](const auto& range) {
+            tbb::blocked_range<int>(sys.first_row, row_end, 16), [&](const auto& range) {
                 detail::SparseAccumulator& s = scratch.local();
                 for (int i = range.begin(); i != range.end(); ++i) {
                     for (int e : mesh.elements_of(i)) {
@@ -226,12 +258,12 @@ RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int prec
                             if (scale == 0.0)
                                 continue;
                             const SparseRow& row =
-                                rows.basis[static_cast<size_t>(e) * n_g + g];
+                                rows.basis[static_cast<size_t>(slot[e]) + g];
                             for (size_t t = 0; t < row.index.size(); ++t)
                                 s.add(row.index[t], scale * row.value[t]);
                         }
                     }
-                    s.take(F_rows[i]);
+                    s.take(F_rows[i - sys.first_row]);
                 }
             });
     });
@@ -241,10 +273,10 @@ RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int prec
     // [TM93, EQ 8, §4.2] A_ij = Σ_{e ∋ i, j} a_e M_kl, E_i = Σ_{e ∋ i} a_e V_k E_s.
     const auto M = reference_M(mesh.degree);
     const auto V = reference_V(mesh.degree);
-    fill_surface_data(scene, mesh, sys, false);
-    std::vector<SparseRow> A_rows(n_nodes);
+    fill_surface_data(scene, mesh, sys, false, n_rows);
+    std::vector<SparseRow> A_rows(n_rows);
     std::vector<std::pair<int, double>> entries;
-    for (int i = 0; i < n_nodes; ++i) {
+    for (int i = sys.first_row; i < row_end; ++i) {
         entries.clear();
         double Vi = 0.0;
         for (int e : mesh.elements_of(i)) {
@@ -258,7 +290,7 @@ RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int prec
         }
         std::sort(entries.begin(), entries.end(),
                   [](const auto& x, const auto& y) { return x.first < y.first; });
-        SparseRow& row = A_rows[i];
+        SparseRow& row = A_rows[i - sys.first_row];
         for (const auto& [j, v] : entries) {
             if (!row.index.empty() && row.index.back() == j)
                 row.value.back() += v;
@@ -269,7 +301,7 @@ RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int prec
         }
         const Surface& s = scene.surfaces[mesh.nodes[i].surface];
         for (int c = 0; c < 3; ++c)
-            sys.E[c][i] = Vi * s.emission[c];
+            sys.E[c][i - sys.first_row] = Vi * s.emission[c];
     }
     sys.A = to_csr(A_rows);
     sys.assembly_seconds =

@@ -13,9 +13,10 @@ namespace femrad::detail {
 // quadrature Σ a_e V_k (F B)_k for collocation.
 Energy power_balance(const Scene& scene, const Mesh& mesh, const RadiositySystem& sys,
                      const std::array<std::vector<double>, 3>& B,
-                     const std::vector<NodeResult>& nodes) {
+                     const std::vector<NodeResult>& nodes, const Cluster* cluster) {
     const bool galerkin = !sys.A_is_identity;
-    const size_t n = mesh.nodes.size();
+    const size_t n = static_cast<size_t>(sys.F.n);  // the rows held
+    const int first = sys.first_row;
     Energy energy;
     std::vector<double> surface_area(scene.surfaces.size());
     for (size_t s = 0; s < surface_area.size(); ++s)
@@ -34,19 +35,27 @@ Energy power_balance(const Scene& scene, const Mesh& mesh, const RadiositySystem
             emitted += scene.surfaces[s].emission[c] * surface_area[s];
         if (galerkin) {
             for (size_t i = 0; i < n; ++i)
-                absorbed +=
-                    (1.0 - scene.surfaces[mesh.nodes[i].surface].reflectance[c]) * FB[i];
+                absorbed += (1.0 - scene.surfaces[mesh.nodes[first + i].surface]
+                                       .reflectance[c]) *
+                            FB[i];
         } else {
             for (size_t k = 0; k < sys.energy_points.size(); ++k) {
                 const EnergyPoint& p = sys.energy_points[k];
                 const double rho =
                     scene.surfaces[mesh.elements[p.element].surface].reflectance[c];
-                absorbed += p.weight * (1.0 - rho) * FB[sys.energy_node[k]];
+                absorbed += p.weight * (1.0 - rho) * FB[sys.energy_node[k] - first];
             }
         }
         for (size_t k = 0; k < sys.energy_points.size(); ++k)
             escaped += sys.energy_points[k].weight * B_at_points[k][c] *
                        (1.0 - sys.energy_points[k].row_sum);
+        if (cluster) {
+            // Each process holds its own rows and energy points (RadiositySystem).
+            std::array<double, 2> parts{absorbed, escaped};
+            cluster->sum(parts);
+            absorbed = parts[0];
+            escaped = parts[1];
+        }
         energy.emitted[c] = emitted;
         energy.absorbed[c] = absorbed;
         energy.escaped[c] = escaped;

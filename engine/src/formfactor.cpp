@@ -133,7 +133,10 @@ void form_factor_rows(const Mesh& mesh, std::span<const FormFactorPoint> points,
         const int own_group = scene.items[home].plane_group;
         if (options.kernel == FormFactorKernel::kHemicube) {
             const double angle = options.rotation == HemicubeRotation::kRandom
-                                     ? hemicube_rotation(options.seed, i)
+                                     ? hemicube_rotation(
+                                           options.seed,
+                                           pt.index >= 0 ? static_cast<std::uint64_t>(pt.index)
+                                                         : i)
                                      : 0.0;
             w.cube->render(eye, n, angle, own_group);
             // Σ_p ΔF_p N_j(y_p) = Σ_m C_jm Σ_p ΔF_p ξ_p^a η_p^b: sum the monomials per

@@ -1076,8 +1076,11 @@ FormFactorOptions mesh_form_factors(const JobSpec& job, const Mesh& mesh) {
 // Solves the job on result.mesh: form factors, assembly and the solver [TM93, §4], from
 // `initial` nodal values (none: each surface's emission). Sets the result's nodes,
 // counts, solver report and energy, and adds to its timings.
+// On a cluster, each process assembles and keeps the rows of its own nodes
+// (partition_rows, by their hemicubes) and the solver exchanges the radiosity.
 void solve_on_mesh(const JobSpec& job, const std::array<std::vector<double>, 3>* initial,
-                   ProgressSink& progress, const CancelToken& cancel, Result& result) {
+                   ProgressSink& progress, const CancelToken& cancel, Result& result,
+                   const Cluster* cluster) {
     const Mesh& mesh = result.mesh;
     Clock::time_point t;
     // Form factors and assembly.
@@ -1086,8 +1089,28 @@ void solve_on_mesh(const JobSpec& job, const std::array<std::vector<double>, 3>*
     const FormFactorOptions ff = mesh_form_factors(job, mesh);
     if (ff.kernel == FormFactorKernel::kHemicube)
         result.hemicube_kernel = ff.hemicube_kernel;
+    // This process's rows: contiguous, of nearly equal hemicubes (a Galerkin row costs
+    // its elements' Gauss points, shared among their nodes).
+    const int n_nodes = static_cast<int>(mesh.nodes.size());
+    std::vector<int> bounds{0, n_nodes};
+    RowRange part;
+    if (cluster) {
+        std::vector<double> row_cost(n_nodes, 1.0);
+        if (galerkin) {
+            const double per_node = static_cast<double>(triangle_rule(precision).points.size()) /
+                                    mesh.nodes_per_element();
+            for (int i = 0; i < n_nodes; ++i)
+                row_cost[i] = per_node * static_cast<double>(mesh.elements_of(i).size());
+        }
+        bounds = partition_rows(row_cost, cluster->size());
+        part = {bounds[cluster->rank()], bounds[cluster->rank() + 1]};
+    }
     const std::size_t total_rows = static_cast<std::size_t>(
-        galerkin ? galerkin_points(mesh, precision) : collocation_points(mesh));
+        cluster ? (galerkin ? galerkin_points(mesh, precision) *
+                                  static_cast<std::int64_t>(part.size(n_nodes)) /
+                                  std::max(n_nodes, 1)
+                            : part.size(n_nodes))
+                : (galerkin ? galerkin_points(mesh, precision) : collocation_points(mesh)));
     FormFactorHooks hooks;
     hooks.cancel = cancel.flag();
     hooks.progress = [&](std::size_t done) { progress.hemicubes(done, total_rows); };
@@ -1095,8 +1118,9 @@ void solve_on_mesh(const JobSpec& job, const std::array<std::vector<double>, 3>*
     t = Clock::now();
     const RadiositySystem sys =
         galerkin ? assemble_galerkin(job.scene, mesh, precision, ff, hooks,
-                                     job.solver.k_values)
-                 : assemble_collocation(job.scene, mesh, ff, hooks, job.solver.k_values);
+                                     job.solver.k_values, kSingleKBytes, part)
+                 : assemble_collocation(job.scene, mesh, ff, hooks, job.solver.k_values,
+                                        kSingleKBytes, part);
     // The rows (hemicubes) and the assembly after them, timed apart.
     result.timings.assembly_s += sys.assembly_seconds;
     result.timings.form_factors_s += seconds_since(t) - sys.assembly_seconds;
@@ -1107,6 +1131,30 @@ void solve_on_mesh(const JobSpec& job, const std::array<std::vector<double>, 3>*
     result.counts.k_nonzeros = static_cast<std::int64_t>(sys.F.nonzeros());
     result.counts.k_value_bytes = sys.F.single() ? 4 : 8;
     result.counts.k_bytes = static_cast<std::int64_t>(sys.F.bytes() + sys.A.bytes());
+    if (cluster) {
+        // The whole system's counts, and each process's share (ClusterReport).
+        const int P = cluster->size(), me = cluster->rank();
+        ClusterReport& cr = result.cluster.emplace();
+        cr.processes = P;
+        cr.first_row = bounds;
+        std::vector<double> shares(3 * static_cast<std::size_t>(P), 0.0);
+        shares[me] = static_cast<double>(sys.hemicubes);
+        shares[P + me] = static_cast<double>(result.counts.k_bytes);
+        shares[2 * P + me] = seconds_since(t) - sys.assembly_seconds;
+        cluster->sum(shares);
+        cr.hemicubes.assign(shares.begin(), shares.begin() + P);
+        cr.k_bytes.assign(shares.begin() + P, shares.begin() + 2 * P);
+        cr.form_factors_s.assign(shares.begin() + 2 * P, shares.end());
+        std::array<double, 2> whole{static_cast<double>(sys.F.nonzeros()), 0.0};
+        cluster->sum(whole);
+        result.counts.k_nonzeros = static_cast<std::int64_t>(whole[0]);
+        result.counts.hemicubes = 0;
+        result.counts.k_bytes = 0;
+        for (int q = 0; q < P; ++q) {
+            result.counts.hemicubes += static_cast<std::int64_t>(cr.hemicubes[q]);
+            result.counts.k_bytes += static_cast<std::int64_t>(cr.k_bytes[q]);
+        }
+    }
     if (cancel.cancelled())
         throw Cancelled();
 
@@ -1120,24 +1168,31 @@ void solve_on_mesh(const JobSpec& job, const std::array<std::vector<double>, 3>*
     // The channels are independent systems: solved at once, one per thread (each
     // sweeps the shared K; the answer does not depend on the thread count).
     std::array<ChannelReport, 3> reports;
-    const int threads = job.form_factors.threads > 0
-                            ? job.form_factors.threads
-                            : tbb::this_task_arena::max_concurrency();
-    tbb::task_arena arena(std::min(threads, 3));
-    arena.execute([&] {
-        tbb::parallel_for(0, 3, [&](int c) {
-            // Start from the given values, or from the emission of each node's surface.
-            if (initial) {
-                B[c] = (*initial)[c];
-            } else {
-                B[c].resize(n);
-                for (size_t i = 0; i < n; ++i)
-                    B[c][i] = job.scene.surfaces[mesh.nodes[i].surface].emission[c];
-            }
-            reports[c] = solve_channel(sys.A, sys.A_is_identity, sys.F, sys.rho[c],
-                                       sys.E[c], B[c], job.solver, cancel.flag());
+    // Start from the given values, or from the emission of each node's surface.
+    for (int c = 0; c < 3; ++c) {
+        if (initial) {
+            B[c] = (*initial)[c];
+        } else {
+            B[c].resize(n);
+            for (size_t i = 0; i < n; ++i)
+                B[c][i] = job.scene.surfaces[mesh.nodes[i].surface].emission[c];
+        }
+    }
+    if (cluster) {
+        reports = distributed_solve(sys.A, sys.A_is_identity, sys.F, sys.rho, sys.E, bounds,
+                                    B, job.solver, *cluster, cancel.flag());
+    } else {
+        const int threads = job.form_factors.threads > 0
+                                ? job.form_factors.threads
+                                : tbb::this_task_arena::max_concurrency();
+        tbb::task_arena arena(std::min(threads, 3));
+        arena.execute([&] {
+            tbb::parallel_for(0, 3, [&](int c) {
+                reports[c] = solve_channel(sys.A, sys.A_is_identity, sys.F, sys.rho[c],
+                                           sys.E[c], B[c], job.solver, cancel.flag());
+            });
         });
-    });
+    }
     for (int c = 0; c < 3; ++c) {
         ChannelReport& rep = reports[c];
         result.solver.converged = result.solver.converged && rep.converged;
@@ -1156,7 +1211,7 @@ void solve_on_mesh(const JobSpec& job, const std::array<std::vector<double>, 3>*
         result.nodes[i] = {
             mesh.nodes[i].position, mesh.nodes[i].surface, {B[0][i], B[1][i], B[2][i]}};
 
-    result.energy = detail::power_balance(job.scene, mesh, sys, B, result.nodes);
+    result.energy = detail::power_balance(job.scene, mesh, sys, B, result.nodes, cluster);
 }
 
 // The references of one adaptive job, fetched once and kept for all its rounds.
@@ -1231,8 +1286,25 @@ std::vector<int> strongest(std::vector<int> marked, std::span<const double> eta2
 // carry the solution to the new mesh as the next solve's start, and again. The result
 // holds the last round's solution, its measurements (job.error, taken every round) and
 // the report of every round. Returns the seconds spent measuring.
+// On a cluster every process runs the rounds: the indicator and the refinement are the
+// same everywhere (the same solution, the same hemicube rotations); the decisions that
+// depend on time are process 0's (agree).
 double adapt(const JobSpec& job, Clock::time_point t_start, ProgressSink& progress,
-             const CancelToken& cancel, ReferenceSource& references, Result& result) {
+             const CancelToken& cancel, ReferenceSource& references, Result& result,
+             const Cluster* cluster) {
+    const bool root = !cluster || cluster->rank() == 0;
+    // The stops, numbered for agree(): 0 is "go on".
+    static constexpr std::array<const char*, 6> kStops{
+        "", "target_error", "max_rounds", "stalled", "max_nodes", "time_budget"};
+    auto agreed = [&](const std::string& stop) {
+        if (!cluster)
+            return stop;
+        const auto at = std::find(kStops.begin(), kStops.end(), stop);
+        FEMRAD_CHECK(at != kStops.end());
+        const int k = static_cast<int>(agree(*cluster, static_cast<double>(at - kStops.begin())));
+        FEMRAD_CHECK(k >= 0 && k < static_cast<int>(kStops.size()));
+        return std::string(kStops[k]);
+    };
     const AdaptiveOptions& opt = job.adaptive;
     KeptReferences kept(references);
     AdaptiveReport& report = result.adaptive.emplace();
@@ -1245,7 +1317,7 @@ double adapt(const JobSpec& job, Clock::time_point t_start, ProgressSink& progre
     for (int round = 0;; ++round) {
         AdaptiveRound r;
         Clock::time_point t = Clock::now();
-        solve_on_mesh(job, warm ? &start : nullptr, progress, cancel, result);
+        solve_on_mesh(job, warm ? &start : nullptr, progress, cancel, result, cluster);
         r.solve_s = seconds_since(t);
         r.elements = static_cast<std::int64_t>(result.mesh.elements.size());
         r.nodes = static_cast<std::int64_t>(result.mesh.nodes.size());
@@ -1267,7 +1339,7 @@ double adapt(const JobSpec& job, Clock::time_point t_start, ProgressSink& progre
 
         // EQ 10 of every round, against references fetched once. Only the last round's
         // measurement stays in the result, with its warnings.
-        if (measures(job.error)) {
+        if (measures(job.error) && root) {
             t = Clock::now();
             const std::size_t warnings = result.warnings.size();
             measure(job, result, kept, progress, cancel);
@@ -1307,6 +1379,7 @@ double adapt(const JobSpec& job, Clock::time_point t_start, ProgressSink& progre
             report.stop = "max_nodes";  // the last refinement was cut to fit already
         else if (opt.time_budget > 0.0 && elapsed + round_s > opt.time_budget)
             report.stop = "time_budget";
+        report.stop = agreed(report.stop);
 
         std::vector<int> marked;
         RefinedMesh fine;
@@ -1330,6 +1403,7 @@ double adapt(const JobSpec& job, Clock::time_point t_start, ProgressSink& progre
                          opt.time_budget &&
                      opt.time_budget > 0.0)
                 report.stop = "time_budget";
+            report.stop = agreed(report.stop);
             result.timings.mesh_s += seconds_since(t);
         }
         if (!report.stop.empty()) {
@@ -1356,10 +1430,15 @@ double adapt(const JobSpec& job, Clock::time_point t_start, ProgressSink& progre
 }
 
 Result solve_local(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel,
-                   ReferenceSource& references) {
+                   ReferenceSource& references, const Cluster* cluster) {
     const Clock::time_point t_start = Clock::now();
     const std::vector<SceneWarning> scene_warnings = check(job);
     (void)check_reference(job);
+    if (cluster && job.solver.kind == SolverKind::kMassIteration)
+        throw InputError(JobField::kSolverKind,
+                         "mass-iteration needs all of A on one process; on several "
+                         "processes use auto, gauss-seidel or bicgstab");
+    const bool root = !cluster || cluster->rank() == 0;
     Result result;
     result.scene_name = job.scene.name;
     result.method = job.method;
@@ -1389,9 +1468,9 @@ Result solve_local(const JobSpec& job, ProgressSink& progress, const CancelToken
                 "and A disagree and even a uniform radiosity is not reproduced exactly"));
     double measuring_s = 0.0;
     if (job.mesh_type == MeshType::kAdaptive)
-        measuring_s = adapt(job, t_start, progress, cancel, references, result);
+        measuring_s = adapt(job, t_start, progress, cancel, references, result, cluster);
     else
-        solve_on_mesh(job, nullptr, progress, cancel, result);
+        solve_on_mesh(job, nullptr, progress, cancel, result, cluster);
     if (!result.solver.converged)
         result.warnings.push_back(Warning::about(
             JobField::kSolver,
@@ -1402,11 +1481,11 @@ Result solve_local(const JobSpec& job, ProgressSink& progress, const CancelToken
     // The solve's time; measuring it is timed apart (Metrics::seconds). An adaptive
     // job measured its last round already.
     result.timings.total_s = seconds_since(t_start) - measuring_s;
-    if (job.mesh_type != MeshType::kAdaptive)
+    if (job.mesh_type != MeshType::kAdaptive && root)
         measure(job, result, references, progress, cancel);
     // The probes' B̃, here in the frame; their Monte Carlo estimates come in the scene's
     // own units (solve()).
-    if (job.probes) {
+    if (job.probes && root) {
         const std::vector<SurfaceSample> at =
             MonteCarloScene(job.scene).locate(job.probes->points);
         const Field field = mesh_field(result.mesh, result.nodes);
@@ -1458,21 +1537,23 @@ JobEstimate estimate(const JobSpec& job, std::int64_t mesh_limit) {
 // moved back at the end. The subtraction is exact for coordinates within a factor of 2
 // of the centre (Sterbenz) and the scaling is exact, so the scene's geometry changes by
 // nothing beyond the rounding of its input.
-Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel,
-             ReferenceSource& references) {
+namespace {
+
+Result solve_framed(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel,
+                    ReferenceSource& references, const Cluster* cluster) {
     SceneFrame frame;
     const JobSpec local = local_job(job, frame);
     FramedReferences framed(references, job.scene, frame);
     Result result;
     try {
-        result = solve_local(local, progress, cancel, framed);
+        result = solve_local(local, progress, cancel, framed, cluster);
     } catch (const InputError& e) {
         rethrow_in_frame(e, frame);
     }
     to_world(result, frame);
     // The probes' Monte Carlo estimates, on the scene as given: the same as `femrad
     // probe --monte-carlo` computes (probe_monte_carlo), bit for bit.
-    if (job.probes && job.probes->monte_carlo) {
+    if (job.probes && job.probes->monte_carlo && result.probes) {
         progress.phase(Phase::kMetrics);
         ProbeResult& pr = *result.probes;
         const MonteCarloScene mc(job.scene);
@@ -1482,6 +1563,19 @@ Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& canc
     }
     progress.phase(Phase::kDone);
     return result;
+}
+
+}  // namespace
+
+Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel,
+             ReferenceSource& references) {
+    return solve_framed(job, progress, cancel, references, nullptr);
+}
+
+Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel,
+             ReferenceSource& references, const Cluster& cluster) {
+    return solve_framed(job, progress, cancel, references,
+                        cluster.size() > 1 ? &cluster : nullptr);
 }
 
 ProbeResult probe_monte_carlo(const Scene& scene, const std::vector<ProbePoint>& points,

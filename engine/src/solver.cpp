@@ -27,6 +27,7 @@
 //         Comput. 13 (1992) 631–644.
 #include "femrad/solver.hpp"
 
+#include "femrad/cluster.hpp"
 #include "femrad/names.hpp"
 
 #include <Eigen/IterativeLinearSolvers>
@@ -177,13 +178,19 @@ void check_csr(const CsrMatrix& M, int n, CancelPoll& poll) {
     }
 }
 
+// First position in row `row` of M whose column is ≥ `column`, and the entry there if
+// its column is `column` (0 otherwise).
+std::pair<std::int64_t, double> split_at_column(const CsrMatrix& M, int row, int column) {
+    const int* begin = M.col.data() + M.row_start[row];
+    const int* end = M.col.data() + M.row_start[row + 1];
+    const std::int64_t split = std::lower_bound(begin, end, column) - M.col.data();
+    const bool has = split < M.row_start[row + 1] && M.col[split] == column;
+    return {split, has ? M.value(split) : 0.0};
+}
+
 // First position in row i of M whose column is ≥ i, and the diagonal entry M_ii.
 std::pair<std::int64_t, double> split_at_diagonal(const CsrMatrix& M, int i) {
-    const int* begin = M.col.data() + M.row_start[i];
-    const int* end = M.col.data() + M.row_start[i + 1];
-    const std::int64_t split = std::lower_bound(begin, end, i) - M.col.data();
-    const bool has_diagonal = split < M.row_start[i + 1] && M.col[split] == i;
-    return {split, has_diagonal ? M.value(split) : 0.0};
+    return split_at_column(M, i, i);
 }
 
 std::string format(const char* fmt, double value) {
@@ -860,6 +867,473 @@ ChannelReport solve_channel(const CsrMatrix& A, bool A_is_identity, const CsrMat
             "express the emission in larger units";
     }
     return report;
+}
+
+// ---------------------------------------------------------------------------------------
+// The distributed solve (docs/cluster.md): process q holds rows [bounds[q], bounds[q+1])
+// of A, F, ρ and b; x is whole on every process.
+
+namespace {
+
+struct LocalSystem {
+    const CsrMatrix& A;  // local rows, global columns; ignored when A_is_identity
+    bool A_is_identity;
+    const CsrMatrix& F;               // local rows, global columns
+    const std::vector<double>& rho;   // local rows
+    const std::vector<double>& b;     // local rows, scaled (distributed_solve)
+    int begin;                        // global index of local row 0
+    int rows;                         // local rows
+    double b_norm;                    // global ‖b‖₂ > 0
+};
+
+// (S x)_i of local row r, i = begin + r.
+double local_S_row_times(const LocalSystem& s, int r, const double* x) {
+    const double Ax = s.A_is_identity
+                          ? x[s.begin + r]
+                          : row_dot(s.A, s.A.row_start[r], s.A.row_start[r + 1], x);
+    return Ax - s.rho[r] * row_dot(s.F, s.F.row_start[r], s.F.row_start[r + 1], x);
+}
+
+std::int64_t local_row_nonzeros(const LocalSystem& s, int r) {
+    std::int64_t nnz = s.F.row_start[r + 1] - s.F.row_start[r] + 1;
+    if (!s.A_is_identity)
+        nnz += s.A.row_start[r + 1] - s.A.row_start[r];
+    return nnz;
+}
+
+// Σ over local rows of (b − S x)², x whole.
+double local_residual_squared(const LocalSystem& s, const double* x, CancelPoll& poll) {
+    double sum = 0.0;
+    for (int r = 0; r < s.rows; ++r) {
+        const double d = s.b[r] - local_S_row_times(s, r, x);
+        sum += d * d;
+        poll.work(local_row_nonzeros(s, r));
+    }
+    return sum;
+}
+
+// The boundaries' part sizes, times `per` values a row.
+std::vector<int> part_counts(std::span<const int> bounds, int per) {
+    std::vector<int> counts(bounds.size() - 1);
+    for (std::size_t q = 0; q + 1 < bounds.size(); ++q)
+        counts[q] = per * (bounds[q + 1] - bounds[q]);
+    return counts;
+}
+
+// x[begin … begin + rows) of every process, for `channels.size()` vectors at once.
+void exchange(const Cluster& cluster, std::span<const int> bounds,
+              std::span<std::vector<double>* const> x) {
+    const int per = static_cast<int>(x.size());
+    if (per == 0)
+        return;
+    const int me = cluster.rank();
+    const int begin = bounds[me], rows = bounds[me + 1] - begin;
+    std::vector<double> mine(static_cast<std::size_t>(per) * rows);
+    for (int a = 0; a < per; ++a)
+        std::copy_n(x[a]->data() + begin, rows, mine.data() + static_cast<size_t>(a) * rows);
+    std::vector<double> all(static_cast<std::size_t>(per) * bounds.back());
+    const std::vector<int> counts = part_counts(bounds, per);
+    cluster.gather(mine, all, counts);
+    std::size_t at = 0;
+    for (std::size_t q = 0; q + 1 < bounds.size(); ++q) {
+        const int n_q = bounds[q + 1] - bounds[q];
+        for (int a = 0; a < per; ++a) {
+            std::copy_n(all.data() + at, n_q, x[a]->data() + bounds[q]);
+            at += static_cast<std::size_t>(n_q);
+        }
+    }
+}
+
+// Gauss–Seidel within each process's rows, Jacobi between processes: every process
+// sweeps its rows once in order [TM93, §4.2] with the other processes' values of the
+// last exchange, then all values are exchanged and the global residual ‖b − S x‖₂ of the
+// exchanged x is summed. The channels still running share the exchange.
+void block_gauss_seidel(const std::array<LocalSystem*, 3>& sys, std::span<const int> bounds,
+                        const Cluster& cluster, const SolverOptions& options,
+                        const std::array<double, 3>& r0, bool predict,
+                        std::array<std::vector<double>, 3>& x,
+                        std::array<std::optional<Attempt>, 3>& out, CancelPoll& poll) {
+    const double tolerance = options.tolerance;
+    std::array<History, 3> history;
+    std::array<std::optional<Monitor>, 3> monitor;
+    std::array<std::vector<double>, 3> diagonal;
+    std::array<Attempt, 3> at;
+    std::vector<int> running;
+    for (int c = 0; c < 3; ++c) {
+        if (!sys[c])
+            continue;
+        at[c].kind = SolverKind::kGaussSeidel;
+        history[c].push(r0[c]);
+        if (!std::isfinite(r0[c]) || r0[c] <= tolerance) {
+            at[c].x = x[c];
+            finish(at[c], r0[c], tolerance, history[c]);
+            out[c] = std::move(at[c]);
+            continue;
+        }
+        const LocalSystem& s = *sys[c];
+        diagonal[c].resize(s.rows);
+        for (int r = 0; r < s.rows; ++r) {
+            const int i = s.begin + r;
+            const double f_ii = split_at_column(s.F, r, i).second;
+            const double a_ii = s.A_is_identity ? 1.0 : split_at_column(s.A, r, i).second;
+            diagonal[c][r] = a_ii - s.rho[r] * f_ii;
+        }
+        monitor[c].emplace(r0[c], tolerance, options.max_iterations, predict);
+        running.push_back(c);
+    }
+    // A zero diagonal anywhere ends Gauss–Seidel everywhere (the same verdict on every
+    // process).
+    for (int c : std::vector<int>(running)) {
+        double zero = 0.0;
+        for (double d : diagonal[c])
+            if (d == 0.0 || !std::isfinite(d))
+                zero = 1.0;
+        std::array<double, 1> any{zero};
+        cluster.max(any);
+        if (any[0] > 0.0) {
+            at[c].verdict = Verdict::kBreakdown;
+            at[c].detail = "a diagonal entry S_ii is 0 or not finite";
+            at[c].x = x[c];
+            finish(at[c], r0[c], tolerance, history[c]);
+            out[c] = std::move(at[c]);
+            running.erase(std::find(running.begin(), running.end(), c));
+        }
+    }
+
+    int k = 0;
+    while (!running.empty()) {
+        if (k == options.max_iterations) {
+            for (int c : running)
+                at[c].verdict = Verdict::kIterationCap;
+            break;
+        }
+        // One sweep of every running channel over this process's rows.
+        for (int c : running) {
+            const LocalSystem& s = *sys[c];
+            double* xc = x[c].data();
+            for (int r = 0; r < s.rows; ++r) {
+                const int i = s.begin + r;
+                // [TM93, §4.2] x_i ← (b_i − Σ_{j≠i} S_ij x_j) / S_ii
+                const double off = local_S_row_times(s, r, xc) - diagonal[c][r] * xc[i];
+                xc[i] = (s.b[r] - off) / diagonal[c][r];
+                poll.work(local_row_nonzeros(s, r));
+            }
+        }
+        poll.check();
+        ++k;
+        std::vector<std::vector<double>*> moving;
+        for (int c : running)
+            moving.push_back(&x[c]);
+        exchange(cluster, bounds, moving);
+        std::vector<double> r2;
+        for (int c : running)
+            r2.push_back(local_residual_squared(*sys[c], x[c].data(), poll));
+        cluster.sum(r2);
+        std::vector<int> still;
+        for (std::size_t a = 0; a < running.size(); ++a) {
+            const int c = running[a];
+            const double r = std::sqrt(r2[a]) / sys[c]->b_norm;
+            history[c].push(r);
+            at[c].residual = r;
+            Verdict v = Verdict::kContinue;
+            if (!std::isfinite(r))
+                v = Verdict::kNotFinite;
+            else if (r <= tolerance)
+                v = Verdict::kConverged;
+            else
+                v = monitor[c]->observe(k, r);
+            at[c].iterations = k;
+            if (v == Verdict::kContinue) {
+                still.push_back(c);
+                continue;
+            }
+            at[c].verdict = v;
+        }
+        running = std::move(still);
+    }
+    for (int c = 0; c < 3; ++c) {
+        if (!sys[c] || out[c])
+            continue;
+        at[c].x = x[c];
+        at[c].detail = monitor[c]->detail();
+        finish(at[c], at[c].residual, tolerance, history[c]);
+        out[c] = std::move(at[c]);
+    }
+}
+
+// BiCGSTAB [vdV92] with the diagonal (Jacobi) preconditioner, distributed: vectors of
+// rows are local, the two preconditioned directions are exchanged before each product
+// with S, and the inner products are summed over the processes. The recurrence residual
+// is confirmed by the true residual of the exchanged x (restarted from x, at most
+// kBiCGStabRestarts times, when they disagree).
+Attempt distributed_bicgstab(const LocalSystem& s, std::span<const int> bounds,
+                             const Cluster& cluster, const SolverOptions& options,
+                             const std::vector<double>& x0, double r0, CancelPoll& poll) {
+    const double tolerance = options.tolerance;
+    const int n = bounds.back(), rows = s.rows, begin = s.begin;
+    Attempt at;
+    at.kind = SolverKind::kBiCGStab;
+    at.x = x0;
+    History history;
+    history.push(r0);
+    if (!std::isfinite(r0) || r0 <= tolerance) {
+        finish(at, r0, tolerance, history);
+        return at;
+    }
+    std::vector<double> inv_diagonal(rows);
+    for (int r = 0; r < rows; ++r) {
+        const int i = begin + r;
+        const double f_ii = split_at_column(s.F, r, i).second;
+        const double a_ii = s.A_is_identity ? 1.0 : split_at_column(s.A, r, i).second;
+        const double d = a_ii - s.rho[r] * f_ii;
+        inv_diagonal[r] = d != 0.0 && std::isfinite(d) ? 1.0 / d : 1.0;
+    }
+    auto dot = [&](std::span<const double> u, std::span<const double> v, double& out1,
+                   std::span<const double> u2 = {}, std::span<const double> v2 = {},
+                   double* out2 = nullptr) {
+        std::array<double, 2> d{0.0, 0.0};
+        for (int r = 0; r < rows; ++r)
+            d[0] += u[r] * v[r];
+        if (out2)
+            for (int r = 0; r < rows; ++r)
+                d[1] += u2[r] * v2[r];
+        cluster.sum(std::span<double>(d.data(), out2 ? 2 : 1));
+        out1 = d[0];
+        if (out2)
+            *out2 = d[1];
+    };
+    // out ← S (D⁻¹ v) for local v; `whole` holds D⁻¹ v for every row afterwards.
+    std::vector<double> whole(n, 0.0);
+    auto S_times_preconditioned = [&](const std::vector<double>& v, std::vector<double>& out,
+                                      std::vector<double>& y_local) {
+        for (int r = 0; r < rows; ++r) {
+            y_local[r] = inv_diagonal[r] * v[r];
+            whole[begin + r] = y_local[r];
+        }
+        std::vector<double>* w = &whole;
+        exchange(cluster, bounds, std::span<std::vector<double>* const>(&w, 1));
+        for (int r = 0; r < rows; ++r) {
+            out[r] = local_S_row_times(s, r, whole.data());
+            poll.work(local_row_nonzeros(s, r));
+        }
+    };
+    std::vector<double> r_(rows), rhat(rows), p(rows, 0.0), v(rows, 0.0), sv(rows),
+        t(rows), y(rows), z(rows);
+    std::vector<double>& x = at.x;
+    int k = 0;
+    Verdict verdict = Verdict::kContinue;
+    double last = r0;
+    for (int restart = 0; restart <= kBiCGStabRestarts && verdict == Verdict::kContinue;
+         ++restart) {
+        for (int r = 0; r < rows; ++r)
+            r_[r] = s.b[r] - local_S_row_times(s, r, x.data());
+        rhat = r_;
+        std::fill(p.begin(), p.end(), 0.0);
+        std::fill(v.begin(), v.end(), 0.0);
+        double rho_old = 1.0, alpha = 1.0, omega = 1.0;
+        while (true) {
+            if (k == options.max_iterations) {
+                verdict = Verdict::kIterationCap;
+                break;
+            }
+            double rho_k = 0.0;
+            dot(rhat, r_, rho_k);
+            if (rho_k == 0.0 || !std::isfinite(rho_k)) {
+                verdict = Verdict::kBreakdown;
+                at.detail = "(r̂, r) = 0";
+                break;
+            }
+            const double beta = (rho_k / rho_old) * (alpha / omega);
+            for (int r = 0; r < rows; ++r)
+                p[r] = r_[r] + beta * (p[r] - omega * v[r]);
+            S_times_preconditioned(p, v, y);
+            double rv = 0.0;
+            dot(rhat, v, rv);
+            if (rv == 0.0 || !std::isfinite(rv)) {
+                verdict = Verdict::kBreakdown;
+                at.detail = "(r̂, S p) = 0";
+                break;
+            }
+            alpha = rho_k / rv;
+            for (int r = 0; r < rows; ++r) {
+                x[begin + r] += alpha * y[r];
+                sv[r] = r_[r] - alpha * v[r];
+            }
+            S_times_preconditioned(sv, t, z);
+            double ts = 0.0, tt = 0.0;
+            dot(t, sv, ts, t, t, &tt);
+            omega = tt > 0.0 ? ts / tt : 0.0;
+            double rr = 0.0;
+            for (int r = 0; r < rows; ++r) {
+                x[begin + r] += omega * z[r];
+                r_[r] = sv[r] - omega * t[r];
+            }
+            dot(r_, r_, rr);
+            ++k;
+            poll.check();
+            last = std::sqrt(rr) / s.b_norm;
+            history.push(last);
+            if (!std::isfinite(last)) {
+                verdict = Verdict::kNotFinite;
+                break;
+            }
+            if (last <= tolerance)
+                break;  // confirmed below by the true residual
+            if (omega == 0.0) {
+                verdict = Verdict::kBreakdown;
+                at.detail = "ω = 0";
+                break;
+            }
+            rho_old = rho_k;
+        }
+        // The true residual of the exchanged x.
+        std::vector<double>* xs = &x;
+        exchange(cluster, bounds, std::span<std::vector<double>* const>(&xs, 1));
+        std::array<double, 1> r2{local_residual_squared(s, x.data(), poll)};
+        cluster.sum(r2);
+        last = std::sqrt(r2[0]) / s.b_norm;
+        if (std::isfinite(last) && last <= tolerance)
+            verdict = Verdict::kConverged;
+    }
+    at.iterations = k;
+    at.verdict = verdict;
+    finish(at, last, tolerance, history);
+    return at;
+}
+
+}  // namespace
+
+std::array<ChannelReport, 3> distributed_solve(
+    const CsrMatrix& A, bool A_is_identity, const CsrMatrix& F,
+    const std::array<std::vector<double>, 3>& rho,
+    const std::array<std::vector<double>, 3>& b, std::span<const int> bounds,
+    std::array<std::vector<double>, 3>& x, const SolverOptions& options,
+    const Cluster& cluster, const std::atomic<bool>* cancel) {
+    CancelPoll poll(cancel);
+    const int me = cluster.rank();
+    FEMRAD_CHECK_EQ(bounds.size(), static_cast<std::size_t>(cluster.size()) + 1);
+    const int n = bounds.back(), begin = bounds[me], rows = bounds[me + 1] - bounds[me];
+    FEMRAD_CHECK_EQ(F.n, rows);
+    FEMRAD_CHECK(options.kind != SolverKind::kMassIteration);
+    FEMRAD_CHECK(options.tolerance > 0.0 && std::isfinite(options.tolerance));
+    for (int c = 0; c < 3; ++c) {
+        FEMRAD_CHECK_EQ(x[c].size(), static_cast<std::size_t>(n));
+        FEMRAD_CHECK_EQ(b[c].size(), static_cast<std::size_t>(rows));
+    }
+
+    // b scaled per channel by the power of two that brings its largest entry over all
+    // processes to [1, 2), as solve_channel does.
+    std::array<double, 3> largest{0.0, 0.0, 0.0};
+    for (int c = 0; c < 3; ++c)
+        for (double v : b[c])
+            largest[c] = std::max(largest[c], std::abs(v));
+    cluster.max(largest);
+    std::array<int, 3> scale{0, 0, 0};
+    std::array<std::vector<double>, 3> bs;
+    std::array<double, 3> b2{0.0, 0.0, 0.0};
+    for (int c = 0; c < 3; ++c) {
+        if (largest[c] > 0.0 && std::isfinite(largest[c]))
+            scale[c] = std::ilogb(largest[c]);
+        bs[c].resize(rows);
+        for (int r = 0; r < rows; ++r) {
+            bs[c][r] = std::ldexp(b[c][r], -scale[c]);
+            b2[c] += bs[c][r] * bs[c][r];
+        }
+        for (double& v : x[c])
+            v = std::ldexp(v, -scale[c]);
+    }
+    cluster.sum(b2);
+
+    std::array<ChannelReport, 3> reports;
+    std::array<std::optional<LocalSystem>, 3> systems;
+    std::array<LocalSystem*, 3> live{nullptr, nullptr, nullptr};
+    std::array<double, 3> r0{0.0, 0.0, 0.0};
+    const std::string first = to_string(options.kind == SolverKind::kBiCGStab
+                                            ? SolverKind::kBiCGStab
+                                            : SolverKind::kGaussSeidel);
+    for (int c = 0; c < 3; ++c) {
+        const double b_norm = std::sqrt(b2[c]);
+        if (!std::isfinite(b_norm)) {
+            reports[c].solver = first;
+            reports[c].reason = reason_of(Verdict::kNotFinite);
+            reports[c].residual = std::numeric_limits<double>::quiet_NaN();
+            reports[c].attempts = {first + ": not finite after 0 iterations"};
+            continue;
+        }
+        if (b_norm == 0.0) {
+            std::fill(x[c].begin(), x[c].end(), 0.0);
+            reports[c].solver = first;
+            reports[c].converged = true;
+            reports[c].reason = "converged";
+            reports[c].history = {0.0};
+            reports[c].attempts = {first + ": converged in 0 iterations (b = 0, so x = 0)"};
+            continue;
+        }
+        systems[c].emplace(LocalSystem{A, A_is_identity, F, rho[c], bs[c], begin, rows, b_norm});
+        live[c] = &*systems[c];
+    }
+    {
+        std::array<double, 3> r2{0.0, 0.0, 0.0};
+        for (int c = 0; c < 3; ++c)
+            if (live[c])
+                r2[c] = local_residual_squared(*live[c], x[c].data(), poll);
+        cluster.sum(r2);
+        for (int c = 0; c < 3; ++c)
+            if (live[c])
+                r0[c] = std::sqrt(r2[c]) / live[c]->b_norm;
+    }
+
+    // Gauss–Seidel first (kAuto, kGaussSeidel), then BiCGSTAB where it failed (kAuto)
+    // or alone (kBiCGStab); the best attempt is the answer (docs/cluster.md).
+    const std::array<std::vector<double>, 3> x0 = x;
+    std::array<std::optional<Attempt>, 3> best;
+    std::array<std::vector<std::string>, 3> attempts;
+    if (options.kind != SolverKind::kBiCGStab) {
+        std::array<std::optional<Attempt>, 3> gs;
+        block_gauss_seidel(live, bounds, cluster, options, r0,
+                           options.kind == SolverKind::kAuto, x, gs, poll);
+        for (int c = 0; c < 3; ++c)
+            if (live[c]) {
+                attempts[c].push_back(describe(*gs[c]));
+                best[c] = std::move(gs[c]);
+            }
+    }
+    for (int c = 0; c < 3; ++c) {
+        if (!live[c])
+            continue;
+        const bool failed = !best[c] || best[c]->verdict != Verdict::kConverged;
+        if (failed && options.kind != SolverKind::kGaussSeidel) {
+            Attempt at = distributed_bicgstab(*live[c], bounds, cluster, options, x0[c],
+                                              r0[c], poll);
+            attempts[c].push_back(describe(at));
+            if (!best[c] || at.verdict == Verdict::kConverged || better(at, *best[c]))
+                best[c] = std::move(at);
+        }
+        Attempt& answer = *best[c];
+        x[c] = std::move(answer.x);
+        ChannelReport& rep = reports[c];
+        rep.solver = to_string(answer.kind);
+        rep.converged = answer.verdict == Verdict::kConverged;
+        rep.reason = reason_of(answer.verdict);
+        rep.iterations = answer.iterations;
+        rep.residual = answer.residual;
+        rep.history = std::move(answer.history);
+        rep.attempts = std::move(attempts[c]);
+    }
+    for (int c = 0; c < 3; ++c) {
+        bool finite = true;
+        for (double& v : x[c]) {
+            v = std::ldexp(v, scale[c]);
+            finite = finite && std::isfinite(v);
+        }
+        if (!finite && reports[c].converged) {
+            reports[c].converged = false;
+            reports[c].reason =
+                "the radiosity overflows the double range (above 1.8e308): "
+                "express the emission in larger units";
+        }
+    }
+    return reports;
 }
 
 }  // namespace femrad

@@ -29,6 +29,9 @@
 
 #include "io/json_util.hpp"
 #include "service/http.hpp"
+#ifdef FEMRAD_MPI
+#include "cluster/mpi_cluster.hpp"
+#endif
 
 #include <unistd.h>
 
@@ -544,7 +547,9 @@ int cmd_probe(int argc, char** argv) {
     return converged ? 0 : kExitNotConverged;
 }
 
-int cmd_solve(int argc, char** argv) {
+// `cluster`: the group of processes under mpirun (docs/cluster.md), or none. Every
+// process solves its part; process 0 alone writes the result and the images.
+int cmd_solve(int argc, char** argv, const femrad::Cluster* cluster) {
     const bool has_job = argc >= 3 && argv[2][0] != '-';
     const Args args(argc, argv, has_job ? 3 : 2,
                     {"-o", "--render", "--png", "--floor", "--exposure", "--export",
@@ -553,10 +558,17 @@ int cmd_solve(int argc, char** argv) {
     // The reader's warnings (a model's import, the scene's validation) and the solve's.
     std::vector<std::string> read_warnings;
     const femrad::JobSpec job = read_job(argv, has_job, args, read_warnings);
-    TerminalProgress progress;
+    TerminalProgress terminal;
+    femrad::ProgressSink quiet;
+    const bool root = !cluster || cluster->rank() == 0;
+    femrad::ProgressSink& progress = root ? terminal : quiet;
     femrad::CancelToken cancel;
     const std::unique_ptr<femrad::ReferenceSource> references = reference_source(args);
-    femrad::Result result = femrad::solve(job, progress, cancel, *references);
+    femrad::Result result =
+        cluster ? femrad::solve(job, progress, cancel, *references, *cluster)
+                : femrad::solve(job, progress, cancel, *references);
+    if (!root)
+        return result.solver.converged ? 0 : kExitNotConverged;
     nlohmann::json doc = femrad::io::result_to_json(result, !args.has("--no-mesh"));
     femrad::io::prepend_warnings(doc, read_warnings);
     for (const nlohmann::json& w : doc["warnings"])
@@ -683,6 +695,28 @@ int main(int argc, char** argv) {
         return kExitUsage;
     }
     const std::string cmd = argv[1];
+#ifdef FEMRAD_MPI
+    std::unique_ptr<femrad::cluster::MpiCluster> mpi;
+    // A failure on one process of a group ends the group: the others would wait for it
+    // in the solver's exchange. Process 0 says what a bad job or command is (every
+    // process reads the same), every process what failed inside it.
+    const auto fail = [&](int code, const std::string& message, bool everywhere) {
+        if (!mpi || mpi->size() == 1) {
+            std::fputs(message.c_str(), stderr);
+            return code;
+        }
+        if (everywhere || mpi->rank() == 0)
+            std::fprintf(stderr, "[process %d of %d] %s", mpi->rank(), mpi->size(),
+                         message.c_str());
+        std::fflush(stderr);
+        mpi->abort(code);
+    };
+#else
+    const auto fail = [](int code, const std::string& message, bool) {
+        std::fputs(message.c_str(), stderr);
+        return code;
+    };
+#endif
     try {
         if (cmd == "--version" || cmd == "version") {
             std::printf("femrad %s\n", FEMRAD_VERSION);
@@ -699,8 +733,17 @@ int main(int argc, char** argv) {
                                  {"--scene", "--type", "--degree", "--max-edge",
                                   "--target-elements", "--out", "--svg", "--surface"},
                                  {"--json"}));
-        if (cmd == "solve")
-            return cmd_solve(argc, argv);
+        if (cmd == "solve") {
+#ifdef FEMRAD_MPI
+            // Under mpirun: one job on every process of the group.
+            mpi = femrad::cluster::MpiCluster::start_if_launched(argc, argv);
+            const int code = cmd_solve(argc, argv, mpi.get());
+            mpi.reset();
+            return code;
+#else
+            return cmd_solve(argc, argv, nullptr);
+#endif
+        }
         if (cmd == "probe")
             return cmd_probe(argc, argv);
         if (cmd == "serve")
@@ -732,13 +775,11 @@ int main(int argc, char** argv) {
         std::fputs(kUsage, stdout);
         return 0;
     } catch (const UsageError& e) {
-        std::fprintf(stderr, "femrad: %s\n\n%s", e.what(), kUsage);
-        return kExitUsage;
+        return fail(kExitUsage, "femrad: " + std::string(e.what()) + "\n\n" + kUsage, false);
     } catch (const femrad::InputError& e) {
-        std::fprintf(stderr, "femrad: %s\n", femrad::io::describe(e).c_str());
-        return kExitInput;
+        return fail(kExitInput, "femrad: " + femrad::io::describe(e) + "\n", false);
     } catch (const std::exception& e) {
-        std::fprintf(stderr, "femrad: internal error: %s\n", e.what());
-        return kExitInternal;
+        return fail(kExitInternal, "femrad: internal error: " + std::string(e.what()) + "\n",
+                    true);
     }
 }

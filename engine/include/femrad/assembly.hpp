@@ -5,6 +5,7 @@
 // [TM93, EQ 6]).
 #pragma once
 
+#include <femrad/cluster.hpp>
 #include <femrad/formfactor.hpp>
 #include <femrad/mesh.hpp>
 #include <femrad/scene.hpp>
@@ -27,15 +28,21 @@ struct EnergyPoint {
 
 struct RadiositySystem {
     bool A_is_identity = true;  // collocation
+    // The rows held: F, A, E and ρ hold global rows [first_row, first_row + F.n), every
+    // row unless the system is one process's part (RowRange, cluster.hpp); their columns
+    // are global.
+    int first_row = 0;
     CsrMatrix A;                // Galerkin: ∫ N_i N_j dA [TM93, EQ 8]
     CsrMatrix F;                // collocation F_j(x_i); Galerkin ∫ N_i F_j dA
     std::array<std::vector<double>, 3> E;    // per channel, per row [TM93, EQ 7 / 8]
     std::array<std::vector<double>, 3> rho;  // ρ_{s(i)} per channel, per row
-    std::int64_t hemicubes = 0;
+    std::int64_t hemicubes = 0;  // computed here (a part: its own, some twice)
     double assembly_seconds = 0.0;  // time spent after the form-factor rows were done
     std::vector<EnergyPoint> energy_points;
     // Collocation: the row of node i is the row at point i, so the irradiance at a node
-    // is (F B)_i and energy point k belongs to node energy_node[k].
+    // is (F B)_i and energy point k belongs to node energy_node[k] (a global index).
+    // A part holds the energy points of its own rows (collocation) or of the elements
+    // whose smallest node is its own (Galerkin): each point is held once in the group.
     std::vector<int> energy_node;
 };
 
@@ -46,7 +53,8 @@ RadiositySystem assemble_collocation(const Scene& scene, const Mesh& mesh,
                                      const FormFactorOptions& options,
                                      const FormFactorHooks& hooks = {},
                                      KValues k_values = KValues::kAuto,
-                                     std::size_t single_above = kSingleKBytes);
+                                     std::size_t single_above = kSingleKBytes,
+                                     RowRange rows = {});
 
 // Galerkin [TM93, EQ 8–9]: one row per Gauss point of the rule of degree `precision`
 // on every element, F_ij = Σ_{e ∋ i} Σ_g a_e w_g N_i(x_g) F_j(x_g); A and E from the
@@ -55,7 +63,14 @@ RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int prec
                                   const FormFactorOptions& options,
                                   const FormFactorHooks& hooks = {},
                                   KValues k_values = KValues::kAuto,
-                                  std::size_t single_above = kSingleKBytes);
+                                  std::size_t single_above = kSingleKBytes,
+                                  RowRange rows = {});
+
+// `rows`: only those rows are assembled (one process's part of a distributed solve):
+// collocation computes their nodes' hemicubes, Galerkin the Gauss points of every element
+// that touches one of them (an element on the boundary between two parts is computed by
+// both). Every hemicube keeps the rotation of its index in the whole system, so a row is
+// the same whichever part computes it.
 
 // Number of rows (hemicubes) each method needs, without computing them.
 std::int64_t collocation_points(const Mesh& mesh);

@@ -30,7 +30,7 @@ struct FormFactorOptions {
     HemicubeKernel hemicube_kernel = HemicubeKernel::kAuto;  // z-buffer or rays
     HemicubeRotation rotation = HemicubeRotation::kRandom;
     CellFormFactors cells = CellFormFactors::kExact;
-    std::uint64_t seed = 1;  // rotation of point i drawn from (seed, i)
+    std::uint64_t seed = 1;  // rotation of point i drawn from (seed, i) (FormFactorPoint)
     int threads = 0;         // 0: every hardware thread
 };
 
@@ -46,6 +46,9 @@ struct SparseRow {
 struct FormFactorPoint {
     Vec3 position;
     int element;
+    // The index its hemicube's rotation is drawn from (FormFactorOptions::seed); −1:
+    // its place in the list of points.
+    std::int64_t index = -1;
 };
 
 struct FormFactorRows {

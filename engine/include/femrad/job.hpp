@@ -5,6 +5,7 @@
 // the engine knows neither.
 #pragma once
 
+#include <femrad/cluster.hpp>
 #include <femrad/formfactor.hpp>
 #include <femrad/job_field.hpp>
 #include <femrad/mesh.hpp>
@@ -263,6 +264,16 @@ struct Counts {
     int k_value_bytes = 8;  // 4 when K is stored in single precision (KValues)
 };
 
+// How the processes of a distributed solve shared it (cluster.hpp): per process, in
+// rank order, its rows [first_row[q], first_row[q + 1]), the hemicubes it computed (a
+// Galerkin element on the boundary between two parts is computed by both), its K's
+// bytes and its seconds in form factors (the last round's, for an adaptive job).
+struct ClusterReport {
+    int processes = 1;
+    std::vector<int> first_row;  // processes + 1 boundaries
+    std::vector<double> hemicubes, k_bytes, form_factors_s;
+};
+
 // Seconds of each stage; an adaptive job's are summed over its rounds, and `adapt_s`
 // holds its residual indicators and refinements.
 struct Timings {
@@ -409,6 +420,7 @@ struct Result {
     std::optional<Metrics> metrics;          // when job.error asks for any
     std::optional<ProbeResult> probes;       // when the job has probes
     std::optional<AdaptiveReport> adaptive;  // mesh_type kAdaptive
+    std::optional<ClusterReport> cluster;    // solved by several processes
 };
 
 // Runs a job. Throws InputError for a bad job (with the field at fault),
@@ -420,6 +432,13 @@ Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& canc
 // (a cache, say) instead of computing them.
 Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel,
              ReferenceSource& references);
+// The job solved by every process of `cluster` together (cluster.hpp, docs/cluster.md):
+// each process calls this with the same job and keeps the form-factor rows of its own
+// nodes. Every process returns the solution (the mesh, the nodes, the solver's and the
+// energy's reports, summed over the group); only process 0's result has the metrics and
+// the probes, which it computes alone. A group of one is solve() above.
+Result solve(const JobSpec& job, ProgressSink& progress, const CancelToken& cancel,
+             ReferenceSource& references, const Cluster& cluster);
 
 // What a job will cost, known before it runs, from closed-form counts (nothing
 // proportional to the mesh is built): the sizes that drive its time (hemicubes × cells,

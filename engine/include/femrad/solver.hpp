@@ -5,7 +5,9 @@
 #include <atomic>
 #include <femrad/pod_array.hpp>
 
+#include <array>
 #include <cstdint>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -83,5 +85,23 @@ ChannelReport solve_channel(const CsrMatrix& A, bool A_is_identity, const CsrMat
                             const std::vector<double>& rho, const std::vector<double>& b,
                             std::vector<double>& x, const SolverOptions& options,
                             const std::atomic<bool>* cancel = nullptr);
+
+class Cluster;
+
+// The three channels of (A − diag(ρ_c) F) x_c = b_c solved by a group of processes
+// (cluster.hpp, docs/cluster.md). Process q holds rows [bounds[q], bounds[q + 1]) of A,
+// F, ρ_c and b_c (local row r is global row bounds[q] + r; the columns are global);
+// x_c holds every row's initial guess on entry and the answer on exit, the same on
+// every process. Gauss–Seidel within a process's rows and Jacobi between processes,
+// the values exchanged once per iteration and the convergence test on the global
+// relative residual; kAuto falls back to a distributed BiCGSTAB where Gauss–Seidel
+// fails, as solve_channel does. Mass iteration needs all of A in one place and is not
+// offered (options.kind must not be kMassIteration).
+std::array<ChannelReport, 3> distributed_solve(
+    const CsrMatrix& A, bool A_is_identity, const CsrMatrix& F,
+    const std::array<std::vector<double>, 3>& rho,
+    const std::array<std::vector<double>, 3>& b, std::span<const int> bounds,
+    std::array<std::vector<double>, 3>& x, const SolverOptions& options,
+    const Cluster& cluster, const std::atomic<bool>* cancel = nullptr);
 
 }  // namespace femrad

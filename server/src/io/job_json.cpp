@@ -1202,6 +1202,12 @@ json result_to_json(const Result& r, bool include_mesh) {
         j["probes"] = probes_to_json(*r.probes);
     if (r.adaptive)
         j["adaptive"] = adaptive_to_json(*r.adaptive, include_mesh);
+    if (r.cluster)
+        j["cluster"] = {{"processes", r.cluster->processes},
+                        {"first_row", r.cluster->first_row},
+                        {"hemicubes", r.cluster->hemicubes},
+                        {"k_bytes", r.cluster->k_bytes},
+                        {"form_factors_s", r.cluster->form_factors_s}};
     if (r.mesh.discontinuity)
         j["discontinuity"] = discontinuity_to_json(*r.mesh.discontinuity);
 
