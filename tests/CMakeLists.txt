@@ -63,6 +63,9 @@ if(FEMRAD_SWEEP_PYTHON3)
   set_tests_properties(bench.sweep PROPERTIES LABELS slow TIMEOUT 3600 RUN_SERIAL TRUE)
 endif()
 
+# One job on several processes under mpirun (label `cluster`).
+add_subdirectory(cluster)
+
 # The browser viewer in Debian's chromium (Node + playwright-core, label `browser`).
 add_subdirectory(e2e)
 

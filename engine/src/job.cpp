@@ -1105,12 +1105,21 @@ void solve_on_mesh(const JobSpec& job, const std::array<std::vector<double>, 3>*
         bounds = partition_rows(row_cost, cluster->size());
         part = {bounds[cluster->rank()], bounds[cluster->rank() + 1]};
     }
-    const std::size_t total_rows = static_cast<std::size_t>(
-        cluster ? (galerkin ? galerkin_points(mesh, precision) *
-                                  static_cast<std::int64_t>(part.size(n_nodes)) /
-                                  std::max(n_nodes, 1)
-                            : part.size(n_nodes))
-                : (galerkin ? galerkin_points(mesh, precision) : collocation_points(mesh)));
+    // The hemicubes this process computes (a Galerkin part: its elements' points).
+    std::size_t total_rows = static_cast<std::size_t>(
+        galerkin ? galerkin_points(mesh, precision) : collocation_points(mesh));
+    if (cluster && !galerkin)
+        total_rows = static_cast<std::size_t>(part.size(n_nodes));
+    if (cluster && galerkin) {
+        const std::size_t n_g = triangle_rule(precision).points.size();
+        total_rows = 0;
+        for (int e = 0; e < static_cast<int>(mesh.elements.size()); ++e) {
+            const auto ids = mesh.element_nodes(e);
+            if (std::any_of(ids.begin(), ids.end(),
+                            [&](int i) { return i >= part.begin && i < part.end; }))
+                total_rows += n_g;
+        }
+    }
     FormFactorHooks hooks;
     hooks.cancel = cancel.flag();
     hooks.progress = [&](std::size_t done) { progress.hemicubes(done, total_rows); };
