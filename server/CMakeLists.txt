@@ -35,9 +35,11 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 add_library(femrad_service STATIC
   src/service/admission.cpp
+  src/service/artefacts.cpp
   src/service/http.cpp
   src/service/job_documents.cpp
   src/service/jobs.cpp
+  src/service/launch.cpp
   src/service/problem.cpp
   src/service/recovery.cpp
   src/service/store.cpp

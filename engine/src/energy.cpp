@@ -35,9 +35,9 @@ Energy power_balance(const Scene& scene, const Mesh& mesh, const RadiositySystem
             emitted += scene.surfaces[s].emission[c] * surface_area[s];
         if (galerkin) {
             for (size_t i = 0; i < n; ++i)
-                absorbed += (1.0 - scene.surfaces[mesh.nodes[first + i].surface]
-                                       .reflectance[c]) *
-                            FB[i];
+                absorbed +=
+                    (1.0 - scene.surfaces[mesh.nodes[first + i].surface].reflectance[c]) *
+                    FB[i];
         } else {
             for (size_t k = 0; k < sys.energy_points.size(); ++k) {
                 const EnergyPoint& p = sys.energy_points[k];

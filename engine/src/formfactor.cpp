@@ -132,12 +132,12 @@ void form_factor_rows(const Mesh& mesh, std::span<const FormFactorPoint> points,
         const Vec3 eye = hemicube_eye(mesh, home, pt.position);
         const int own_group = scene.items[home].plane_group;
         if (options.kernel == FormFactorKernel::kHemicube) {
-            const double angle = options.rotation == HemicubeRotation::kRandom
-                                     ? hemicube_rotation(
-                                           options.seed,
-                                           pt.index >= 0 ? static_cast<std::uint64_t>(pt.index)
-                                                         : i)
-                                     : 0.0;
+            const double angle =
+                options.rotation == HemicubeRotation::kRandom
+                    ? hemicube_rotation(
+                          options.seed,
+                          pt.index >= 0 ? static_cast<std::uint64_t>(pt.index) : i)
+                    : 0.0;
             w.cube->render(eye, n, angle, own_group);
             // Σ_p ΔF_p N_j(y_p) = Σ_m C_jm Σ_p ΔF_p ξ_p^a η_p^b: sum the monomials per
             // element over its cells, then apply the coefficients once per element.

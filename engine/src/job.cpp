@@ -1097,8 +1097,9 @@ void solve_on_mesh(const JobSpec& job, const std::array<std::vector<double>, 3>*
     if (cluster) {
         std::vector<double> row_cost(n_nodes, 1.0);
         if (galerkin) {
-            const double per_node = static_cast<double>(triangle_rule(precision).points.size()) /
-                                    mesh.nodes_per_element();
+            const double per_node =
+                static_cast<double>(triangle_rule(precision).points.size()) /
+                mesh.nodes_per_element();
             for (int i = 0; i < n_nodes; ++i)
                 row_cost[i] = per_node * static_cast<double>(mesh.elements_of(i).size());
         }
@@ -1188,8 +1189,8 @@ void solve_on_mesh(const JobSpec& job, const std::array<std::vector<double>, 3>*
         }
     }
     if (cluster) {
-        reports = distributed_solve(sys.A, sys.A_is_identity, sys.F, sys.rho, sys.E, bounds,
-                                    B, job.solver, *cluster, cancel.flag());
+        reports = distributed_solve(sys.A, sys.A_is_identity, sys.F, sys.rho, sys.E,
+                                    bounds, B, job.solver, *cluster, cancel.flag());
     } else {
         const int threads = job.form_factors.threads > 0
                                 ? job.form_factors.threads
@@ -1310,7 +1311,8 @@ double adapt(const JobSpec& job, Clock::time_point t_start, ProgressSink& progre
             return stop;
         const auto at = std::find(kStops.begin(), kStops.end(), stop);
         FEMRAD_CHECK(at != kStops.end());
-        const int k = static_cast<int>(agree(*cluster, static_cast<double>(at - kStops.begin())));
+        const int k =
+            static_cast<int>(agree(*cluster, static_cast<double>(at - kStops.begin())));
         FEMRAD_CHECK(k >= 0 && k < static_cast<int>(kStops.size()));
         return std::string(kStops[k]);
     };

@@ -878,12 +878,12 @@ namespace {
 struct LocalSystem {
     const CsrMatrix& A;  // local rows, global columns; ignored when A_is_identity
     bool A_is_identity;
-    const CsrMatrix& F;               // local rows, global columns
-    const std::vector<double>& rho;   // local rows
-    const std::vector<double>& b;     // local rows, scaled (distributed_solve)
-    int begin;                        // global index of local row 0
-    int rows;                         // local rows
-    double b_norm;                    // global ‖b‖₂ > 0
+    const CsrMatrix& F;              // local rows, global columns
+    const std::vector<double>& rho;  // local rows
+    const std::vector<double>& b;    // local rows, scaled (distributed_solve)
+    int begin;                       // global index of local row 0
+    int rows;                        // local rows
+    double b_norm;                   // global ‖b‖₂ > 0
 };
 
 // (S x)_i of local row r, i = begin + r.
@@ -930,7 +930,8 @@ void exchange(const Cluster& cluster, std::span<const int> bounds,
     const int begin = bounds[me], rows = bounds[me + 1] - begin;
     std::vector<double> mine(static_cast<std::size_t>(per) * rows);
     for (int a = 0; a < per; ++a)
-        std::copy_n(x[a]->data() + begin, rows, mine.data() + static_cast<size_t>(a) * rows);
+        std::copy_n(x[a]->data() + begin, rows,
+                    mine.data() + static_cast<size_t>(a) * rows);
     std::vector<double> all(static_cast<std::size_t>(per) * bounds.back());
     const std::vector<int> counts = part_counts(bounds, per);
     cluster.gather(mine, all, counts);
@@ -948,10 +949,10 @@ void exchange(const Cluster& cluster, std::span<const int> bounds,
 // sweeps its rows once in order [TM93, §4.2] with the other processes' values of the
 // last exchange, then all values are exchanged and the global residual ‖b − S x‖₂ of the
 // exchanged x is summed. The channels still running share the exchange.
-void block_gauss_seidel(const std::array<LocalSystem*, 3>& sys, std::span<const int> bounds,
-                        const Cluster& cluster, const SolverOptions& options,
-                        const std::array<double, 3>& r0, bool predict,
-                        std::array<std::vector<double>, 3>& x,
+void block_gauss_seidel(const std::array<LocalSystem*, 3>& sys,
+                        std::span<const int> bounds, const Cluster& cluster,
+                        const SolverOptions& options, const std::array<double, 3>& r0,
+                        bool predict, std::array<std::vector<double>, 3>& x,
                         std::array<std::optional<Attempt>, 3>& out, CancelPoll& poll) {
     const double tolerance = options.tolerance;
     std::array<History, 3> history;
@@ -1104,7 +1105,8 @@ Attempt distributed_bicgstab(const LocalSystem& s, std::span<const int> bounds,
     };
     // out ← S (D⁻¹ v) for local v; `whole` holds D⁻¹ v for every row afterwards.
     std::vector<double> whole(n, 0.0);
-    auto S_times_preconditioned = [&](const std::vector<double>& v, std::vector<double>& out,
+    auto S_times_preconditioned = [&](const std::vector<double>& v,
+                                      std::vector<double>& out,
                                       std::vector<double>& y_local) {
         for (int r = 0; r < rows; ++r) {
             y_local[r] = inv_diagonal[r] * v[r];
@@ -1248,9 +1250,9 @@ std::array<ChannelReport, 3> distributed_solve(
     std::array<std::optional<LocalSystem>, 3> systems;
     std::array<LocalSystem*, 3> live{nullptr, nullptr, nullptr};
     std::array<double, 3> r0{0.0, 0.0, 0.0};
-    const std::string first = to_string(options.kind == SolverKind::kBiCGStab
-                                            ? SolverKind::kBiCGStab
-                                            : SolverKind::kGaussSeidel);
+    const std::string first =
+        to_string(options.kind == SolverKind::kBiCGStab ? SolverKind::kBiCGStab
+                                                        : SolverKind::kGaussSeidel);
     for (int c = 0; c < 3; ++c) {
         const double b_norm = std::sqrt(b2[c]);
         if (!std::isfinite(b_norm)) {
@@ -1266,10 +1268,12 @@ std::array<ChannelReport, 3> distributed_solve(
             reports[c].converged = true;
             reports[c].reason = "converged";
             reports[c].history = {0.0};
-            reports[c].attempts = {first + ": converged in 0 iterations (b = 0, so x = 0)"};
+            reports[c].attempts = {first +
+                                   ": converged in 0 iterations (b = 0, so x = 0)"};
             continue;
         }
-        systems[c].emplace(LocalSystem{A, A_is_identity, F, rho[c], bs[c], begin, rows, b_norm});
+        systems[c].emplace(
+            LocalSystem{A, A_is_identity, F, rho[c], bs[c], begin, rows, b_norm});
         live[c] = &*systems[c];
     }
     {

@@ -28,7 +28,9 @@
 #include <femrad/names.hpp>
 
 #include "io/json_util.hpp"
+#include "service/artefacts.hpp"
 #include "service/http.hpp"
+#include "service/problem.hpp"
 #ifdef FEMRAD_MPI
 #include "cluster/mpi_cluster.hpp"
 #endif
@@ -81,7 +83,10 @@ const char* kUsage =
     "      tone-mapped PNG, and the floor's radiosity as an orthographic EXR; a job\n"
     "      that measures its error (\"error\" block) keeps its references in\n"
     "      --reference-cache DIR; --export writes the solved model as glTF binary or\n"
-    "      PLY with the radiosity at its vertices\n"
+    "      PLY with the radiosity at its vertices; under mpirun (mpirun -np K femrad\n"
+    "      solve ...) the K processes solve the job together (docs/cluster.md);\n"
+    "      --artefacts DIR writes the files the service keeps for a job, and\n"
+    "      --progress-json reports progress as JSON lines on stdout\n"
     "  probe [JOB.json] [--scene NAME|FILE] --points POINTS.json [-o OUT.json]\n"
     "       [--monte-carlo [--samples S | --target-stderr R | --time-budget SECONDS]\n"
     "       [--max-samples M]\n"
@@ -97,8 +102,10 @@ const char* kUsage =
     "        [--max-elements N] [--max-hemicubes N] [--max-cell-visits N]\n"
     "        [--max-k-bytes BYTES] [--max-image-pixels N] [--max-job-bytes BYTES]\n"
     "        [--max-monte-carlo-paths N] [--max-request-memory BYTES] [--web DIR]\n"
+    "        [--mpi \"mpirun -np K ...\"]\n"
     "      run the HTTP job service (docs/service.md) until SIGTERM or SIGINT;\n"
-    "      --port 0 picks a free port\n"
+    "      --port 0 picks a free port; --mpi runs every job as COMMAND femrad solve\n"
+    "      on the processes the command starts (docs/cluster.md)\n"
     "\n"
     "exit codes: 0 success, 1 solved but the solver did not converge, 2 bad input or\n"
     "usage, 3 internal error; serve: 4 the store is in use by another server, 5 cannot\n"
@@ -359,6 +366,54 @@ class TerminalProgress : public femrad::ProgressSink {
     std::mutex m_mutex;
 };
 
+// Progress for another program (--progress-json): one JSON object a line on stdout,
+// {"phase": NAME}, {"hemicubes": [DONE, TOTAL]} (at most every hundredth), {"meshed":
+// {...}} with the counts a server holds a meshed job to, and {"problem": {...}} for a
+// refused job (the service's problem document). The service reads them from a job it
+// runs through MPI (docs/cluster.md).
+class JsonProgress : public femrad::ProgressSink {
+  public:
+    void phase(femrad::Phase p) override {
+        std::lock_guard lock(m_mutex);
+        m_last_percent = -1;
+        say({{"phase", femrad::to_string(p)}});
+    }
+    void hemicubes(std::size_t done, std::size_t total) override {
+        if (total == 0)
+            return;
+        const int percent = static_cast<int>(100 * done / total);
+        std::lock_guard lock(m_mutex);
+        if (percent == m_last_percent && done != total)
+            return;
+        m_last_percent = percent;
+        say({{"hemicubes", {done, total}}});
+    }
+    void meshed(const femrad::JobEstimate& e) override {
+        std::lock_guard lock(m_mutex);
+        say({{"meshed",
+              {{"elements", e.elements},
+               {"hemicubes", e.hemicubes},
+               {"cell_visits", e.cell_visits},
+               {"k_bytes", e.k_bytes},
+               {"memory_bytes", e.memory_bytes},
+               {"reference_solves", e.reference_solves},
+               {"reference_elements", e.reference_elements},
+               {"reference_hemicubes", e.reference_hemicubes},
+               {"reference_k_bytes", e.reference_k_bytes}}}});
+    }
+    static void problem(const femrad::InputError& e) {
+        say({{"problem", femrad::service::problem_from(e).to_json()}});
+    }
+
+  private:
+    static void say(const nlohmann::json& j) {
+        std::fputs((j.dump() + "\n").c_str(), stdout);
+        std::fflush(stdout);
+    }
+    int m_last_percent = -1;
+    std::mutex m_mutex;
+};
+
 nlohmann::json read_json_file(const std::string& path) {
     const std::string text = femrad::io::detail::read_text_file(path, "job");
     nlohmann::json j;
@@ -553,22 +608,45 @@ int cmd_solve(int argc, char** argv, const femrad::Cluster* cluster) {
     const bool has_job = argc >= 3 && argv[2][0] != '-';
     const Args args(argc, argv, has_job ? 3 : 2,
                     {"-o", "--render", "--png", "--floor", "--exposure", "--export",
-                     "--reference-cache", "--scene"},
-                    {"--no-mesh"});
+                     "--reference-cache", "--scene", "--artefacts"},
+                    {"--no-mesh", "--progress-json"});
+    const bool root = !cluster || cluster->rank() == 0;
+    const bool json_progress = args.has("--progress-json");
     // The reader's warnings (a model's import, the scene's validation) and the solve's.
     std::vector<std::string> read_warnings;
-    const femrad::JobSpec job = read_job(argv, has_job, args, read_warnings);
-    TerminalProgress terminal;
-    femrad::ProgressSink quiet;
-    const bool root = !cluster || cluster->rank() == 0;
-    femrad::ProgressSink& progress = root ? terminal : quiet;
-    femrad::CancelToken cancel;
-    const std::unique_ptr<femrad::ReferenceSource> references = reference_source(args);
-    femrad::Result result =
-        cluster ? femrad::solve(job, progress, cancel, *references, *cluster)
-                : femrad::solve(job, progress, cancel, *references);
+    femrad::Result result;
+    std::optional<femrad::JobSpec> read;
+    try {
+        read = read_job(argv, has_job, args, read_warnings);
+        TerminalProgress terminal;
+        JsonProgress machine;
+        femrad::ProgressSink quiet;
+        femrad::ProgressSink& progress =
+            !root ? quiet
+                  : (json_progress ? static_cast<femrad::ProgressSink&>(machine)
+                                   : terminal);
+        femrad::CancelToken cancel;
+        const std::unique_ptr<femrad::ReferenceSource> references =
+            reference_source(args);
+        result = cluster ? femrad::solve(*read, progress, cancel, *references, *cluster)
+                         : femrad::solve(*read, progress, cancel, *references);
+    } catch (const femrad::InputError& e) {
+        if (json_progress && root)
+            JsonProgress::problem(e);
+        throw;
+    }
+    const femrad::JobSpec& job = *read;
     if (!root)
         return result.solver.converged ? 0 : kExitNotConverged;
+    if (const auto dir = args.get("--artefacts")) {
+        // The files the service keeps for a job, under their names in its store.
+        femrad::service::write_artefacts(
+            job, result, read_warnings,
+            [&](const std::string& name,
+                const std::function<void(const std::filesystem::path&)>& writer) {
+                writer(std::filesystem::path(*dir) / name);
+            });
+    }
     nlohmann::json doc = femrad::io::result_to_json(result, !args.has("--no-mesh"));
     femrad::io::prepend_warnings(doc, read_warnings);
     for (const nlohmann::json& w : doc["warnings"])
@@ -638,6 +716,13 @@ int cmd_serve(const Args& args) {
     femrad::service::ManagerOptions& m = o.manager;
     m.workers = args.number<int>("--workers").value_or(m.workers);
     m.max_queue = args.number<int>("--max-queue").value_or(m.max_queue);
+    m.mpi = args.get("--mpi").value_or(m.mpi);
+    if (args.has("--mpi") && m.mpi.find_first_not_of(" \t") == std::string::npos)
+        throw UsageError("--mpi needs a launch command, e.g. --mpi \"mpirun -np 4\"");
+#ifndef FEMRAD_MPI
+    if (args.has("--mpi"))
+        throw UsageError("--mpi: this femrad was built without MPI (FEMRAD_MPI=OFF)");
+#endif
     femrad::service::Limits& L = m.limits;
     L.max_elements = args.number<std::int64_t>("--max-elements").value_or(L.max_elements);
     L.max_hemicubes =
@@ -768,6 +853,7 @@ int main(int argc, char** argv) {
                                    "--max-job-bytes",
                                    "--max-monte-carlo-paths",
                                    "--max-request-memory",
+                                   "--mpi",
                                    "--web"},
                                   {}));
         throw UsageError("unknown command '" + cmd + "'");
@@ -775,11 +861,12 @@ int main(int argc, char** argv) {
         std::fputs(kUsage, stdout);
         return 0;
     } catch (const UsageError& e) {
-        return fail(kExitUsage, "femrad: " + std::string(e.what()) + "\n\n" + kUsage, false);
+        return fail(kExitUsage, "femrad: " + std::string(e.what()) + "\n\n" + kUsage,
+                    false);
     } catch (const femrad::InputError& e) {
         return fail(kExitInput, "femrad: " + femrad::io::describe(e) + "\n", false);
     } catch (const std::exception& e) {
-        return fail(kExitInternal, "femrad: internal error: " + std::string(e.what()) + "\n",
-                    true);
+        return fail(kExitInternal,
+                    "femrad: internal error: " + std::string(e.what()) + "\n", true);
     }
 }

@@ -204,7 +204,8 @@ TEST(Cluster, APartsRowsAreTheWholeSystemsRows) {
                         EXPECT_EQ(whole.rho[c][i], part.rho[c][r]);
                     }
                     if (method == Method::kGalerkin) {
-                        const auto a0 = whole.A.row_start[i], a1 = whole.A.row_start[i + 1];
+                        const auto a0 = whole.A.row_start[i],
+                                   a1 = whole.A.row_start[i + 1];
                         const auto b0 = part.A.row_start[r];
                         ASSERT_EQ(a1 - a0, part.A.row_start[r + 1] - b0);
                         for (std::int64_t k = 0; k < a1 - a0; ++k)

@@ -4,7 +4,7 @@
 find_program(FEMRAD_SERVICE_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
 if(FEMRAD_SERVICE_PYTHON3)
   foreach(name lifecycle hardening durability concurrency schema_agreement client
-      connections admission monte_carlo probe)
+      connections admission monte_carlo probe mpi)
     add_test(NAME service.${name}
       COMMAND ${FEMRAD_SERVICE_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/test_${name}.py
               $<TARGET_FILE:femrad> ${PROJECT_SOURCE_DIR}/schema)

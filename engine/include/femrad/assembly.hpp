@@ -32,11 +32,11 @@ struct RadiositySystem {
     // row unless the system is one process's part (RowRange, cluster.hpp); their columns
     // are global.
     int first_row = 0;
-    CsrMatrix A;                // Galerkin: ∫ N_i N_j dA [TM93, EQ 8]
-    CsrMatrix F;                // collocation F_j(x_i); Galerkin ∫ N_i F_j dA
+    CsrMatrix A;  // Galerkin: ∫ N_i N_j dA [TM93, EQ 8]
+    CsrMatrix F;  // collocation F_j(x_i); Galerkin ∫ N_i F_j dA
     std::array<std::vector<double>, 3> E;    // per channel, per row [TM93, EQ 7 / 8]
     std::array<std::vector<double>, 3> rho;  // ρ_{s(i)} per channel, per row
-    std::int64_t hemicubes = 0;  // computed here (a part: its own, some twice)
+    std::int64_t hemicubes = 0;     // computed here (a part: its own, some twice)
     double assembly_seconds = 0.0;  // time spent after the form-factor rows were done
     std::vector<EnergyPoint> energy_points;
     // Collocation: the row of node i is the row at point i, so the irradiance at a node

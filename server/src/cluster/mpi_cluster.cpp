@@ -35,7 +35,8 @@ std::unique_ptr<MpiCluster> MpiCluster::start_if_launched(int& argc, char**& arg
     if (!launched_by_mpi())
         return nullptr;
     int provided = 0;
-    check(MPI_Init_thread(&argc, &argv, MPI_THREAD_FUNNELED, &provided), "MPI_Init_thread");
+    check(MPI_Init_thread(&argc, &argv, MPI_THREAD_FUNNELED, &provided),
+          "MPI_Init_thread");
     MPI_Comm_set_errhandler(MPI_COMM_WORLD, MPI_ERRORS_RETURN);
     return std::unique_ptr<MpiCluster>(new MpiCluster());
 }
@@ -45,7 +46,9 @@ MpiCluster::MpiCluster() {
     check(MPI_Comm_size(MPI_COMM_WORLD, &m_size), "MPI_Comm_size");
 }
 
-MpiCluster::~MpiCluster() { MPI_Finalize(); }
+MpiCluster::~MpiCluster() {
+    MPI_Finalize();
+}
 
 void MpiCluster::sum(std::span<double> values) const {
     check(MPI_Allreduce(MPI_IN_PLACE, values.data(), static_cast<int>(values.size()),
@@ -66,10 +69,10 @@ void MpiCluster::gather(std::span<const double> mine, std::span<double> all,
     std::vector<int> displacements(counts.size(), 0);
     for (std::size_t q = 1; q < counts.size(); ++q)
         displacements[q] = displacements[q - 1] + counts[q - 1];
-    check(MPI_Allgatherv(mine.data(), static_cast<int>(mine.size()), MPI_DOUBLE,
-                         all.data(), counts.data(), displacements.data(), MPI_DOUBLE,
-                         MPI_COMM_WORLD),
-          "MPI_Allgatherv");
+    check(
+        MPI_Allgatherv(mine.data(), static_cast<int>(mine.size()), MPI_DOUBLE, all.data(),
+                       counts.data(), displacements.data(), MPI_DOUBLE, MPI_COMM_WORLD),
+        "MPI_Allgatherv");
 }
 
 void MpiCluster::abort(int code) const {

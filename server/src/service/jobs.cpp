@@ -15,18 +15,19 @@
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
+#include <fstream>
 #include <limits>
 #include <random>
 #include <sstream>
 
+#include "artefacts.hpp"
 #include "jobs_internal.hpp"
+#include "launch.hpp"
 
 namespace femrad::service {
-namespace {
-
 using nlohmann::json;
 
-constexpr int kFloorWidth = 512;
+namespace {
 
 // RFC 3339, UTC, milliseconds.
 std::string now_rfc3339() {
@@ -58,6 +59,8 @@ std::string new_job_id() {
 }
 
 // Reports the engine's progress into the job record.
+}  // namespace
+
 class JobProgress : public ProgressSink {
   public:
     JobProgress(Job& job, std::mutex& mutex, const Limits& limits)
@@ -87,8 +90,6 @@ class JobProgress : public ProgressSink {
     std::mutex& m_mutex;
     const Limits& m_limits;
 };
-
-}  // namespace
 
 std::string to_string(JobState s) {
     switch (s) {
@@ -357,6 +358,80 @@ void JobManager::worker_loop() {
     }
 }
 
+json JobManager::run_launched(const std::shared_ptr<Job>& job, JobProgress& progress,
+                              const std::filesystem::path& staging) {
+    // The job as the reader wrote it back (every field, the scene inline).
+    {
+        std::ofstream f(staging / kJobFile, std::ios::trunc);
+        f << io::job_to_json(*job->spec).dump();
+        if (!f)
+            throw std::runtime_error("cannot write " + (staging / kJobFile).string());
+    }
+    const std::string command =
+        m_options.mpi + " " + shell_quote(own_executable().string()) + " solve " +
+        shell_quote((staging / kJobFile).string()) + " --artefacts " +
+        shell_quote(staging.string()) + " --progress-json --reference-cache " +
+        shell_quote((m_store.dir() / "references").string());
+    json problem;
+    const LaunchOutcome out = run_command(
+        command,
+        [&](const std::string& line) {
+            json j = json::parse(line, nullptr, false);
+            if (!j.is_object())
+                return;  // not one of ours (a launcher's message)
+            if (j.contains("phase")) {
+                if (const auto p = from_string<Phase>(j["phase"].get<std::string>()))
+                    progress.phase(*p);
+            } else if (j.contains("hemicubes") && j["hemicubes"].size() == 2) {
+                progress.hemicubes(j["hemicubes"][0].get<std::size_t>(),
+                                   j["hemicubes"][1].get<std::size_t>());
+            } else if (j.contains("meshed")) {
+                // The real mesh's cost, held to this server's limits (check_meshed):
+                // a refusal ends the launch.
+                const json& m = j["meshed"];
+                JobEstimate e;
+                e.elements = m.value("elements", std::int64_t{0});
+                e.hemicubes = m.value("hemicubes", std::int64_t{0});
+                e.cell_visits = m.value("cell_visits", 0.0);
+                e.k_bytes = m.value("k_bytes", std::int64_t{0});
+                e.memory_bytes = m.value("memory_bytes", std::int64_t{0});
+                e.reference_solves = m.value("reference_solves", std::int64_t{0});
+                e.reference_elements = m.value("reference_elements", std::int64_t{0});
+                e.reference_hemicubes = m.value("reference_hemicubes", std::int64_t{0});
+                e.reference_k_bytes = m.value("reference_k_bytes", std::int64_t{0});
+                progress.meshed(e);
+            } else if (j.contains("problem")) {
+                problem = j["problem"];
+            }
+        },
+        job->cancel);
+    if (out.cancelled)
+        throw Cancelled();
+    if (out.exit_code == 0 || out.exit_code == 1) {
+        // Solved (1: without converging): the solver's report from its result.
+        std::ifstream f(staging / kResultNoMeshFile);
+        const json result = json::parse(f, nullptr, false);
+        if (result.is_object() && result.contains("solver"))
+            return result["solver"];
+    }
+    if (problem.is_object())
+        throw Problem(422, "engine-error", "The engine refused the job",
+                      problem.value("detail", std::string("the job was refused")),
+                      {{"pointer", problem.value("pointer", std::string())}});
+    // The tail of its standard error: the launcher says which process failed and how.
+    std::string tail = out.stderr_tail;
+    while (!tail.empty() && (tail.back() == '\n' || tail.back() == ' '))
+        tail.pop_back();
+    if (tail.size() > 1500)
+        tail = "…" + tail.substr(tail.size() - 1500);
+    std::ostringstream d;
+    d << "`" << m_options.mpi << " femrad solve` ended "
+      << (out.signal ? "on signal " + std::to_string(out.signal)
+                     : "with exit code " + std::to_string(out.exit_code))
+      << " without a result" << (tail.empty() ? "" : ": " + tail);
+    throw Problem(500, "engine-error", "The launched processes failed", d.str());
+}
+
 void JobManager::run(const std::shared_ptr<Job>& job) {
     JobProgress progress(*job, m_mutex, m_options.limits);
     JobState outcome = JobState::kFailed;
@@ -366,47 +441,59 @@ void JobManager::run(const std::shared_ptr<Job>& job) {
     std::string no_render = "the scene has no camera",
                 no_floor = "the scene has no surface named \"floor\"";
     const JobSpec& spec = *job->spec;
-    try {
-        Result result = femrad::solve(spec, progress, job->cancel, m_references);
-        nlohmann::json full = io::result_to_json(result, true);
-        io::prepend_warnings(full, job->read_warnings);
-        m_store.write(job->id, kResultFile, full.dump());
-        nlohmann::json light = io::result_to_json(result, false);
-        io::prepend_warnings(light, job->read_warnings);
-        m_store.write(job->id, kResultNoMeshFile, light.dump());
-        has_result = true;
-        m_store.write(job->id, kModelGlb, io::result_to_glb(result));
-        m_store.write(job->id, kModelPly, io::result_to_ply(result));
-        has_model = true;
-        // The images a scene allows: its camera's view, and its floor from above.
-        const std::filesystem::path dir = m_store.dir() / "jobs" / job->id;
-        auto write_image = [&](const char* name, auto&& writer) {
-            const std::filesystem::path tmp = dir / (std::string(".tmp.") + name);
-            writer(tmp.string());
-            m_store.commit(job->id, name, tmp);
-        };
-        if (spec.scene.camera) {
-            const Image image =
-                render_camera(result.mesh, result.nodes, *spec.scene.camera);
-            write_image(kRenderExr, [&](const std::string& p) { write_exr(p, image); });
-            write_image(kRenderPng, [&](const std::string& p) {
-                write_png(p, image, auto_exposure(image));
-            });
+    const std::filesystem::path dir = m_store.dir() / "jobs" / job->id;
+    // Which of the job's files are in place (the flags of its status).
+    auto mark = [&](const std::string& name) {
+        if (name == kResultNoMeshFile)
+            has_result = true;
+        else if (name == kModelPly)
+            has_model = true;
+        else if (name == kRenderPng)
             has_render = true;
-        }
-        if (const int floor = find_surface(spec.scene, "floor"); floor >= 0) {
-            const Image image = render_surface_orthographic(
-                spec.scene, result.mesh, result.nodes, floor, kFloorWidth);
-            write_image(kFloorExr, [&](const std::string& p) { write_exr(p, image); });
+        else if (name == kFloorExr)
             has_floor = true;
+    };
+    try {
+        json solver;  // the solver's report: converged, name, iterations, residual
+        if (m_options.mpi.empty()) {
+            const Result result =
+                femrad::solve(spec, progress, job->cancel, m_references);
+            solver = {{"converged", result.solver.converged},
+                      {"name", result.solver.name},
+                      {"iterations", result.solver.iterations},
+                      {"residual", result.solver.residual}};
+            // Each file written beside its place and committed there (fsync, rename).
+            write_artefacts(spec, result, job->read_warnings,
+                            [&](const std::string& name, const auto& writer) {
+                                const std::filesystem::path tmp = dir / (".tmp." + name);
+                                writer(tmp);
+                                m_store.commit(job->id, name, tmp);
+                                mark(name);
+                            });
+        } else {
+            // The launched processes leave the same files in a staging directory;
+            // they are committed only once the launch has succeeded.
+            const std::filesystem::path staging = dir / ".tmp.launch";
+            std::filesystem::remove_all(staging);
+            std::filesystem::create_directory(staging);
+            solver = run_launched(job, progress, staging);
+            for (const char* name : {kResultFile, kResultNoMeshFile, kModelGlb, kModelPly,
+                                     kRenderExr, kRenderPng, kFloorExr})
+                if (std::filesystem::exists(staging / name)) {
+                    m_store.commit(job->id, name, staging / name);
+                    mark(name);
+                }
+            std::filesystem::remove_all(staging);
         }
-        if (result.solver.converged) {
+        if (solver.value("converged", false)) {
             outcome = JobState::kSucceeded;
         } else {
             std::ostringstream d;
-            d << result.solver.name << " did not reach the tolerance "
-              << spec.solver.tolerance << " in " << result.solver.iterations
-              << " iterations (relative residual " << result.solver.residual
+            d << solver.value("name", std::string("the solver"))
+              << " did not reach the tolerance " << spec.solver.tolerance << " in "
+              << solver.value("iterations", 0) << " iterations (relative residual "
+              << (solver["residual"].is_number() ? solver["residual"].get<double>()
+                                                 : std::nan(""))
               << "); the result is stored for inspection";
             error = Problem(422, "solver-not-converged", "The solver did not converge",
                             d.str(), {{"pointer", io::job_pointer(JobField::kSolver)}})
@@ -424,6 +511,10 @@ void JobManager::run(const std::shared_ptr<Job>& job) {
         error = Problem(422, "engine-error", "The engine refused the job", p.what(),
                         {{"pointer", p.to_json().value("pointer", "")}})
                     .to_json();
+        no_render = no_floor = "the job failed";
+    } catch (const Problem& p) {
+        // A launched job's refusal, as its processes reported it.
+        error = p.to_json();
         no_render = no_floor = "the job failed";
     } catch (const std::bad_alloc&) {
         error = Problem(500, "engine-error", "The engine ran out of memory",

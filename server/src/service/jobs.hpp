@@ -52,11 +52,16 @@ struct ManagerOptions {
     int workers = 1;
     int max_queue = 16;
     Limits limits;
+    // A launch command ("mpirun -np 4 --hostfile hosts"): every job then runs as
+    // `COMMAND femrad solve` on the processes it starts (docs/cluster.md), with the same
+    // progress, cancellation, files and durability as a job solved here. Empty: here.
+    std::string mpi;
 };
 
 enum class JobState { kQueued, kRunning, kSucceeded, kFailed, kCancelled };
 
 struct Job;
+class JobProgress;
 
 // A file a client may fetch from a finished job.
 struct JobFile {
@@ -113,6 +118,11 @@ class JobManager {
     void load();
     void worker_loop();
     void run(const std::shared_ptr<Job>& job);
+    // A job run by options.mpi's launch command; it leaves its files in `staging`.
+    // Returns the solver's report from its result; throws as solve() would (Cancelled,
+    // InputError) and std::runtime_error when the launch fails.
+    nlohmann::json run_launched(const std::shared_ptr<Job>& job, JobProgress& progress,
+                                const std::filesystem::path& staging);
     void persist_status(const std::shared_ptr<Job>& job);
     nlohmann::json status_locked(const Job& job) const;
     std::shared_ptr<Job> find_locked(const std::string& id) const;

@@ -86,9 +86,8 @@ struct JobManager::Admission {
 std::string to_string(JobState s);
 bool finished(JobState s);
 
-// admission.cpp: an engine input error as a problem pointing into the job document; the
-// limits a meshed job is held to (throws InputError).
-Problem problem_from(const InputError& e);
+// admission.cpp: the limits a meshed job is held to (throws InputError); problem_from
+// is in problem.hpp.
 void check_meshed(const JobEstimate& e, const Limits& L);
 
 // job_documents.cpp: the status document's estimate, and reading it back from the store.

@@ -2,6 +2,8 @@
 // the error a failed job carries (docs/service.md, schema/problem.schema.json).
 #pragma once
 
+#include <femrad/error.hpp>
+
 #include <nlohmann/json.hpp>
 
 #include <stdexcept>
@@ -36,5 +38,8 @@ std::string problem_type(const std::string& slug);
 Problem invalid_job(const std::string& pointer, const std::string& reason);
 
 Problem not_found(const std::string& what);
+
+// An engine input error as a problem pointing into the job document (admission.cpp).
+Problem problem_from(const InputError& e);
 
 }  // namespace femrad::service
