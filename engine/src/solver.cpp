@@ -30,6 +30,7 @@
 #include "femrad/cluster.hpp"
 #include "femrad/names.hpp"
 
+#include <tbb/parallel_for.h>
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
@@ -953,7 +954,8 @@ void block_gauss_seidel(const std::array<LocalSystem*, 3>& sys,
                         std::span<const int> bounds, const Cluster& cluster,
                         const SolverOptions& options, const std::array<double, 3>& r0,
                         bool predict, std::array<std::vector<double>, 3>& x,
-                        std::array<std::optional<Attempt>, 3>& out, CancelPoll& poll) {
+                        std::array<std::optional<Attempt>, 3>& out, CancelPoll& poll,
+                        const std::atomic<bool>* cancel) {
     const double tolerance = options.tolerance;
     std::array<History, 3> history;
     std::array<std::optional<Monitor>, 3> monitor;
@@ -1008,27 +1010,33 @@ void block_gauss_seidel(const std::array<LocalSystem*, 3>& sys,
                 at[c].verdict = Verdict::kIterationCap;
             break;
         }
-        // One sweep of every running channel over this process's rows.
-        for (int c : running) {
+        // One sweep of every running channel over this process's rows, the channels on
+        // threads of their own (no collective operation inside).
+        tbb::parallel_for(std::size_t{0}, running.size(), [&](std::size_t a) {
+            const int c = running[a];
             const LocalSystem& s = *sys[c];
+            CancelPoll channel_poll(cancel);
             double* xc = x[c].data();
             for (int r = 0; r < s.rows; ++r) {
                 const int i = s.begin + r;
                 // [TM93, §4.2] x_i ← (b_i − Σ_{j≠i} S_ij x_j) / S_ii
                 const double off = local_S_row_times(s, r, xc) - diagonal[c][r] * xc[i];
                 xc[i] = (s.b[r] - off) / diagonal[c][r];
-                poll.work(local_row_nonzeros(s, r));
+                channel_poll.work(local_row_nonzeros(s, r));
             }
-        }
+        });
         poll.check();
         ++k;
         std::vector<std::vector<double>*> moving;
         for (int c : running)
             moving.push_back(&x[c]);
         exchange(cluster, bounds, moving);
-        std::vector<double> r2;
-        for (int c : running)
-            r2.push_back(local_residual_squared(*sys[c], x[c].data(), poll));
+        std::vector<double> r2(running.size());
+        tbb::parallel_for(std::size_t{0}, running.size(), [&](std::size_t a) {
+            CancelPoll channel_poll(cancel);
+            r2[a] = local_residual_squared(*sys[running[a]], x[running[a]].data(),
+                                           channel_poll);
+        });
         cluster.sum(r2);
         std::vector<int> still;
         for (std::size_t a = 0; a < running.size(); ++a) {
@@ -1295,7 +1303,7 @@ std::array<ChannelReport, 3> distributed_solve(
     if (options.kind != SolverKind::kBiCGStab) {
         std::array<std::optional<Attempt>, 3> gs;
         block_gauss_seidel(live, bounds, cluster, options, r0,
-                           options.kind == SolverKind::kAuto, x, gs, poll);
+                           options.kind == SolverKind::kAuto, x, gs, poll, cancel);
         for (int c = 0; c < 3; ++c)
             if (live[c]) {
                 attempts[c].push_back(describe(*gs[c]));

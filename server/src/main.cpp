@@ -50,6 +50,7 @@
 #include <mutex>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace {
@@ -604,7 +605,9 @@ int cmd_probe(int argc, char** argv) {
 
 // `cluster`: the group of processes under mpirun (docs/cluster.md), or none. Every
 // process solves its part; process 0 alone writes the result and the images.
-int cmd_solve(int argc, char** argv, const femrad::Cluster* cluster) {
+// `sharing`: the group's processes on this machine, which share its cores (a job that
+// names no thread count gets its share of them).
+int cmd_solve(int argc, char** argv, const femrad::Cluster* cluster, int sharing) {
     const bool has_job = argc >= 3 && argv[2][0] != '-';
     const Args args(argc, argv, has_job ? 3 : 2,
                     {"-o", "--render", "--png", "--floor", "--exposure", "--export",
@@ -618,6 +621,9 @@ int cmd_solve(int argc, char** argv, const femrad::Cluster* cluster) {
     std::optional<femrad::JobSpec> read;
     try {
         read = read_job(argv, has_job, args, read_warnings);
+        if (read->form_factors.threads == 0 && sharing > 1)
+            read->form_factors.threads = std::max(
+                1, static_cast<int>(std::thread::hardware_concurrency()) / sharing);
         TerminalProgress terminal;
         JsonProgress machine;
         femrad::ProgressSink quiet;
@@ -822,11 +828,12 @@ int main(int argc, char** argv) {
 #ifdef FEMRAD_MPI
             // Under mpirun: one job on every process of the group.
             mpi = femrad::cluster::MpiCluster::start_if_launched(argc, argv);
-            const int code = cmd_solve(argc, argv, mpi.get());
+            const int code =
+                cmd_solve(argc, argv, mpi.get(), mpi ? mpi->local_size() : 1);
             mpi.reset();
             return code;
 #else
-            return cmd_solve(argc, argv, nullptr);
+            return cmd_solve(argc, argv, nullptr, 1);
 #endif
         }
         if (cmd == "probe")

@@ -44,6 +44,12 @@ std::unique_ptr<MpiCluster> MpiCluster::start_if_launched(int& argc, char**& arg
 MpiCluster::MpiCluster() {
     check(MPI_Comm_rank(MPI_COMM_WORLD, &m_rank), "MPI_Comm_rank");
     check(MPI_Comm_size(MPI_COMM_WORLD, &m_size), "MPI_Comm_size");
+    MPI_Comm local;
+    check(MPI_Comm_split_type(MPI_COMM_WORLD, MPI_COMM_TYPE_SHARED, m_rank, MPI_INFO_NULL,
+                              &local),
+          "MPI_Comm_split_type");
+    check(MPI_Comm_size(local, &m_local_size), "MPI_Comm_size");
+    MPI_Comm_free(&local);
 }
 
 MpiCluster::~MpiCluster() {

@@ -23,6 +23,9 @@ class MpiCluster final : public Cluster {
 
     int rank() const override { return m_rank; }
     int size() const override { return m_size; }
+    // The processes of the group on this machine (MPI_COMM_TYPE_SHARED), this one
+    // included: they share its cores.
+    int local_size() const { return m_local_size; }
     void sum(std::span<double> values) const override;
     void max(std::span<double> values) const override;
     void gather(std::span<const double> mine, std::span<double> all,
@@ -34,7 +37,7 @@ class MpiCluster final : public Cluster {
 
   private:
     MpiCluster();
-    int m_rank = 0, m_size = 1;
+    int m_rank = 0, m_size = 1, m_local_size = 1;
 };
 
 // Whether this process was started by an MPI launcher (its environment says so).
