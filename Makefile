@@ -18,7 +18,8 @@ DEB_PACKAGES := cmake g++ make pkg-config clang-format \
 
 CMAKE_FLAGS := -DCMAKE_BUILD_TYPE=$(BUILD_TYPE) -DFEMRAD_WERROR=$(WERROR)
 
-.PHONY: all deps web-deps configure build test test-all slow sweep adaptive bench bench-service \
+.PHONY: all deps web-deps configure build test test-all slow sweep adaptive bench bench-cluster \
+	bench-service \
 	run format format-check clean
 
 all: build
@@ -78,6 +79,11 @@ adaptive: build
 
 bench: build
 	$(BUILD_DIR)/tests/bench/femrad_bench
+	/usr/bin/python3 tests/bench/cluster_scaling.py --femrad $(BUILD_DIR)/server/femrad
+
+# Strong scaling of one job from 1 to as many MPI processes as cores (docs/cluster.md).
+bench-cluster: build
+	/usr/bin/python3 tests/bench/cluster_scaling.py --femrad $(BUILD_DIR)/server/femrad
 
 # The job service: overhead over `femrad solve`, and GET throughput under a solve.
 bench-service: build

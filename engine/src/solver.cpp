@@ -946,10 +946,14 @@ void exchange(const Cluster& cluster, std::span<const int> bounds,
     }
 }
 
-// Gauss–Seidel within each process's rows, Jacobi between processes: every process
-// sweeps its rows once in order [TM93, §4.2] with the other processes' values of the
-// last exchange, then all values are exchanged and the global residual ‖b − S x‖₂ of the
-// exchanged x is summed. The channels still running share the exchange.
+// Gauss–Seidel within each process's rows, Jacobi between processes [Saa03, §12.4]:
+// every process sweeps its rows once in order [TM93, §4.2] with the other processes'
+// values of the last exchange, then all values are exchanged and the global residual
+// ‖b − S x‖₂ of the exchanged x is summed. The channels still running share the
+// exchange. Departure from the single-process Gauss–Seidel: the rows of the other
+// processes lag one sweep, so it takes a few more iterations (measured in
+// docs/cluster.md), and the residual costs one more product per sweep (the one-sweep-late
+// residual of gauss_seidel() needs every row's newest values).
 void block_gauss_seidel(const std::array<LocalSystem*, 3>& sys,
                         std::span<const int> bounds, const Cluster& cluster,
                         const SolverOptions& options, const std::array<double, 3>& r0,

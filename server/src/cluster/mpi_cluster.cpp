@@ -1,4 +1,6 @@
-// femrad — femrad::Cluster on MPI_COMM_WORLD (mpi_cluster.hpp).
+// femrad — femrad::Cluster on MPI_COMM_WORLD (mpi_cluster.hpp): the collective
+// operations are MPI_Allreduce and MPI_Allgatherv, the processes on one machine
+// MPI_Comm_split_type(MPI_COMM_TYPE_SHARED), a failure MPI_Abort [MPI31].
 #include "mpi_cluster.hpp"
 
 #include <mpi.h>
