@@ -18,6 +18,7 @@ namespace femrad::service {
 namespace {
 
 constexpr std::size_t kStderrTail = 4096;
+constexpr std::size_t kLongestLine = std::size_t{1} << 20;
 
 [[noreturn]] void fail(const char* what) {
     throw std::system_error(errno, std::generic_category(), what);
@@ -70,6 +71,8 @@ LaunchOutcome run_command(const std::string& command,
             ::dup2(null, 0);
         ::dup2(out[1], 1);
         ::dup2(err[1], 2);
+        // Nothing else of the server's: not its listening socket, not the store's lock.
+        ::close_range(3, ~0U, 0);
         ::execl("/bin/sh", "sh", "-c", command.c_str(), static_cast<char*>(nullptr));
         ::_exit(127);
     }
@@ -119,6 +122,9 @@ LaunchOutcome run_command(const std::string& command,
                 continue;
             }
             line_buffer.append(buffer, static_cast<std::size_t>(got));
+            if (line_buffer.size() > kLongestLine &&
+                line_buffer.find('\n') == std::string::npos)
+                line_buffer.clear();  // not a progress line of ours
             std::size_t at;
             while ((at = line_buffer.find('\n')) != std::string::npos) {
                 const std::string line = line_buffer.substr(0, at);
