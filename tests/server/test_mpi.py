@@ -97,6 +97,22 @@ class Mpi(ServiceTest):
             self.assertEqual(st["error"]["type"], service.PROBLEM_PREFIX + "engine-error")
             self.assertEqual(st["error"].get("pointer"), "/solver/kind", st["error"])
 
+    def test_real_mesh_held_to_the_limits(self):
+        # Admitted on its estimated 1,976 elements, the discontinuity mesh has 2,877:
+        # the launched job's "meshed" line is held to --max-elements as a local job is.
+        job = {"scene": "cornell", "mesh": {"type": "discontinuity", "max_edge": 100},
+               "hemicube": {"resolution": 16}}
+        errors = []
+        for args in (["--workers", "1"], ["--workers", "1", "--mpi", launch_command()]):
+            with Server(extra_args=args + ["--max-elements", "2500"]) as s:
+                jid = s.submit(job).body["id"]
+                st = s.wait(jid, "failed", timeout=120)
+                errors.append(st["error"])
+        local, launched = errors
+        self.assertIn("max-elements", local["detail"])
+        self.assertEqual(launched, local)
+        self.assertTrue(wait_gone())
+
     def test_cancel_ends_every_process(self):
         with self.server() as s:
             jid = s.submit(LONG_JOB).body["id"]
