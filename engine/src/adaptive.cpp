@@ -38,20 +38,32 @@ double ElementIndicator::rms_rel() const {
 ElementIndicator residual_indicator(const Scene& scene, const Mesh& mesh,
                                     const std::vector<NodeResult>& nodes,
                                     const FormFactorOptions& options, int points,
-                                    int round, const FormFactorHooks& hooks) {
+                                    int round, const FormFactorHooks& hooks,
+                                    const Cluster* cluster) {
     FEMRAD_CHECK(points == 1 || points == 3);
     FEMRAD_CHECK_EQ(nodes.size(), mesh.nodes.size());
     ElementIndicator ind;
     const std::size_t n_elements = mesh.elements.size();
     ind.eta2.assign(n_elements, 0.0);
+    // This process's elements: all, or its range of equal shares.
+    std::size_t first = 0, last = n_elements;
+    if (cluster) {
+        const std::vector<double> cost(n_elements, 1.0);
+        const std::vector<int> bounds = partition_rows(cost, cluster->size());
+        first = static_cast<std::size_t>(bounds[cluster->rank()]);
+        last = static_cast<std::size_t>(bounds[cluster->rank() + 1]);
+    }
     std::vector<FormFactorPoint> pts;
     std::vector<std::array<double, 3>> bary;
-    pts.reserve(n_elements * static_cast<std::size_t>(points));
+    pts.reserve((last - first) * static_cast<std::size_t>(points));
     bary.reserve(pts.capacity());
-    for (std::size_t e = 0; e < n_elements; ++e) {
+    for (std::size_t e = 0; e < n_elements; ++e)
         ind.area += mesh.elements[e].area;
+    for (std::size_t e = first; e < last; ++e) {
+        std::int64_t index = static_cast<std::int64_t>(e) * points;
         for (const auto& L : indicator_points(static_cast<int>(e), round, points)) {
-            pts.push_back({mesh.point(static_cast<int>(e), L), static_cast<int>(e)});
+            pts.push_back(
+                {mesh.point(static_cast<int>(e), L), static_cast<int>(e), index++});
             bary.push_back(L);
         }
     }
@@ -99,6 +111,41 @@ ElementIndicator residual_indicator(const Scene& scene, const Mesh& mesh,
             }
         },
         hooks);
+    if (cluster) {
+        // η² lives on one process each (the others hold 0); the sums and counts add up;
+        // the lowest point is the first process's that holds the group's lowest value,
+        // as one process would have found it first in element order.
+        cluster->sum(ind.eta2);
+        Undershoot& u = ind.undershoot;
+        std::array<double, 4> sums{ind.reconstructed2, static_cast<double>(ind.hemicubes),
+                                   static_cast<double>(u.points),
+                                   static_cast<double>(u.negative)};
+        cluster->sum(sums);
+        ind.reconstructed2 = sums[0];
+        ind.hemicubes = static_cast<std::int64_t>(sums[1]);
+        u.points = static_cast<std::int64_t>(sums[2]);
+        u.negative = static_cast<std::int64_t>(sums[3]);
+        std::array<double, 1> largest{ind.largest};
+        cluster->max(largest);
+        ind.largest = largest[0];
+        const int P = cluster->size();
+        const std::array<double, 5> mine{u.lowest, static_cast<double>(u.surface),
+                                         u.position.x, u.position.y, u.position.z};
+        std::vector<double> all(5 * static_cast<std::size_t>(P));
+        const std::vector<int> counts(P, 5);
+        cluster->gather(mine, all, counts);
+        u.lowest = 0.0;
+        u.surface = -1;
+        u.position = Vec3(0.0);
+        for (int q = 0; q < P; ++q) {
+            const double* v = &all[5 * static_cast<std::size_t>(q)];
+            if (v[0] < u.lowest) {
+                u.lowest = v[0];
+                u.surface = static_cast<int>(v[1]);
+                u.position = Vec3(v[2], v[3], v[4]);
+            }
+        }
+    }
     ind.undershoot.lowest_rel =
         ind.largest > 0.0 ? ind.undershoot.lowest / ind.largest : 0.0;
     return ind;

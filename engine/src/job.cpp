@@ -1337,9 +1337,9 @@ double adapt(const JobSpec& job, Clock::time_point t_start, ProgressSink& progre
         // The residual at each element's points, with the solve's form factors.
         progress.phase(Phase::kMetrics);
         t = Clock::now();
-        ElementIndicator ind = residual_indicator(job.scene, result.mesh, result.nodes,
-                                                  mesh_form_factors(job, result.mesh),
-                                                  opt.indicator_points, round, hooks);
+        ElementIndicator ind = residual_indicator(
+            job.scene, result.mesh, result.nodes, mesh_form_factors(job, result.mesh),
+            opt.indicator_points, round, hooks, cluster);
         if (cancel.cancelled())
             throw Cancelled();
         r.indicator_s = seconds_since(t);

@@ -4,6 +4,7 @@
 // single-process one to the solver's tolerance, for every degree and method, several
 // group sizes, both solvers, an adaptive job and a closed furnace. The same program
 // under mpirun is tested by tests/cluster/ (MPI).
+#include <femrad/adaptive.hpp>
 #include <femrad/assembly.hpp>
 #include <femrad/cluster.hpp>
 #include <femrad/job.hpp>
@@ -311,6 +312,44 @@ TEST(Cluster, FurnaceStaysExact) {
         for (const Result& r : run_on(3, job))
             for (const NodeResult& n : r.nodes)
                 EXPECT_NEAR(n.radiosity[0], 1.0 / 0.3, 1e-9 / 0.3) << "p " << p;
+    }
+}
+
+// The residual indicator split over the group: each element's η² is one process's,
+// bit for bit what one process computes; the counts and the undershoot the same.
+TEST(Cluster, IndicatorIsTheOneProcessIndicator) {
+    for (int p : {1, 2}) {
+        JobSpec job;
+        job.scene = builtin_scene("cornell");
+        job.target_elements = 90;
+        job.degree = p;
+        job.form_factors.resolution = 20;
+        const Result solved = run(job);
+        FormFactorOptions ff = job.form_factors;
+        ff.seed = 3;
+        for (int points : {1, 3}) {
+            const ElementIndicator one =
+                residual_indicator(job.scene, solved.mesh, solved.nodes, ff, points, 1);
+            ThreadGroup group(3);
+            const std::vector<ElementIndicator> parts =
+                group.run([&](ThreadGroup::Member& m) {
+                    return residual_indicator(job.scene, solved.mesh, solved.nodes, ff,
+                                              points, 1, {}, &m);
+                });
+            for (const ElementIndicator& ind : parts) {
+                ASSERT_EQ(ind.eta2.size(), one.eta2.size());
+                for (std::size_t e = 0; e < one.eta2.size(); ++e)
+                    ASSERT_EQ(ind.eta2[e], one.eta2[e]) << "p " << p << " element " << e;
+                EXPECT_EQ(ind.hemicubes, one.hemicubes);
+                EXPECT_NEAR(ind.reconstructed2, one.reconstructed2,
+                            1e-12 * one.reconstructed2);
+                EXPECT_EQ(ind.largest, one.largest);
+                EXPECT_EQ(ind.undershoot.points, one.undershoot.points);
+                EXPECT_EQ(ind.undershoot.negative, one.undershoot.negative);
+                EXPECT_EQ(ind.undershoot.lowest, one.undershoot.lowest);
+                EXPECT_EQ(ind.undershoot.surface, one.undershoot.surface);
+            }
+        }
     }
 }
 

@@ -12,6 +12,7 @@
 // point between it and the next node gathers far more than B̃ says.
 #pragma once
 
+#include <femrad/cluster.hpp>
 #include <femrad/formfactor.hpp>
 #include <femrad/job.hpp>
 #include <femrad/mesh.hpp>
@@ -49,11 +50,16 @@ struct ElementIndicator {
 
 // The indicator of a solution (nodes: B_i of every node of `mesh`) with form factors
 // from `options` (its seed mixed with `round`), on the mesh's elements. Hooks as
-// form_factor_rows's; a cancelled run returns what it has (the caller checks).
+// form_factor_rows's; a cancelled run returns what it has (the caller checks). On a
+// cluster (cluster.hpp) each process evaluates the points of its own contiguous range
+// of elements, each hemicube rotated by its index among all the points, and every
+// process returns the whole indicator: η² of every element is the one process's value
+// exactly, the sums are summed over the processes.
 ElementIndicator residual_indicator(const Scene& scene, const Mesh& mesh,
                                     const std::vector<NodeResult>& nodes,
                                     const FormFactorOptions& options, int points,
-                                    int round, const FormFactorHooks& hooks = {});
+                                    int round, const FormFactorHooks& hooks = {},
+                                    const Cluster* cluster = nullptr);
 
 // Bulk marking [Dör96]: the fewest elements, largest η² first, whose η² sum to at least
 // `fraction` of the total (ties broken by element index). Sorted ascending.
