@@ -45,13 +45,16 @@ ElementIndicator residual_indicator(const Scene& scene, const Mesh& mesh,
     ElementIndicator ind;
     const std::size_t n_elements = mesh.elements.size();
     ind.eta2.assign(n_elements, 0.0);
-    // This process's elements: all, or its range of equal shares.
+    // This process's elements: all, or its contiguous range of equal shares.
     std::size_t first = 0, last = n_elements;
     if (cluster) {
         const std::vector<double> cost(n_elements, 1.0);
-        const std::vector<int> bounds = partition_rows(cost, cluster->size());
-        first = static_cast<std::size_t>(bounds[cluster->rank()]);
-        last = static_cast<std::size_t>(bounds[cluster->rank() + 1]);
+        const std::vector<std::vector<int>> parts =
+            rows_of_each(partition_rows(cost, cluster->size(), 1), cluster->size());
+        const std::vector<int>& mine = parts[static_cast<std::size_t>(cluster->rank())];
+        first = mine.empty() ? 0 : static_cast<std::size_t>(mine.front());
+        last = mine.empty() ? 0 : static_cast<std::size_t>(mine.back()) + 1;
+        FEMRAD_CHECK_EQ(last - first, mine.size());  // contiguous (partition_rows)
     }
     std::vector<FormFactorPoint> pts;
     std::vector<std::array<double, 3>> bary;

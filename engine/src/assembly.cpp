@@ -19,6 +19,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <numeric>
 
 namespace femrad {
 namespace {
@@ -84,7 +85,8 @@ void fill_surface_data(const Scene& scene, const Mesh& mesh, RadiositySystem& sy
         sys.E[c].assign(n, 0.0);
         sys.rho[c].resize(n);
         for (size_t i = 0; i < n; ++i) {
-            const Surface& s = scene.surfaces[mesh.nodes[sys.first_row + i].surface];
+            const Surface& s =
+                scene.surfaces[mesh.nodes[sys.global_row(static_cast<int>(i))].surface];
             sys.rho[c][i] = s.reflectance[c];
             if (collocation)
                 sys.E[c][i] = s.emission[c];  // [TM93, EQ 7] E_i = E(x_i)
@@ -110,19 +112,30 @@ std::int64_t galerkin_points(const Mesh& mesh, int precision) {
 RadiositySystem assemble_collocation(const Scene& scene, const Mesh& mesh,
                                      const FormFactorOptions& options,
                                      const FormFactorHooks& hooks, KValues k_values,
-                                     std::size_t single_above, RowRange part) {
+                                     std::size_t single_above, const RowSet& part) {
     RadiositySystem sys;
     sys.A_is_identity = true;
     const int n_nodes = static_cast<int>(mesh.nodes.size());
-    sys.first_row = part.all() ? 0 : part.begin;
     const int n_rows = part.size(n_nodes);
-    FEMRAD_CHECK(sys.first_row >= 0 && n_rows >= 0 && sys.first_row + n_rows <= n_nodes);
-    // This part's nodes, each hemicube rotated as its node's index says.
+    // local[i]: node i's row here, or −1 (another part's).
+    std::vector<int> local(static_cast<size_t>(n_nodes), -1);
     std::vector<FormFactorPoint> points = node_points(mesh);
-    points.erase(points.begin() + sys.first_row + n_rows, points.end());
-    points.erase(points.begin(), points.begin() + sys.first_row);
-    for (int r = 0; r < n_rows; ++r)
-        points[r].index = sys.first_row + r;
+    if (part.all) {
+        std::iota(local.begin(), local.end(), 0);
+    } else {
+        // This part's nodes, each hemicube rotated as its node's index says.
+        sys.rows = part.rows;
+        std::vector<FormFactorPoint> mine;
+        mine.reserve(part.rows.size());
+        for (int r = 0; r < n_rows; ++r) {
+            const int i = part.rows[static_cast<size_t>(r)];
+            FEMRAD_CHECK(i >= 0 && i < n_nodes && (r == 0 || part.rows[r - 1] < i));
+            local[static_cast<size_t>(i)] = r;
+            mine.push_back(points[static_cast<size_t>(i)]);
+            mine.back().index = i;
+        }
+        points = std::move(mine);
+    }
     // [TM93, EQ 7] K_ij = ρ_{s(i)} F_j(x_i): each node's row appended to F as it comes,
     // so that F is the only copy of the rows (PodArray grows without copying).
     std::vector<double> row_sum(points.size(), 0.0);
@@ -164,9 +177,9 @@ RadiositySystem assemble_collocation(const Scene& scene, const Mesh& mesh,
         for (size_t k = 0; k < ids.size(); ++k) {
             if (V[k] == 0.0)
                 continue;  // quadratic vertices carry no weight
-            if (ids[k] < sys.first_row || ids[k] >= sys.first_row + n_rows)
+            if (local[static_cast<size_t>(ids[k])] < 0)
                 continue;  // another part's row
-            const double row_sum_k = row_sum[ids[k] - sys.first_row];
+            const double row_sum_k = row_sum[static_cast<size_t>(local[ids[k]])];
             sys.energy_points.push_back(
                 {e, node_barycentric(mesh.degree, static_cast<int>(k)),
                  mesh.elements[e].area * V[k], row_sum_k});
@@ -184,7 +197,7 @@ RadiositySystem assemble_collocation(const Scene& scene, const Mesh& mesh,
 RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int precision,
                                   const FormFactorOptions& options,
                                   const FormFactorHooks& hooks, KValues k_values,
-                                  std::size_t single_above, RowRange part) {
+                                  std::size_t single_above, const RowSet& part) {
     RadiositySystem sys;
     sys.A_is_identity = false;
     const TriangleRule& rule = triangle_rule(precision);
@@ -192,11 +205,16 @@ RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int prec
     const int per = mesh.nodes_per_element();
     const int n_nodes = static_cast<int>(mesh.nodes.size());
     const int n_elements = static_cast<int>(mesh.elements.size());
-    sys.first_row = part.all() ? 0 : part.begin;
     const int n_rows = part.size(n_nodes);
-    const int row_end = sys.first_row + n_rows;
-    FEMRAD_CHECK(sys.first_row >= 0 && n_rows >= 0 && row_end <= n_nodes);
-    auto own = [&](int i) { return i >= sys.first_row && i < row_end; };
+    if (!part.all)
+        sys.rows = part.rows;
+    std::vector<char> mine(static_cast<size_t>(n_nodes), part.all ? 1 : 0);
+    for (int r = 0; r < n_rows && !part.all; ++r) {
+        const int i = part.rows[static_cast<size_t>(r)];
+        FEMRAD_CHECK(i >= 0 && i < n_nodes && (r == 0 || part.rows[r - 1] < i));
+        mine[static_cast<size_t>(i)] = 1;
+    }
+    auto own = [&](int i) { return mine[static_cast<size_t>(i)] != 0; };
 
     // One hemicube per Gauss point of every element [TM93, §4.2] that touches one of
     // this part's rows; slot[e] is the first of element e's points (−1: not computed).
@@ -204,7 +222,7 @@ RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int prec
     std::vector<FormFactorPoint> points;
     for (int e = 0; e < n_elements; ++e) {
         const auto ids = mesh.element_nodes(e);
-        if (!part.all() && std::none_of(ids.begin(), ids.end(), own))
+        if (!part.all && std::none_of(ids.begin(), ids.end(), own))
             continue;
         slot[e] = static_cast<int>(points.size());
         for (int g = 0; g < n_g; ++g)
@@ -243,29 +261,29 @@ RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int prec
         [&] { return detail::SparseAccumulator(static_cast<size_t>(n_nodes)); });
     tbb::task_arena arena(hardware_threads(options));
     arena.execute([&] {
-        tbb::parallel_for(
-            tbb::blocked_range<int>(sys.first_row, row_end, 16), [&](const auto& range) {
-                detail::SparseAccumulator& s = scratch.local();
-                for (int i = range.begin(); i != range.end(); ++i) {
-                    for (int e : mesh.elements_of(i)) {
-                        const auto ids = mesh.element_nodes(e);
-                        const int k = static_cast<int>(
-                            std::find(ids.begin(), ids.end(), i) - ids.begin());
-                        const double a = mesh.elements[e].area;
-                        for (int g = 0; g < n_g; ++g) {
-                            const double scale = a * rule.points[g].weight *
-                                                 Ng[static_cast<size_t>(g) * per + k];
-                            if (scale == 0.0)
-                                continue;
-                            const SparseRow& row =
-                                rows.basis[static_cast<size_t>(slot[e]) + g];
-                            for (size_t t = 0; t < row.index.size(); ++t)
-                                s.add(row.index[t], scale * row.value[t]);
-                        }
+        tbb::parallel_for(tbb::blocked_range<int>(0, n_rows, 16), [&](const auto& range) {
+            detail::SparseAccumulator& s = scratch.local();
+            for (int r = range.begin(); r != range.end(); ++r) {
+                const int i = sys.global_row(r);
+                for (int e : mesh.elements_of(i)) {
+                    const auto ids = mesh.element_nodes(e);
+                    const int k = static_cast<int>(std::find(ids.begin(), ids.end(), i) -
+                                                   ids.begin());
+                    const double a = mesh.elements[e].area;
+                    for (int g = 0; g < n_g; ++g) {
+                        const double scale = a * rule.points[g].weight *
+                                             Ng[static_cast<size_t>(g) * per + k];
+                        if (scale == 0.0)
+                            continue;
+                        const SparseRow& row =
+                            rows.basis[static_cast<size_t>(slot[e]) + g];
+                        for (size_t t = 0; t < row.index.size(); ++t)
+                            s.add(row.index[t], scale * row.value[t]);
                     }
-                    s.take(F_rows[i - sys.first_row]);
                 }
-            });
+                s.take(F_rows[static_cast<size_t>(r)]);
+            }
+        });
     });
     rows = FormFactorRows{};  // the Gauss-point rows are no longer needed
     sys.F = to_csr(F_rows, k_values, single_above);
@@ -276,7 +294,8 @@ RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int prec
     fill_surface_data(scene, mesh, sys, false, n_rows);
     std::vector<SparseRow> A_rows(n_rows);
     std::vector<std::pair<int, double>> entries;
-    for (int i = sys.first_row; i < row_end; ++i) {
+    for (int r = 0; r < n_rows; ++r) {
+        const int i = sys.global_row(r);
         entries.clear();
         double Vi = 0.0;
         for (int e : mesh.elements_of(i)) {
@@ -290,7 +309,7 @@ RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int prec
         }
         std::sort(entries.begin(), entries.end(),
                   [](const auto& x, const auto& y) { return x.first < y.first; });
-        SparseRow& row = A_rows[i - sys.first_row];
+        SparseRow& row = A_rows[static_cast<size_t>(r)];
         for (const auto& [j, v] : entries) {
             if (!row.index.empty() && row.index.back() == j)
                 row.value.back() += v;
@@ -301,7 +320,7 @@ RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int prec
         }
         const Surface& s = scene.surfaces[mesh.nodes[i].surface];
         for (int c = 0; c < 3; ++c)
-            sys.E[c][i - sys.first_row] = Vi * s.emission[c];
+            sys.E[c][static_cast<size_t>(r)] = Vi * s.emission[c];
     }
     sys.A = to_csr(A_rows);
     sys.assembly_seconds =

@@ -16,7 +16,16 @@ Energy power_balance(const Scene& scene, const Mesh& mesh, const RadiositySystem
                      const std::vector<NodeResult>& nodes, const Cluster* cluster) {
     const bool galerkin = !sys.A_is_identity;
     const size_t n = static_cast<size_t>(sys.F.n);  // the rows held
-    const int first = sys.first_row;
+    // local[i]: node i's row here (a part holds some rows, RadiositySystem::rows).
+    std::vector<int> local;
+    if (!sys.rows.empty()) {
+        local.assign(mesh.nodes.size(), -1);
+        for (size_t r = 0; r < n; ++r)
+            local[static_cast<size_t>(sys.rows[r])] = static_cast<int>(r);
+    }
+    auto local_row = [&](int i) {
+        return local.empty() ? i : local[static_cast<size_t>(i)];
+    };
     Energy energy;
     std::vector<double> surface_area(scene.surfaces.size());
     for (size_t s = 0; s < surface_area.size(); ++s)
@@ -36,14 +45,18 @@ Energy power_balance(const Scene& scene, const Mesh& mesh, const RadiositySystem
         if (galerkin) {
             for (size_t i = 0; i < n; ++i)
                 absorbed +=
-                    (1.0 - scene.surfaces[mesh.nodes[first + i].surface].reflectance[c]) *
+                    (1.0 - scene
+                               .surfaces[mesh.nodes[sys.global_row(static_cast<int>(i))]
+                                             .surface]
+                               .reflectance[c]) *
                     FB[i];
         } else {
             for (size_t k = 0; k < sys.energy_points.size(); ++k) {
                 const EnergyPoint& p = sys.energy_points[k];
                 const double rho =
                     scene.surfaces[mesh.elements[p.element].surface].reflectance[c];
-                absorbed += p.weight * (1.0 - rho) * FB[sys.energy_node[k] - first];
+                absorbed += p.weight * (1.0 - rho) *
+                            FB[static_cast<size_t>(local_row(sys.energy_node[k]))];
             }
         }
         for (size_t k = 0; k < sys.energy_points.size(); ++k)

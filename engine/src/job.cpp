@@ -1089,11 +1089,12 @@ void solve_on_mesh(const JobSpec& job, const std::array<std::vector<double>, 3>*
     const FormFactorOptions ff = mesh_form_factors(job, mesh);
     if (ff.kernel == FormFactorKernel::kHemicube)
         result.hemicube_kernel = ff.hemicube_kernel;
-    // This process's rows: contiguous, of nearly equal hemicubes (a Galerkin row costs
-    // its elements' Gauss points, shared among their nodes).
+    // This process's rows: blocks dealt out by their hemicubes (partition_rows; a
+    // Galerkin row costs its elements' Gauss points, shared among their nodes).
     const int n_nodes = static_cast<int>(mesh.nodes.size());
-    std::vector<int> bounds{0, n_nodes};
-    RowRange part;
+    std::vector<int> owner;
+    std::vector<std::vector<int>> parts;
+    RowSet part;
     if (cluster) {
         std::vector<double> row_cost(n_nodes, 1.0);
         if (galerkin) {
@@ -1103,8 +1104,11 @@ void solve_on_mesh(const JobSpec& job, const std::array<std::vector<double>, 3>*
             for (int i = 0; i < n_nodes; ++i)
                 row_cost[i] = per_node * static_cast<double>(mesh.elements_of(i).size());
         }
-        bounds = partition_rows(row_cost, cluster->size());
-        part = {bounds[cluster->rank()], bounds[cluster->rank() + 1]};
+        owner = partition_rows(row_cost, cluster->size(),
+                               galerkin ? kGalerkinBlocks : kCollocationBlocks);
+        parts = rows_of_each(owner, cluster->size());
+        part.all = false;
+        part.rows = parts[static_cast<std::size_t>(cluster->rank())];
     }
     // The hemicubes this process computes (a Galerkin part: its elements' points).
     std::size_t total_rows = static_cast<std::size_t>(
@@ -1117,7 +1121,7 @@ void solve_on_mesh(const JobSpec& job, const std::array<std::vector<double>, 3>*
         for (int e = 0; e < static_cast<int>(mesh.elements.size()); ++e) {
             const auto ids = mesh.element_nodes(e);
             if (std::any_of(ids.begin(), ids.end(),
-                            [&](int i) { return i >= part.begin && i < part.end; }))
+                            [&](int i) { return owner[i] == cluster->rank(); }))
                 total_rows += n_g;
         }
     }
@@ -1146,7 +1150,8 @@ void solve_on_mesh(const JobSpec& job, const std::array<std::vector<double>, 3>*
         const int P = cluster->size(), me = cluster->rank();
         ClusterReport& cr = result.cluster.emplace();
         cr.processes = P;
-        cr.first_row = bounds;
+        for (const std::vector<int>& rows : parts)
+            cr.rows.push_back(static_cast<int>(rows.size()));
         std::vector<double> shares(3 * static_cast<std::size_t>(P), 0.0);
         shares[me] = static_cast<double>(sys.hemicubes);
         shares[P + me] = static_cast<double>(result.counts.k_bytes);
@@ -1190,7 +1195,7 @@ void solve_on_mesh(const JobSpec& job, const std::array<std::vector<double>, 3>*
     }
     if (cluster) {
         reports = distributed_solve(sys.A, sys.A_is_identity, sys.F, sys.rho, sys.E,
-                                    bounds, B, job.solver, *cluster, cancel.flag());
+                                    parts, B, job.solver, *cluster, cancel.flag());
     } else {
         const int threads = job.form_factors.threads > 0
                                 ? job.form_factors.threads

@@ -871,10 +871,12 @@ ChannelReport solve_channel(const CsrMatrix& A, bool A_is_identity, const CsrMat
 }
 
 // ---------------------------------------------------------------------------------------
-// The distributed solve (docs/cluster.md): process q holds rows [bounds[q], bounds[q+1])
+// The distributed solve (docs/cluster.md): process q holds rows parts[q] (ascending)
 // of A, F, ρ and b; x is whole on every process.
 
 namespace {
+
+using Parts = std::vector<std::vector<int>>;
 
 struct LocalSystem {
     const CsrMatrix& A;  // local rows, global columns; ignored when A_is_identity
@@ -882,15 +884,16 @@ struct LocalSystem {
     const CsrMatrix& F;              // local rows, global columns
     const std::vector<double>& rho;  // local rows
     const std::vector<double>& b;    // local rows, scaled (distributed_solve)
-    int begin;                       // global index of local row 0
+    const int* global;               // global index of each local row
     int rows;                        // local rows
     double b_norm;                   // global ‖b‖₂ > 0
+    std::size_t b_whole_size;        // every process's rows
 };
 
-// (S x)_i of local row r, i = begin + r.
+// (S x)_i of local row r, i = global[r].
 double local_S_row_times(const LocalSystem& s, int r, const double* x) {
     const double Ax = s.A_is_identity
-                          ? x[s.begin + r]
+                          ? x[s.global[r]]
                           : row_dot(s.A, s.A.row_start[r], s.A.row_start[r + 1], x);
     return Ax - s.rho[r] * row_dot(s.F, s.F.row_start[r], s.F.row_start[r + 1], x);
 }
@@ -913,37 +916,32 @@ double local_residual_squared(const LocalSystem& s, const double* x, CancelPoll&
     return sum;
 }
 
-// The boundaries' part sizes, times `per` values a row.
-std::vector<int> part_counts(std::span<const int> bounds, int per) {
-    std::vector<int> counts(bounds.size() - 1);
-    for (std::size_t q = 0; q + 1 < bounds.size(); ++q)
-        counts[q] = per * (bounds[q + 1] - bounds[q]);
-    return counts;
-}
-
-// x[begin … begin + rows) of every process, for `channels.size()` vectors at once.
-void exchange(const Cluster& cluster, std::span<const int> bounds,
+// Every process's rows of `x.size()` vectors at once: each sends its own rows' values,
+// every process writes everyone's into place.
+void exchange(const Cluster& cluster, const Parts& parts,
               std::span<std::vector<double>* const> x) {
     const int per = static_cast<int>(x.size());
     if (per == 0)
         return;
-    const int me = cluster.rank();
-    const int begin = bounds[me], rows = bounds[me + 1] - begin;
+    const std::vector<int>& own = parts[static_cast<std::size_t>(cluster.rank())];
+    const std::size_t rows = own.size();
     std::vector<double> mine(static_cast<std::size_t>(per) * rows);
     for (int a = 0; a < per; ++a)
-        std::copy_n(x[a]->data() + begin, rows,
-                    mine.data() + static_cast<size_t>(a) * rows);
-    std::vector<double> all(static_cast<std::size_t>(per) * bounds.back());
-    const std::vector<int> counts = part_counts(bounds, per);
+        for (std::size_t r = 0; r < rows; ++r)
+            mine[static_cast<std::size_t>(a) * rows + r] = (*x[a])[own[r]];
+    std::vector<int> counts(parts.size());
+    std::size_t total = 0;
+    for (std::size_t q = 0; q < parts.size(); ++q) {
+        counts[q] = per * static_cast<int>(parts[q].size());
+        total += static_cast<std::size_t>(counts[q]);
+    }
+    std::vector<double> all(total);
     cluster.gather(mine, all, counts);
     std::size_t at = 0;
-    for (std::size_t q = 0; q + 1 < bounds.size(); ++q) {
-        const int n_q = bounds[q + 1] - bounds[q];
-        for (int a = 0; a < per; ++a) {
-            std::copy_n(all.data() + at, n_q, x[a]->data() + bounds[q]);
-            at += static_cast<std::size_t>(n_q);
-        }
-    }
+    for (const std::vector<int>& rows_q : parts)
+        for (int a = 0; a < per; ++a)
+            for (int i : rows_q)
+                (*x[a])[i] = all[at++];
 }
 
 // Gauss–Seidel within each process's rows, Jacobi between processes [Saa03, §12.4]:
@@ -954,10 +952,10 @@ void exchange(const Cluster& cluster, std::span<const int> bounds,
 // processes lag one sweep, so it takes a few more iterations (measured in
 // docs/cluster.md), and the residual costs one more product per sweep (the one-sweep-late
 // residual of gauss_seidel() needs every row's newest values).
-void block_gauss_seidel(const std::array<LocalSystem*, 3>& sys,
-                        std::span<const int> bounds, const Cluster& cluster,
-                        const SolverOptions& options, const std::array<double, 3>& r0,
-                        bool predict, std::array<std::vector<double>, 3>& x,
+void block_gauss_seidel(const std::array<LocalSystem*, 3>& sys, const Parts& parts,
+                        const Cluster& cluster, const SolverOptions& options,
+                        const std::array<double, 3>& r0, bool predict,
+                        std::array<std::vector<double>, 3>& x,
                         std::array<std::optional<Attempt>, 3>& out, CancelPoll& poll,
                         const std::atomic<bool>* cancel) {
     const double tolerance = options.tolerance;
@@ -980,7 +978,7 @@ void block_gauss_seidel(const std::array<LocalSystem*, 3>& sys,
         const LocalSystem& s = *sys[c];
         diagonal[c].resize(s.rows);
         for (int r = 0; r < s.rows; ++r) {
-            const int i = s.begin + r;
+            const int i = s.global[r];
             const double f_ii = split_at_column(s.F, r, i).second;
             const double a_ii = s.A_is_identity ? 1.0 : split_at_column(s.A, r, i).second;
             diagonal[c][r] = a_ii - s.rho[r] * f_ii;
@@ -1022,7 +1020,7 @@ void block_gauss_seidel(const std::array<LocalSystem*, 3>& sys,
             CancelPoll channel_poll(cancel);
             double* xc = x[c].data();
             for (int r = 0; r < s.rows; ++r) {
-                const int i = s.begin + r;
+                const int i = s.global[r];
                 // [TM93, §4.2] x_i ← (b_i − Σ_{j≠i} S_ij x_j) / S_ii
                 const double off = local_S_row_times(s, r, xc) - diagonal[c][r] * xc[i];
                 xc[i] = (s.b[r] - off) / diagonal[c][r];
@@ -1034,7 +1032,7 @@ void block_gauss_seidel(const std::array<LocalSystem*, 3>& sys,
         std::vector<std::vector<double>*> moving;
         for (int c : running)
             moving.push_back(&x[c]);
-        exchange(cluster, bounds, moving);
+        exchange(cluster, parts, moving);
         std::vector<double> r2(running.size());
         tbb::parallel_for(std::size_t{0}, running.size(), [&](std::size_t a) {
             CancelPoll channel_poll(cancel);
@@ -1079,11 +1077,12 @@ void block_gauss_seidel(const std::array<LocalSystem*, 3>& sys,
 // with S, and the inner products are summed over the processes. The recurrence residual
 // is confirmed by the true residual of the exchanged x (restarted from x, at most
 // kBiCGStabRestarts times, when they disagree).
-Attempt distributed_bicgstab(const LocalSystem& s, std::span<const int> bounds,
+Attempt distributed_bicgstab(const LocalSystem& s, const Parts& parts,
                              const Cluster& cluster, const SolverOptions& options,
                              const std::vector<double>& x0, double r0, CancelPoll& poll) {
     const double tolerance = options.tolerance;
-    const int n = bounds.back(), rows = s.rows, begin = s.begin;
+    const int rows = s.rows;
+    const int n = static_cast<int>(s.b_whole_size);
     Attempt at;
     at.kind = SolverKind::kBiCGStab;
     at.x = x0;
@@ -1095,7 +1094,7 @@ Attempt distributed_bicgstab(const LocalSystem& s, std::span<const int> bounds,
     }
     std::vector<double> inv_diagonal(rows);
     for (int r = 0; r < rows; ++r) {
-        const int i = begin + r;
+        const int i = s.global[r];
         const double f_ii = split_at_column(s.F, r, i).second;
         const double a_ii = s.A_is_identity ? 1.0 : split_at_column(s.A, r, i).second;
         const double d = a_ii - s.rho[r] * f_ii;
@@ -1122,10 +1121,10 @@ Attempt distributed_bicgstab(const LocalSystem& s, std::span<const int> bounds,
                                       std::vector<double>& y_local) {
         for (int r = 0; r < rows; ++r) {
             y_local[r] = inv_diagonal[r] * v[r];
-            whole[begin + r] = y_local[r];
+            whole[s.global[r]] = y_local[r];
         }
         std::vector<double>* w = &whole;
-        exchange(cluster, bounds, std::span<std::vector<double>* const>(&w, 1));
+        exchange(cluster, parts, std::span<std::vector<double>* const>(&w, 1));
         for (int r = 0; r < rows; ++r) {
             out[r] = local_S_row_times(s, r, whole.data());
             poll.work(local_row_nonzeros(s, r));
@@ -1170,7 +1169,7 @@ Attempt distributed_bicgstab(const LocalSystem& s, std::span<const int> bounds,
             }
             alpha = rho_k / rv;
             for (int r = 0; r < rows; ++r) {
-                x[begin + r] += alpha * y[r];
+                x[s.global[r]] += alpha * y[r];
                 sv[r] = r_[r] - alpha * v[r];
             }
             S_times_preconditioned(sv, t, z);
@@ -1179,7 +1178,7 @@ Attempt distributed_bicgstab(const LocalSystem& s, std::span<const int> bounds,
             omega = tt > 0.0 ? ts / tt : 0.0;
             double rr = 0.0;
             for (int r = 0; r < rows; ++r) {
-                x[begin + r] += omega * z[r];
+                x[s.global[r]] += omega * z[r];
                 r_[r] = sv[r] - omega * t[r];
             }
             dot(r_, r_, rr);
@@ -1202,7 +1201,7 @@ Attempt distributed_bicgstab(const LocalSystem& s, std::span<const int> bounds,
         }
         // The true residual of the exchanged x.
         std::vector<double>* xs = &x;
-        exchange(cluster, bounds, std::span<std::vector<double>* const>(&xs, 1));
+        exchange(cluster, parts, std::span<std::vector<double>* const>(&xs, 1));
         std::array<double, 1> r2{local_residual_squared(s, x.data(), poll)};
         cluster.sum(r2);
         last = std::sqrt(r2[0]) / s.b_norm;
@@ -1220,13 +1219,18 @@ Attempt distributed_bicgstab(const LocalSystem& s, std::span<const int> bounds,
 std::array<ChannelReport, 3> distributed_solve(
     const CsrMatrix& A, bool A_is_identity, const CsrMatrix& F,
     const std::array<std::vector<double>, 3>& rho,
-    const std::array<std::vector<double>, 3>& b, std::span<const int> bounds,
+    const std::array<std::vector<double>, 3>& b, const Parts& parts,
     std::array<std::vector<double>, 3>& x, const SolverOptions& options,
     const Cluster& cluster, const std::atomic<bool>* cancel) {
     CancelPoll poll(cancel);
     const int me = cluster.rank();
-    FEMRAD_CHECK_EQ(bounds.size(), static_cast<std::size_t>(cluster.size()) + 1);
-    const int n = bounds.back(), begin = bounds[me], rows = bounds[me + 1] - bounds[me];
+    FEMRAD_CHECK_EQ(parts.size(), static_cast<std::size_t>(cluster.size()));
+    std::size_t whole = 0;
+    for (const std::vector<int>& p : parts)
+        whole += p.size();
+    const int n = static_cast<int>(whole);
+    const std::vector<int>& own = parts[static_cast<std::size_t>(me)];
+    const int rows = static_cast<int>(own.size());
     FEMRAD_CHECK_EQ(F.n, rows);
     FEMRAD_CHECK(options.kind != SolverKind::kMassIteration);
     FEMRAD_CHECK(options.tolerance > 0.0 && std::isfinite(options.tolerance));
@@ -1284,8 +1288,8 @@ std::array<ChannelReport, 3> distributed_solve(
                                    ": converged in 0 iterations (b = 0, so x = 0)"};
             continue;
         }
-        systems[c].emplace(
-            LocalSystem{A, A_is_identity, F, rho[c], bs[c], begin, rows, b_norm});
+        systems[c].emplace(LocalSystem{A, A_is_identity, F, rho[c], bs[c], own.data(),
+                                       rows, b_norm, whole});
         live[c] = &*systems[c];
     }
     {
@@ -1306,7 +1310,7 @@ std::array<ChannelReport, 3> distributed_solve(
     std::array<std::vector<std::string>, 3> attempts;
     if (options.kind != SolverKind::kBiCGStab) {
         std::array<std::optional<Attempt>, 3> gs;
-        block_gauss_seidel(live, bounds, cluster, options, r0,
+        block_gauss_seidel(live, parts, cluster, options, r0,
                            options.kind == SolverKind::kAuto, x, gs, poll, cancel);
         for (int c = 0; c < 3; ++c)
             if (live[c]) {
@@ -1319,7 +1323,7 @@ std::array<ChannelReport, 3> distributed_solve(
             continue;
         const bool failed = !best[c] || best[c]->verdict != Verdict::kConverged;
         if (failed && options.kind != SolverKind::kGaussSeidel) {
-            Attempt at = distributed_bicgstab(*live[c], bounds, cluster, options, x0[c],
+            Attempt at = distributed_bicgstab(*live[c], parts, cluster, options, x0[c],
                                               r0[c], poll);
             attempts[c].push_back(describe(at));
             if (!best[c] || at.verdict == Verdict::kConverged || better(at, *best[c]))

@@ -92,9 +92,9 @@ def main():
         check(one["counts"]["k_nonzeros"] == two["counts"]["k_nonzeros"],
               f"{name}: K has the same non-zeros")
         cluster = two.get("cluster", {})
-        check(cluster.get("processes") == 2 and cluster["first_row"][0] == 0
-              and cluster["first_row"][-1] == one["counts"]["nodes"],
-              f"{name}: the result says how the rows were split: {cluster.get('first_row')}")
+        check(cluster.get("processes") == 2 and len(cluster["rows"]) == 2
+              and sum(cluster["rows"]) == one["counts"]["nodes"],
+              f"{name}: the result says how the rows were split: {cluster.get('rows')}")
         check("cluster" not in one, f"{name}: a single process reports no cluster")
         check(r2.stderr.count(" nodes, ") == 1 and r2.stderr.count("femrad: done") == 1,
               f"{name}: only process 0 prints its progress and summary")

@@ -133,31 +133,63 @@ double largest_difference(const Result& a, const Result& b) {
     return worst / largest;
 }
 
-TEST(PartitionRows, ContiguousBalancedAndComplete) {
+TEST(PartitionRows, BlocksBalancedAndComplete) {
     std::mt19937_64 rng(7);
-    for (int trial = 0; trial < test::members(200); ++trial) {
-        const int n = std::uniform_int_distribution<int>(0, 500)(rng);
+    for (int trial = 0; trial < test::members(300); ++trial) {
+        const int n = std::uniform_int_distribution<int>(0, 600)(rng);
         const int parts = std::uniform_int_distribution<int>(1, 9)(rng);
+        const int blocks = std::uniform_int_distribution<int>(1, 16)(rng);
         std::vector<double> cost(n);
-        std::uniform_real_distribution<double> u(0.0, trial % 2 ? 10.0 : 1.0);
-        for (double& c : cost)
-            c = u(rng);
-        const std::vector<int> b = partition_rows(cost, parts);
-        ASSERT_EQ(static_cast<int>(b.size()), parts + 1);
-        EXPECT_EQ(b.front(), 0);
-        EXPECT_EQ(b.back(), n);
+        // Costs that drift along the rows, as a surface's do: the interleaving must
+        // spread them.
+        std::uniform_real_distribution<double> u(0.0, 1.0);
+        for (int i = 0; i < n; ++i)
+            cost[i] = (trial % 3 == 0 ? 1.0 : u(rng)) * (1.0 + 3.0 * i / std::max(n, 1));
+        const std::vector<int> owner = partition_rows(cost, parts, blocks);
+        ASSERT_EQ(static_cast<int>(owner.size()), n);
+        const std::vector<std::vector<int>> rows = rows_of_each(owner, parts);
+        ASSERT_EQ(static_cast<int>(rows.size()), parts);
+        // Every row once, ascending within a process.
+        std::vector<int> seen(n, 0);
+        for (const std::vector<int>& r : rows) {
+            EXPECT_TRUE(std::is_sorted(r.begin(), r.end()));
+            for (int i : r)
+                ++seen[i];
+        }
+        EXPECT_TRUE(std::all_of(seen.begin(), seen.end(), [](int k) { return k == 1; }));
+        // Blocks of consecutive rows, each one process's; no process above the mean
+        // by more than the costliest block.
         const double total = std::accumulate(cost.begin(), cost.end(), 0.0);
-        const double biggest = n ? *std::max_element(cost.begin(), cost.end()) : 0.0;
-        double prefix = 0.0;
-        for (int r = 0; r < parts; ++r) {
-            ASSERT_LE(b[r], b[r + 1]);
-            for (int i = b[r]; i < b[r + 1]; ++i)
-                prefix += cost[i];
-            // Each boundary is within one row of its share of the total.
-            EXPECT_NEAR(prefix, total * (r + 1) / parts, biggest + 1e-9 * total)
-                << "trial " << trial << " part " << r;
+        double biggest_block = 0.0, block_cost = 0.0;
+        int blocks_seen = 0;
+        for (int i = 0; i < n; ++i) {
+            if (i > 0 && owner[i] != owner[i - 1]) {
+                biggest_block = std::max(biggest_block, block_cost);
+                block_cost = 0.0;
+                ++blocks_seen;
+            }
+            block_cost += cost[i];
+        }
+        biggest_block = std::max(biggest_block, block_cost);
+        EXPECT_LE(blocks_seen + 1, parts * blocks) << "trial " << trial;
+        const double biggest_row = n ? *std::max_element(cost.begin(), cost.end()) : 0.0;
+        if (parts > 1) {  // (one process: a single run of every block)
+            EXPECT_LE(biggest_block,
+                      total / (parts * blocks) * 2 + 2 * biggest_row + 1e-9)
+                << "blocks of nearly equal cost, trial " << trial;
+        }
+        for (const std::vector<int>& r : rows) {
+            double load = 0.0;
+            for (int i : r)
+                load += cost[i];
+            EXPECT_LE(load, total / parts + biggest_block + 1e-9 * total)
+                << "trial " << trial;
         }
     }
+    // One block a process, equal costs: contiguous ranges in rank order.
+    const std::vector<double> equal(10, 1.0);
+    EXPECT_EQ(partition_rows(equal, 3, 1),
+              (std::vector<int>{0, 0, 0, 1, 1, 1, 1, 2, 2, 2}));
 }
 
 // A part's rows are the whole system's rows, bit for bit: each hemicube keeps its index
@@ -174,7 +206,7 @@ TEST(Cluster, APartsRowsAreTheWholeSystemsRows) {
             ff.resolution = 24;
             ff.seed = 5;
             const int precision = 2 * p + 1;
-            auto assemble = [&](RowRange part) {
+            auto assemble = [&](const RowSet& part) {
                 return method == Method::kGalerkin
                            ? assemble_galerkin(scene, mesh, precision, ff, {},
                                                KValues::kDouble, kSingleKBytes, part)
@@ -183,15 +215,21 @@ TEST(Cluster, APartsRowsAreTheWholeSystemsRows) {
             };
             const RadiositySystem whole = assemble({});
             const int n = static_cast<int>(mesh.nodes.size());
-            const std::vector<int> cut{0, n / 3, n / 3 + 1, n};
+            // Three parts of interleaved blocks.
+            std::vector<double> cost(n, 1.0);
+            const std::vector<std::vector<int>> parts =
+                rows_of_each(partition_rows(cost, 3, 5), 3);
             std::size_t energy_points = 0;
-            for (std::size_t q = 0; q + 1 < cut.size(); ++q) {
-                const RadiositySystem part = assemble({cut[q], cut[q + 1]});
-                ASSERT_EQ(part.first_row, cut[q]);
-                ASSERT_EQ(part.F.n, cut[q + 1] - cut[q]);
+            for (const std::vector<int>& rows : parts) {
+                RowSet set;
+                set.all = false;
+                set.rows = rows;
+                const RadiositySystem part = assemble(set);
+                ASSERT_EQ(part.rows, rows);
+                ASSERT_EQ(part.F.n, static_cast<int>(rows.size()));
                 energy_points += part.energy_points.size();
                 for (int r = 0; r < part.F.n; ++r) {
-                    const int i = cut[q] + r;
+                    const int i = rows[r];
                     const auto w0 = whole.F.row_start[i], w1 = whole.F.row_start[i + 1];
                     const auto p0 = part.F.row_start[r], p1 = part.F.row_start[r + 1];
                     ASSERT_EQ(w1 - w0, p1 - p0) << "p " << p << " row " << i;
@@ -253,8 +291,8 @@ TEST(Cluster, AgreesWithOneProcessToTheSolverTolerance) {
                                 << what;
                     }
                     const ClusterReport& cr = *parts[0].cluster;
-                    EXPECT_EQ(cr.first_row.front(), 0);
-                    EXPECT_EQ(cr.first_row.back(), static_cast<int>(one.nodes.size()));
+                    EXPECT_EQ(std::accumulate(cr.rows.begin(), cr.rows.end(), 0),
+                              static_cast<int>(one.nodes.size()));
                     // Collocation computes each node's hemicube once in the group;
                     // Galerkin computes boundary elements twice.
                     if (method == Method::kCollocation)

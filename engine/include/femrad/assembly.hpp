@@ -28,10 +28,12 @@ struct EnergyPoint {
 
 struct RadiositySystem {
     bool A_is_identity = true;  // collocation
-    // The rows held: F, A, E and ρ hold global rows [first_row, first_row + F.n), every
-    // row unless the system is one process's part (RowRange, cluster.hpp); their columns
-    // are global.
-    int first_row = 0;
+    // The rows held: F, A, E and ρ hold every row, or (one process's part, RowSet,
+    // cluster.hpp) local row r is global row rows[r]; their columns are global.
+    std::vector<int> rows;  // empty: every row, in order
+    int global_row(int r) const {
+        return rows.empty() ? r : rows[static_cast<size_t>(r)];
+    }
     CsrMatrix A;  // Galerkin: ∫ N_i N_j dA [TM93, EQ 8]
     CsrMatrix F;  // collocation F_j(x_i); Galerkin ∫ N_i F_j dA
     std::array<std::vector<double>, 3> E;    // per channel, per row [TM93, EQ 7 / 8]
@@ -54,7 +56,7 @@ RadiositySystem assemble_collocation(const Scene& scene, const Mesh& mesh,
                                      const FormFactorHooks& hooks = {},
                                      KValues k_values = KValues::kAuto,
                                      std::size_t single_above = kSingleKBytes,
-                                     RowRange rows = {});
+                                     const RowSet& rows = {});
 
 // Galerkin [TM93, EQ 8–9]: one row per Gauss point of the rule of degree `precision`
 // on every element, F_ij = Σ_{e ∋ i} Σ_g a_e w_g N_i(x_g) F_j(x_g); A and E from the
@@ -64,7 +66,7 @@ RadiositySystem assemble_galerkin(const Scene& scene, const Mesh& mesh, int prec
                                   const FormFactorHooks& hooks = {},
                                   KValues k_values = KValues::kAuto,
                                   std::size_t single_above = kSingleKBytes,
-                                  RowRange rows = {});
+                                  const RowSet& rows = {});
 
 // `rows`: only those rows are assembled (one process's part of a distributed solve):
 // collocation computes their nodes' hemicubes, Galerkin the Gauss points of every element

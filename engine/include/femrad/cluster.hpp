@@ -37,19 +37,33 @@ class Cluster {
 // as an adaptive job's time budget, must be the same everywhere).
 double agree(const Cluster& cluster, double value);
 
-// The rows [begin, end) one process assembles and keeps.
-struct RowRange {
-    int begin = 0;
-    int end = -1;  // −1: every row
-    bool all() const { return end < 0; }
-    int size(int n) const { return all() ? n : end - begin; }
+// The rows one process assembles and keeps: every row, or the ascending global rows
+// listed (local row r is global row rows[r]).
+struct RowSet {
+    bool all = true;
+    std::vector<int> rows;
+    int size(int n) const { return all ? n : static_cast<int>(rows.size()); }
+    int global(int r) const { return all ? r : rows[static_cast<std::size_t>(r)]; }
 };
 
-// Splits rows 0 … cost.size() − 1 into `parts` contiguous ranges of nearly equal total
-// cost (cost[i] ≥ 0: what row i costs to compute and to keep). Greedy on the prefix
-// sums: range r ends at the first row whose prefix passes (r + 1)/parts of the total, so
-// no range exceeds its share by more than one row's cost. Returns parts + 1 boundaries,
-// ascending, from 0 to cost.size(); a range may be empty.
-std::vector<int> partition_rows(std::span<const double> cost, int parts);
+// Deals rows 0 … cost.size() − 1 to `parts` processes (cost[i] ≥ 0: what row i costs to
+// compute and to keep): cut into parts × blocks_per_part blocks of consecutive rows and
+// nearly equal cost, each block in order to the process whose blocks cost least so far
+// (ties to the lowest rank). Interleaving the blocks spreads rows of every kind (every
+// surface, what they see) over every process: the cost a row model does not know is
+// shared out too. No process's cost exceeds the mean by more than one block's. With one
+// block a process the parts are contiguous, in rank order. Returns the process of
+// every row.
+std::vector<int> partition_rows(std::span<const double> cost, int parts,
+                                int blocks_per_part = 8);
+
+// The blocks a process gets of a collocation system's rows, and of a Galerkin one's:
+// more blocks balance better; a Galerkin block's edge makes the elements across it
+// computed by both processes (measured in docs/cluster.md).
+constexpr int kCollocationBlocks = 16;
+constexpr int kGalerkinBlocks = 2;
+
+// The rows of each process, ascending, from partition_rows's owners.
+std::vector<std::vector<int>> rows_of_each(std::span<const int> owner, int parts);
 
 }  // namespace femrad

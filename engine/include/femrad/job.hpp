@@ -265,12 +265,12 @@ struct Counts {
 };
 
 // How the processes of a distributed solve shared it (cluster.hpp): per process, in
-// rank order, its rows [first_row[q], first_row[q + 1]), the hemicubes it computed (a
-// Galerkin element on the boundary between two parts is computed by both), its K's
-// bytes and its seconds in form factors (the last round's, for an adaptive job).
+// rank order, its rows, the hemicubes it computed (a Galerkin element touching the rows
+// of two processes is computed by both), its K's bytes and its seconds in form factors
+// (the last round's, for an adaptive job).
 struct ClusterReport {
     int processes = 1;
-    std::vector<int> first_row;  // processes + 1 boundaries
+    std::vector<int> rows;
     std::vector<double> hemicubes, k_bytes, form_factors_s;
 };
 

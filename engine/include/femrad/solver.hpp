@@ -89,8 +89,9 @@ ChannelReport solve_channel(const CsrMatrix& A, bool A_is_identity, const CsrMat
 class Cluster;
 
 // The three channels of (A − diag(ρ_c) F) x_c = b_c solved by a group of processes
-// (cluster.hpp, docs/cluster.md). Process q holds rows [bounds[q], bounds[q + 1]) of A,
-// F, ρ_c and b_c (local row r is global row bounds[q] + r; the columns are global);
+// (cluster.hpp, docs/cluster.md). Process q holds rows parts[q] (ascending; every row
+// is one process's) of A, F, ρ_c and b_c (local row r is global row parts[q][r]; the
+// columns are global);
 // x_c holds every row's initial guess on entry and the answer on exit, the same on
 // every process. Gauss–Seidel within a process's rows and Jacobi between processes,
 // the values exchanged once per iteration and the convergence test on the global
@@ -100,8 +101,9 @@ class Cluster;
 std::array<ChannelReport, 3> distributed_solve(
     const CsrMatrix& A, bool A_is_identity, const CsrMatrix& F,
     const std::array<std::vector<double>, 3>& rho,
-    const std::array<std::vector<double>, 3>& b, std::span<const int> bounds,
-    std::array<std::vector<double>, 3>& x, const SolverOptions& options,
-    const Cluster& cluster, const std::atomic<bool>* cancel = nullptr);
+    const std::array<std::vector<double>, 3>& b,
+    const std::vector<std::vector<int>>& parts, std::array<std::vector<double>, 3>& x,
+    const SolverOptions& options, const Cluster& cluster,
+    const std::atomic<bool>* cancel = nullptr);
 
 }  // namespace femrad

@@ -1204,7 +1204,7 @@ json result_to_json(const Result& r, bool include_mesh) {
         j["adaptive"] = adaptive_to_json(*r.adaptive, include_mesh);
     if (r.cluster)
         j["cluster"] = {{"processes", r.cluster->processes},
-                        {"first_row", r.cluster->first_row},
+                        {"rows", r.cluster->rows},
                         {"hemicubes", r.cluster->hemicubes},
                         {"k_bytes", r.cluster->k_bytes},
                         {"form_factors_s", r.cluster->form_factors_s}};
