@@ -898,6 +898,14 @@ double local_S_row_times(const LocalSystem& s, int r, const double* x) {
     return Ax - s.rho[r] * row_dot(s.F, s.F.row_start[r], s.F.row_start[r + 1], x);
 }
 
+// S_ii = A_ii − ρ_i F_ii of local row r, i = global[r].
+double local_diagonal(const LocalSystem& s, int r) {
+    const int i = s.global[r];
+    const double f_ii = split_at_column(s.F, r, i).second;
+    const double a_ii = s.A_is_identity ? 1.0 : split_at_column(s.A, r, i).second;
+    return a_ii - s.rho[r] * f_ii;
+}
+
 std::int64_t local_row_nonzeros(const LocalSystem& s, int r) {
     std::int64_t nnz = s.F.row_start[r + 1] - s.F.row_start[r] + 1;
     if (!s.A_is_identity)
@@ -977,12 +985,8 @@ void block_gauss_seidel(const std::array<LocalSystem*, 3>& sys, const Parts& par
         }
         const LocalSystem& s = *sys[c];
         diagonal[c].resize(s.rows);
-        for (int r = 0; r < s.rows; ++r) {
-            const int i = s.global[r];
-            const double f_ii = split_at_column(s.F, r, i).second;
-            const double a_ii = s.A_is_identity ? 1.0 : split_at_column(s.A, r, i).second;
-            diagonal[c][r] = a_ii - s.rho[r] * f_ii;
-        }
+        for (int r = 0; r < s.rows; ++r)
+            diagonal[c][r] = local_diagonal(s, r);
         monitor[c].emplace(r0[c], tolerance, options.max_iterations, predict);
         running.push_back(c);
     }
@@ -1094,10 +1098,7 @@ Attempt distributed_bicgstab(const LocalSystem& s, const Parts& parts,
     }
     std::vector<double> inv_diagonal(rows);
     for (int r = 0; r < rows; ++r) {
-        const int i = s.global[r];
-        const double f_ii = split_at_column(s.F, r, i).second;
-        const double a_ii = s.A_is_identity ? 1.0 : split_at_column(s.A, r, i).second;
-        const double d = a_ii - s.rho[r] * f_ii;
+        const double d = local_diagonal(s, r);
         inv_diagonal[r] = d != 0.0 && std::isfinite(d) ? 1.0 / d : 1.0;
     }
     auto dot = [&](std::span<const double> u, std::span<const double> v, double& out1,
