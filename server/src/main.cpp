@@ -35,6 +35,7 @@
 #include "cluster/mpi_cluster.hpp"
 #endif
 
+#include <sched.h>
 #include <unistd.h>
 
 #include <nlohmann/json.hpp>
@@ -621,9 +622,23 @@ int cmd_solve(int argc, char** argv, const femrad::Cluster* cluster, int sharing
     std::optional<femrad::JobSpec> read;
     try {
         read = read_job(argv, has_job, args, read_warnings);
-        if (read->form_factors.threads == 0 && sharing > 1)
-            read->form_factors.threads = std::max(
-                1, static_cast<int>(std::thread::hardware_concurrency()) / sharing);
+        if (cluster && read->form_factors.threads == 0) {
+            // Its share of the machine's cores, within the cores the launcher bound it
+            // to (Open MPI binds each of 2 processes to one core by default).
+            const int machine = static_cast<int>(std::thread::hardware_concurrency());
+            const int share = std::max(1, machine / std::max(1, sharing));
+            cpu_set_t set;
+            CPU_ZERO(&set);
+            const int bound =
+                sched_getaffinity(0, sizeof set, &set) == 0 ? CPU_COUNT(&set) : machine;
+            read->form_factors.threads = std::min(share, std::max(1, bound));
+            if (bound < share && cluster->rank() == 0)
+                std::fprintf(stderr,
+                             "femrad: warning: the launcher bound this process to %d of "
+                             "the %d cores its share would be; for every core, launch "
+                             "with `mpirun --bind-to none` (docs/cluster.md)\n",
+                             bound, share);
+        }
         TerminalProgress terminal;
         JsonProgress machine;
         femrad::ProgressSink quiet;
