@@ -1152,17 +1152,17 @@ void solve_on_mesh(const JobSpec& job, const std::array<std::vector<double>, 3>*
         cr.processes = P;
         for (const std::vector<int>& rows : parts)
             cr.rows.push_back(static_cast<int>(rows.size()));
-        std::vector<double> shares(3 * static_cast<std::size_t>(P), 0.0);
+        // Each process's entries in its own slots, and K's non-zeros summed in the last.
+        std::vector<double> shares(3 * static_cast<std::size_t>(P) + 1, 0.0);
         shares[me] = static_cast<double>(sys.hemicubes);
         shares[P + me] = static_cast<double>(result.counts.k_bytes);
         shares[2 * P + me] = seconds_since(t) - sys.assembly_seconds;
+        shares[3 * P] = static_cast<double>(sys.F.nonzeros());
         cluster->sum(shares);
         cr.hemicubes.assign(shares.begin(), shares.begin() + P);
         cr.k_bytes.assign(shares.begin() + P, shares.begin() + 2 * P);
-        cr.form_factors_s.assign(shares.begin() + 2 * P, shares.end());
-        std::array<double, 2> whole{static_cast<double>(sys.F.nonzeros()), 0.0};
-        cluster->sum(whole);
-        result.counts.k_nonzeros = static_cast<std::int64_t>(whole[0]);
+        cr.form_factors_s.assign(shares.begin() + 2 * P, shares.begin() + 3 * P);
+        result.counts.k_nonzeros = static_cast<std::int64_t>(shares[3 * P]);
         result.counts.hemicubes = 0;
         result.counts.k_bytes = 0;
         for (int q = 0; q < P; ++q) {

@@ -991,23 +991,23 @@ void block_gauss_seidel(const std::array<LocalSystem*, 3>& sys, const Parts& par
         running.push_back(c);
     }
     // A zero diagonal anywhere ends Gauss–Seidel everywhere (the same verdict on every
-    // process).
-    for (int c : std::vector<int>(running)) {
-        double zero = 0.0;
+    // process): one maximum over the group for every channel.
+    std::array<double, 3> zero{0.0, 0.0, 0.0};
+    for (int c : running)
         for (double d : diagonal[c])
             if (d == 0.0 || !std::isfinite(d))
-                zero = 1.0;
-        std::array<double, 1> any{zero};
-        cluster.max(any);
-        if (any[0] > 0.0) {
-            at[c].verdict = Verdict::kBreakdown;
-            at[c].detail = "a diagonal entry S_ii is 0 or not finite";
-            at[c].x = x[c];
-            finish(at[c], r0[c], tolerance, history[c]);
-            out[c] = std::move(at[c]);
-            running.erase(std::find(running.begin(), running.end(), c));
-        }
-    }
+                zero[c] = 1.0;
+    cluster.max(zero);
+    std::erase_if(running, [&](int c) {
+        if (zero[c] == 0.0)
+            return false;
+        at[c].verdict = Verdict::kBreakdown;
+        at[c].detail = "a diagonal entry S_ii is 0 or not finite";
+        at[c].x = x[c];
+        finish(at[c], r0[c], tolerance, history[c]);
+        out[c] = std::move(at[c]);
+        return true;
+    });
 
     int k = 0;
     while (!running.empty()) {

@@ -30,6 +30,7 @@
 #include "io/json_util.hpp"
 #include "service/artefacts.hpp"
 #include "service/http.hpp"
+#include "service/jobs.hpp"
 #include "service/problem.hpp"
 #ifdef FEMRAD_MPI
 #include "cluster/mpi_cluster.hpp"
@@ -370,7 +371,8 @@ class TerminalProgress : public femrad::ProgressSink {
 
 // Progress for another program (--progress-json): one JSON object a line on stdout,
 // {"phase": NAME}, {"hemicubes": [DONE, TOTAL]} (at most every hundredth), {"meshed":
-// {...}} with the counts a server holds a meshed job to, and {"problem": {...}} for a
+// ESTIMATE} with the real mesh's cost (the status document's estimate, which a server
+// holds to its limits), and {"problem": {...}} for a
 // refused job (the service's problem document). The service reads them from a job it
 // runs through MPI (docs/cluster.md).
 class JsonProgress : public femrad::ProgressSink {
@@ -392,16 +394,7 @@ class JsonProgress : public femrad::ProgressSink {
     }
     void meshed(const femrad::JobEstimate& e) override {
         std::lock_guard lock(m_mutex);
-        say({{"meshed",
-              {{"elements", e.elements},
-               {"hemicubes", e.hemicubes},
-               {"cell_visits", e.cell_visits},
-               {"k_bytes", e.k_bytes},
-               {"memory_bytes", e.memory_bytes},
-               {"reference_solves", e.reference_solves},
-               {"reference_elements", e.reference_elements},
-               {"reference_hemicubes", e.reference_hemicubes},
-               {"reference_k_bytes", e.reference_k_bytes}}}});
+        say({{"meshed", femrad::service::estimate_to_json(e, false, false)}});
     }
     static void problem(const femrad::InputError& e) {
         say({{"problem", femrad::service::problem_from(e).to_json()}});

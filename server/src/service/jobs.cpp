@@ -388,18 +388,9 @@ json JobManager::run_launched(const std::shared_ptr<Job>& job, JobProgress& prog
             } else if (j.contains("meshed")) {
                 // The real mesh's cost, held to this server's limits (check_meshed):
                 // a refusal ends the launch.
-                const json& m = j["meshed"];
-                JobEstimate e;
-                e.elements = m.value("elements", std::int64_t{0});
-                e.hemicubes = m.value("hemicubes", std::int64_t{0});
-                e.cell_visits = m.value("cell_visits", 0.0);
-                e.k_bytes = m.value("k_bytes", std::int64_t{0});
-                e.memory_bytes = m.value("memory_bytes", std::int64_t{0});
-                e.reference_solves = m.value("reference_solves", std::int64_t{0});
-                e.reference_elements = m.value("reference_elements", std::int64_t{0});
-                e.reference_hemicubes = m.value("reference_hemicubes", std::int64_t{0});
-                e.reference_k_bytes = m.value("reference_k_bytes", std::int64_t{0});
-                progress.meshed(e);
+                bool reference_cached = false, monte_carlo_cached = false;
+                progress.meshed(estimate_from_json(j["meshed"], reference_cached,
+                                                   monte_carlo_cached));
             } else if (j.contains("problem")) {
                 problem = j["problem"];
             }

@@ -147,4 +147,12 @@ class JobManager {
     std::vector<std::thread> m_workers;
 };
 
+// job_documents.cpp: the status document's estimate, and reading it back (from the
+// store, and from a launched job's progress lines, docs/cluster.md). The flags say what
+// admission found in the reference cache (and did not charge).
+nlohmann::json estimate_to_json(const JobEstimate& e, bool reference_cached,
+                                bool monte_carlo_cached);
+JobEstimate estimate_from_json(const nlohmann::json& j, bool& reference_cached,
+                               bool& monte_carlo_cached);
+
 }  // namespace femrad::service

@@ -90,11 +90,6 @@ bool finished(JobState s);
 // is in problem.hpp.
 void check_meshed(const JobEstimate& e, const Limits& L);
 
-// job_documents.cpp: the status document's estimate, and reading it back from the store.
-// The flags say what admission found in the reference cache (and did not charge).
-nlohmann::json estimate_to_json(const JobEstimate& e, bool reference_cached,
-                                bool monte_carlo_cached);
-JobEstimate estimate_from_json(const nlohmann::json& j, bool& reference_cached,
-                               bool& monte_carlo_cached);
+// job_documents.cpp's estimate_to_json and estimate_from_json are in jobs.hpp.
 
 }  // namespace femrad::service
