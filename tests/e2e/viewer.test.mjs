@@ -576,7 +576,47 @@ async function main() {
       await page.waitForSelector(`#viewer[data-state="ready"][data-job-id="${adaptiveId}"]`, { timeout: 45000 });
       const offered = await page.evaluate(() => !document.querySelector('#colour-by option[value="indicator"]').disabled);
       check('the indicator view is offered for an adaptive job', offered);
-      const lit = decodePng(await canvas.screenshot());
+
+      // Framed by hand first, as a user inspecting a corner would: orbit (drag), pan
+      // (right drag) and zoom (wheel). Switching the colouring must leave that view.
+      const cameraNow = () => page.evaluate(() => window.femrad.cameraState());
+      const afterFrames = () => page.evaluate(() => new Promise((ok) => requestAnimationFrame(() => requestAnimationFrame(ok))));
+      const home = await cameraNow();
+      const bounds = await canvas.boundingBox();
+      const cx = bounds.x + bounds.width / 2;
+      const cy = bounds.y + bounds.height / 2;
+      await page.mouse.move(cx, cy);
+      await page.mouse.down();
+      await page.mouse.move(cx + 90, cy + 30, { steps: 5 });
+      await page.mouse.up();
+      await page.mouse.down({ button: 'right' });
+      await page.mouse.move(cx + 60, cy + 50, { steps: 5 });
+      await page.mouse.up({ button: 'right' });
+      await page.mouse.wheel(0, -200);
+      await afterFrames();
+      const framed = await cameraNow();
+      const length = (v) => Math.hypot(...v);
+      const reach = length(sub(home.position, home.target));
+      check(
+        'the camera orbits, pans and zooms',
+        length(sub(framed.position, home.position)) > 0.05 * reach && length(sub(framed.target, home.target)) > 1e-3 * reach &&
+          Math.abs(length(sub(framed.position, framed.target)) - reach) > 1e-3 * reach,
+        `position ${JSON.stringify(framed.position.map(num3))}, target ${JSON.stringify(framed.target.map(num3))}`,
+      );
+      // The largest difference between two camera states.
+      const cameraMoved = (a, b) =>
+        Math.max(
+          ...['position', 'target', 'up'].flatMap((key) => a[key].map((x, i) => Math.abs(x - b[key][i]))),
+          Math.abs(a.zoom - b.zoom),
+          Math.abs(a.fov - b.fov),
+        );
+      const resultFetches = [];
+      const onRequest = (r) => {
+        if (new URL(r.url()).pathname === `/v1/jobs/${adaptiveId}/result`) resultFetches.push(r.url());
+      };
+      page.on('request', onRequest);
+
+      const lit = decodePng(await canvas.screenshot({ path: path.join(artifacts, 'viewer-framed.png') }));
       await page.selectOption('#colour-by', 'indicator');
       await page.waitForFunction((id) => {
         const v = document.getElementById('viewer');
@@ -585,7 +625,24 @@ async function main() {
       const coloured = decodePng(await canvas.screenshot({ path: path.join(artifacts, 'viewer-indicator.png') }));
       const changed = differingPixels(lit, coloured);
       check('the indicator view recolours the elements', changed > 0.2, `${pct(changed)} of the pixels changed`);
+      const drift = cameraMoved(framed, await cameraNow());
+      check('switching to the indicator keeps the camera where it was', drift < 1e-9, `moved by ${drift.toExponential(2)}`);
+
       await page.selectOption('#colour-by', 'radiosity');
+      await page.waitForFunction(() => {
+        const v = document.getElementById('viewer');
+        return v.dataset.state === 'ready' && !/indicator/.test(document.getElementById('viewer-caption').textContent);
+      }, null, { timeout: 45000 });
+      const back = decodePng(await canvas.screenshot());
+      const driftBack = cameraMoved(framed, await cameraNow());
+      const restored = differingPixels(lit, back);
+      check(
+        'and back to the radiosity: the same camera and the same picture',
+        driftBack < 1e-9 && restored < 0.001,
+        `moved by ${driftBack.toExponential(2)}, ${pct(restored)} of the pixels differ`,
+      );
+      page.off('request', onRequest);
+      check('switching the colouring fetches nothing again', resultFetches.length === 0, `${resultFetches.length} result requests`);
     }
 
     check('no script errors on the page', pageErrors.length === 0, pageErrors.join(' | '));

@@ -11,6 +11,7 @@ const state = {
   meta: new Map(), // id → {scene, degree, method, resolution} | 'pending' | 'gone'
   follow: null, // id of the job just submitted: opened when it finishes
   shown: null, // id of the job in the views
+  drawn: null, // {id, job, result, info} of the job the views hold, once drawn
   polling: false,
   validateSeq: 0,
   sceneView: null,
@@ -452,6 +453,7 @@ function ensureViews() {
 
 function clearViewer() {
   state.shown = null;
+  state.drawn = null;
   const viewer = $('viewer');
   viewer.dataset.state = 'empty';
   delete viewer.dataset.jobId;
@@ -520,13 +522,8 @@ async function showJob(id) {
     state.autoExposure = { [tonemap]: info.exposure };
     setExposure(info.exposure);
 
-    const name = job.scene?.name || 'inline scene';
-    const rounds = result.adaptive ? ` · adaptive, ${result.adaptive.rounds.length} rounds (${result.adaptive.stop})` : '';
-    const legend = info.indicator
-      ? ` · indicator η/√A: 10^${info.indicator.lo.toFixed(1)} (blue) to 10^${info.indicator.hi.toFixed(1)} (yellow)`
-      : '';
-    $('viewer-caption').textContent =
-      `${name} · p = ${result.degree} ${result.method} · ${integer(info.elements)} elements, drawn ${info.k}×${info.k} each (${integer(info.triangles)} triangles)${rounds}${legend}`;
+    state.drawn = { id, job, result, info };
+    $('viewer-caption').textContent = viewerCaption(state.drawn);
     renderMetrics(job, result, status);
     $('view-overlay').hidden = true;
     history.replaceState(null, '', `#job=${id}`);
@@ -540,6 +537,34 @@ async function showJob(id) {
     $('view-overlay').textContent = `Cannot show ${id.slice(0, 8)}: ${e.message}`;
     $('view-overlay').hidden = false;
   }
+}
+
+function viewerCaption({ job, result, info }) {
+  const name = job.scene?.name || 'inline scene';
+  const rounds = result.adaptive ? ` · adaptive, ${result.adaptive.rounds.length} rounds (${result.adaptive.stop})` : '';
+  const legend = info.indicator
+    ? ` · indicator η/√A: 10^${info.indicator.lo.toFixed(1)} (blue) to 10^${info.indicator.hi.toFixed(1)} (yellow)`
+    : '';
+  return `${name} · p = ${result.degree} ${result.method} · ${integer(info.elements)} elements, drawn ${info.k}×${info.k} each (${integer(info.triangles)} triangles)${rounds}${legend}`;
+}
+
+// Another colouring of the job in the views: its geometry recoloured in place, so that
+// the camera stays where the user put it and nothing is fetched again.
+function recolourJob() {
+  if (!state.shown) return;
+  // A job being loaded reads the colour choice once its data is in.
+  if ($('viewer').dataset.state === 'loading') return;
+  const drawn = state.drawn;
+  const recoloured = drawn && drawn.id === state.shown ? state.sceneView.recolour($('colour-by').value) : null;
+  if (!recoloured) {
+    // Nothing of this job is drawn (its load failed): load it again.
+    showJob(state.shown);
+    return;
+  }
+  drawn.info = { ...drawn.info, indicator: recoloured.indicator };
+  $('viewer-caption').textContent = viewerCaption(drawn);
+  // Drawn before the caption is seen, as when a job is shown.
+  state.sceneView.renderNow();
 }
 
 function autoFor(tonemap) {
@@ -717,9 +742,7 @@ function init() {
     state.sceneView?.setEdgesVisible(on);
   });
   $('floor-wireframe').addEventListener('change', () => state.floorView?.setEdgesVisible($('floor-wireframe').checked));
-  $('colour-by').addEventListener('change', () => {
-    if (state.shown) showJob(state.shown);
-  });
+  $('colour-by').addEventListener('change', recolourJob);
   $('reset-camera').addEventListener('click', () => {
     state.sceneView?.resetCamera();
     state.floorView?.resetCamera();
@@ -742,7 +765,12 @@ function init() {
   fromHash();
 }
 
-// Exposed for tests and the console.
-window.femrad = { state, showJob };
+// Exposed for tests and the console. cameraState('scene' or 'floor'): that view's camera
+// as plain arrays (position, target, up) and numbers (zoom, fov); null without a view.
+window.femrad = {
+  state,
+  showJob,
+  cameraState: (view = 'scene') => (view === 'floor' ? state.floorView : state.sceneView)?.cameraState() ?? null,
+};
 
 init();

@@ -217,6 +217,18 @@ class CanvasView {
     if (this.home) this.placeCamera(this.home);
   }
 
+  // Where the camera is now (after any orbit, pan or zoom), as plain arrays: a copy, so
+  // that reading it cannot move the camera.
+  cameraState() {
+    return {
+      position: this.camera.position.toArray(),
+      target: this.controls.target.toArray(),
+      up: this.camera.up.toArray(),
+      zoom: this.camera.zoom,
+      fov: this.camera.fov,
+    };
+  }
+
   dispose() {
     this.resizeObserver.disconnect();
     this.controls.dispose();
@@ -283,8 +295,8 @@ function boundsOf(positions) {
 
 export class SceneView extends CanvasView {
   // Shows `result` (a result document with its mesh) of `job` (the normalised job, with
-  // the scene inline). Returns what the page reports: subdivision, counts, the
-  // auto exposure.
+  // the scene inline), and frames it with the scene's camera. Returns what the page
+  // reports: subdivision, counts, the auto exposure.
   // colour: 'radiosity', or 'indicator' for an adaptive job's indicator per element.
   show(job, result, { wireframe = false, tonemap = 'clamp', colour = 'radiosity' } = {}) {
     const p = result.elements.degree;
@@ -294,11 +306,13 @@ export class SceneView extends CanvasView {
     const rec = reconstruct(result, ids, k);
 
     const group = new THREE.Group();
-    const scale = colour === 'indicator' ? indicatorScale(result) : null;
-    if (scale) group.add(meshObject(rec, indicatorColours(scale, ids, rec.vertexCount / Math.max(1, count)), false));
-    else group.add(meshObject(rec, displayColours(rec.rgb)));
+    const colouring = { result, ids, rec, nv: rec.vertexCount / Math.max(1, count), mesh: null };
+    const { colours, toneMapped, scale } = coloursFor(colouring, colour);
+    colouring.mesh = meshObject(rec, colours, toneMapped);
+    group.add(colouring.mesh);
     group.add(edgesObject(rec, wireframe));
     this.setContent(group);
+    this.colouring = colouring;
 
     // Auto exposure over the surfaces that do not emit.
     const surfaces = job.scene.surfaces;
@@ -327,6 +341,40 @@ export class SceneView extends CanvasView {
     }
     return { k, elements: count, triangles: rec.index.length / 3, exposure, indicator: scale && { lo: scale.lo, hi: scale.hi } };
   }
+
+  // Colours the job already shown by `colour` (as in show) in place: the same geometry
+  // with new vertex colours, and the camera left where the user put it. Returns the
+  // indicator's range as show does ({indicator}), or null when nothing is shown.
+  recolour(colour) {
+    const c = this.colouring;
+    if (!c) return null;
+    const { colours, toneMapped, scale } = coloursFor(c, colour);
+    const attribute = c.mesh.geometry.getAttribute('color');
+    attribute.array.set(colours);
+    attribute.needsUpdate = true;
+    if (c.mesh.material.toneMapped !== toneMapped) {
+      c.mesh.material.toneMapped = toneMapped;
+      // Tone mapping is compiled into the shaders.
+      c.mesh.material.needsUpdate = true;
+    }
+    this.requestRender();
+    return { indicator: scale && { lo: scale.lo, hi: scale.hi } };
+  }
+
+  setContent(object) {
+    // What recolour works on belongs to the content being replaced.
+    this.colouring = null;
+    super.setContent(object);
+  }
+}
+
+// The vertex colours of a shown job for `colour`: the indicator's false colours (not
+// exposed) when asked for and the result has one for every element, else the clamped
+// radiosity.
+function coloursFor({ result, ids, rec, nv }, colour) {
+  const scale = colour === 'indicator' ? indicatorScale(result) : null;
+  if (scale) return { colours: indicatorColours(scale, ids, nv), toneMapped: false, scale };
+  return { colours: displayColours(rec.rgb), toneMapped: true, scale: null };
 }
 
 // A camera that sees the whole box, from the front-right and a little above.
