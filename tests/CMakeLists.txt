@@ -28,6 +28,7 @@ add_executable(engine_tests
   engine/solve_test.cpp
   engine/solver_test.cpp
   engine/triangulate_test.cpp
+  engine/views_test.cpp
 )
 target_link_libraries(engine_tests PRIVATE femrad::engine PNG::PNG Eigen3::Eigen GTest::gtest_main
                                            femrad_warnings)

@@ -6,6 +6,8 @@
 
 #include "barycentric.hpp"
 
+#include <glm/geometric.hpp>
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -39,7 +41,8 @@ ElementIndicator residual_indicator(const Scene& scene, const Mesh& mesh,
                                     const std::vector<NodeResult>& nodes,
                                     const FormFactorOptions& options, int points,
                                     int round, const FormFactorHooks& hooks,
-                                    const Cluster* cluster) {
+                                    const Cluster* cluster,
+                                    std::span<const std::uint8_t> chosen) {
     FEMRAD_CHECK(points == 1 || points == 3);
     FEMRAD_CHECK_EQ(nodes.size(), mesh.nodes.size());
     ElementIndicator ind;
@@ -62,9 +65,15 @@ ElementIndicator residual_indicator(const Scene& scene, const Mesh& mesh,
     bary.reserve(pts.capacity());
     for (std::size_t e = 0; e < n_elements; ++e)
         ind.area += mesh.elements[e].area;
+    FEMRAD_CHECK(chosen.empty() || chosen.size() == n_elements);
     for (std::size_t e = first; e < last; ++e) {
         std::int64_t index = static_cast<std::int64_t>(e) * points;
-        for (const auto& L : indicator_points(static_cast<int>(e), round, points)) {
+        // A chosen point k is the rule's point k (indicator_points of "element" k at
+        // round 0).
+        const auto Ls = chosen.empty() || points != 1
+                            ? indicator_points(static_cast<int>(e), round, points)
+                            : indicator_points(chosen[e], 0, 1);
+        for (const auto& L : Ls) {
             pts.push_back(
                 {mesh.point(static_cast<int>(e), L), static_cast<int>(e), index++});
             bary.push_back(L);
@@ -72,9 +81,11 @@ ElementIndicator residual_indicator(const Scene& scene, const Mesh& mesh,
     }
     // A round's hemicubes are rotated afresh: the seed of round k is the job's mixed
     // with k (SplitMix64's increment), so that no two rounds share a rotation.
+    // With view frames the caller keeps the rotation indices unique across rounds.
+    const bool framed = hooks.views && !hooks.views->frames.empty();
     FormFactorOptions ff = options;
-    ff.seed =
-        options.seed + 0x9e3779b97f4a7c15ULL * static_cast<std::uint64_t>(round + 1);
+    ff.seed = options.seed +
+              0x9e3779b97f4a7c15ULL * static_cast<std::uint64_t>(framed ? 1 : round + 1);
     const double weight = 1.0 / points;
     form_factor_rows(
         mesh, pts, ff, false,
@@ -205,6 +216,57 @@ std::array<std::vector<double>, 3> transfer(const Mesh& coarse,
         }
     }
     return B;
+}
+
+std::vector<int> first_children(std::span<const int> parent,
+                                std::size_t coarse_elements) {
+    std::vector<int> first(coarse_elements + 1, 0);
+    for (std::size_t e = 0; e < parent.size(); ++e) {
+        const int P = parent[e];
+        FEMRAD_CHECK(P >= 0 && static_cast<std::size_t>(P) < coarse_elements);
+        // Consecutive and in order: every coarse element has one child at least.
+        FEMRAD_CHECK(e == 0 ? P == 0 : (P == parent[e - 1] || P == parent[e - 1] + 1));
+        if (e == 0 || P != parent[e - 1])
+            first[static_cast<std::size_t>(P)] = static_cast<int>(e);
+    }
+    FEMRAD_CHECK(parent.empty()
+                     ? coarse_elements == 0
+                     : static_cast<std::size_t>(parent.back()) + 1 == coarse_elements);
+    first[coarse_elements] = static_cast<int>(parent.size());
+    return first;
+}
+
+std::vector<int> kept_nodes(const Mesh& coarse, const Mesh& fine,
+                            std::span<const int> parent) {
+    FEMRAD_CHECK_EQ(parent.size(), fine.elements.size());
+    FEMRAD_CHECK_EQ(coarse.degree, fine.degree);
+    std::vector<int> kept(fine.nodes.size(), -1);
+    std::vector<bool> done(fine.nodes.size(), false);
+    const int per = fine.nodes_per_element();
+    for (std::size_t e = 0; e < fine.elements.size(); ++e) {
+        const auto P = static_cast<std::size_t>(parent[e]);
+        const auto& v = coarse.elements[P].vertices;
+        const double longest =
+            std::max({glm::length(v[1] - v[0]), glm::length(v[2] - v[1]),
+                      glm::length(v[0] - v[2])});
+        const double tol2 = (1e-9 * longest) * (1e-9 * longest);
+        const auto coarse_ids = coarse.element_nodes(static_cast<int>(P));
+        for (int k = 0; k < per; ++k) {
+            const auto i = static_cast<std::size_t>(fine.elements[e].nodes[k]);
+            if (done[i])
+                continue;
+            const Vec3& x = fine.nodes[i].position;
+            for (int j : coarse_ids) {
+                const Vec3 d = coarse.nodes[static_cast<std::size_t>(j)].position - x;
+                if (glm::dot(d, d) <= tol2) {
+                    kept[i] = j;
+                    break;
+                }
+            }
+            done[i] = kept[i] >= 0;
+        }
+    }
+    return kept;
 }
 
 }  // namespace femrad

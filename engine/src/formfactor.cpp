@@ -33,44 +33,37 @@ struct Worker {
 };
 
 // Adds ΔF_p ξ^a η^b (basis.hpp's monomial order) of every covered cell to its element's
-// moments; the degree is a template parameter so that the loops unroll.
+// moments; the degree is a template parameter so that the loops unroll and a run's sums
+// stay in registers.
 template <int P>
 void accumulate_moments(const Hemicube& cube, Worker& w) {
     constexpr int per = nodes_per_element(P);
-    // Neighbouring cells mostly see the same element: sum a run of them in registers
-    // and add the run to the element's moments when the element changes.
-    std::array<double, per> run{};
-    int current = -1;
-    auto flush = [&] {
-        if (current < 0)
-            return;
-        if (!w.seen[current]) {
-            w.seen[current] = 1;
-            w.seen_list.push_back(current);
-        }
-        double* acc = &w.moments[static_cast<size_t>(current) * per];
-        for (int m = 0; m < per; ++m)
-            acc[m] += run[m];
-        run.fill(0.0);
-    };
-    cube.for_each_sample([&](const HemicubeSample& smp) {
-        if (smp.element != current) {
-            flush();
-            current = smp.element;
-        }
-        const double xi = smp.bary[1], eta = smp.bary[2];
-        double xa = smp.delta_form_factor;
-        int m = 0;
-        for (int a = 0; a <= P; ++a) {
-            double term = xa;
-            for (int b = 0; a + b <= P; ++b) {
-                run[m++] += term;
-                term *= eta;
+    cube.for_each_run([&](const HemicubeRun& run) {
+        std::array<double, per> sum{};
+        for (int k = 0; k < run.n; ++k) {
+            const double xi = run.b2[k], eta = run.b3[k];
+            double xa = run.delta_form_factor[k];
+            int m = 0;
+#pragma GCC unroll 4
+            for (int a = 0; a <= P; ++a) {
+                double term = xa;
+#pragma GCC unroll 4
+                for (int b = 0; b <= P - a; ++b) {
+                    sum[m++] += term;
+                    term *= eta;
+                }
+                xa *= xi;
             }
-            xa *= xi;
         }
+        const int e = run.element;
+        if (!w.seen[e]) {
+            w.seen[e] = 1;
+            w.seen_list.push_back(e);
+        }
+        double* acc = &w.moments[static_cast<size_t>(e) * per];
+        for (int m = 0; m < per; ++m)
+            acc[m] += sum[m];
     });
-    flush();
 }
 
 }  // namespace
@@ -129,16 +122,47 @@ void form_factor_rows(const Mesh& mesh, std::span<const FormFactorPoint> points,
         FEMRAD_CHECK(home >= 0 && home < static_cast<int>(mesh.elements.size()));
         const Element& he = mesh.elements[home];
         const Vec3 n = mesh.surface_normals[he.surface];
-        const Vec3 eye = hemicube_eye(mesh, home, pt.position);
+        const std::uint64_t canonical =
+            pt.index >= 0 ? static_cast<std::uint64_t>(pt.index) : i;
+        FormFactorViews* views = hooks.views;
+        const ViewFrame* frame = nullptr;
+        if (views && !views->frames.empty()) {
+            FEMRAD_CHECK(canonical < views->frames.size());
+            frame = &views->frames[canonical];
+        }
+        const Vec3 eye = frame ? frame->eye : hemicube_eye(mesh, home, pt.position);
         const int own_group = scene.items[home].plane_group;
         if (options.kernel == FormFactorKernel::kHemicube) {
-            const double angle =
-                options.rotation == HemicubeRotation::kRandom
-                    ? hemicube_rotation(
-                          options.seed,
-                          pt.index >= 0 ? static_cast<std::uint64_t>(pt.index) : i)
-                    : 0.0;
-            w.cube->render(eye, n, angle, own_group);
+            const HemicubeView* old = nullptr;
+            if (frame && frame->view >= 0 && views->previous) {
+                FEMRAD_CHECK(static_cast<std::size_t>(frame->view) <
+                             views->previous->size());
+                old = &(*views->previous)[static_cast<std::size_t>(frame->view)];
+                if (old->empty())
+                    old = nullptr;  // not kept: render
+            }
+            if (old) {
+                w.cube->replay(*old, views->first_child);
+                views->replayed.fetch_add(1, std::memory_order_relaxed);
+            } else {
+                const std::uint64_t turn = frame ? frame->rotation : canonical;
+                const double angle = options.rotation == HemicubeRotation::kRandom
+                                         ? hemicube_rotation(options.seed, turn)
+                                         : 0.0;
+                w.cube->render(eye, n, angle, own_group);
+            }
+            if (views && views->kept) {
+                FEMRAD_CHECK(canonical < views->kept->size());
+                HemicubeView& keep = (*views->kept)[canonical];
+                w.cube->record(keep);
+                const std::size_t bytes = keep.bytes();
+                if (views->kept_bytes.fetch_add(bytes, std::memory_order_relaxed) +
+                        bytes >
+                    views->budget) {
+                    views->kept_bytes.fetch_sub(bytes, std::memory_order_relaxed);
+                    keep = HemicubeView{};
+                }
+            }
             // Σ_p ΔF_p N_j(y_p) = Σ_m C_jm Σ_p ΔF_p ξ_p^a η_p^b: sum the monomials per
             // element over its cells, then apply the coefficients once per element.
             switch (mesh.degree) {

@@ -375,6 +375,111 @@ void Hemicube::render(const Vec3& eye, const Vec3& normal, double rotation,
     }
 }
 
+void Hemicube::record(HemicubeView& view) const {
+    view.eye = m_eye;
+    view.u = m_u;
+    view.v = m_v;
+    view.n = m_n;
+    view.element.clear();
+    view.length.clear();
+    constexpr std::size_t kLongest = std::numeric_limits<std::uint16_t>::max();
+    for (std::size_t c = 0; c < m_item.size();) {
+        const int e = m_item[c];
+        std::size_t end = c + 1;
+        while (end < m_item.size() && m_item[end] == e && end - c < kLongest)
+            ++end;
+        view.element.push_back(e);
+        view.length.push_back(static_cast<std::uint16_t>(end - c));
+        c = end;
+    }
+    view.element.shrink_to_fit();
+    view.length.shrink_to_fit();
+}
+
+void Hemicube::replay(const HemicubeView& view, std::span<const int> first_child) {
+    m_eye = view.eye;
+    m_u = view.u;
+    m_v = view.v;
+    m_n = view.n;
+    m_near = kNearRelative * m_scene.scale;
+    // The view's elements, cell by cell, then each covered cell's child and depth.
+    std::size_t c = 0;
+    for (std::size_t k = 0; k < view.element.size(); ++k) {
+        const std::size_t end = c + view.length[k];
+        FEMRAD_CHECK(end <= m_item.size());
+        std::fill(m_item.begin() + c, m_item.begin() + end, view.element[k]);
+        c = end;
+    }
+    FEMRAD_CHECK_EQ(c, m_item.size());
+    const int n_old = first_child.empty() ? static_cast<int>(m_scene.items.size())
+                                          : static_cast<int>(first_child.size()) - 1;
+    const int N = m_cells->resolution;
+    const double delta = 2.0 / N;
+    std::size_t base = 0;
+    for (int f = 0; f < 5; ++f) {
+        const int rows = f == 0 ? N : N / 2;
+        const double t0 = f == 0 ? -1.0 : 0.0;
+        const detail::FaceAxes& ax = detail::kHemicubeFaces[f];
+        // Cell-centre rays as for_each_sample makes them: D + s_c S + t_r T.
+        const Vec3 D = ax.d_sign * axis(ax.d), S = axis(ax.s), T = axis(ax.t);
+        for (int r = 0; r < rows; ++r) {
+            const double t = t0 + (r + 0.5) * delta;
+            const Vec3 DT = D + t * T;
+            const std::size_t row = base + static_cast<std::size_t>(r) * N;
+            for (int col = 0; col < N;) {
+                const int old = m_item[row + col];
+                if (old < 0) {
+                    m_depth[row + col] = 0.0;
+                    ++col;
+                    continue;
+                }
+                FEMRAD_CHECK(old < n_old);
+                const int lo = first_child.empty() ? old : first_child[old];
+                const int hi = first_child.empty() ? old + 1 : first_child[old + 1];
+                FEMRAD_CHECK(lo < hi && hi <= static_cast<int>(m_scene.items.size()));
+                // The children share their parent's plane: 1/λ = n·dir / n·(v0 − eye)
+                // (as the rasterizer's), affine in s along the row.
+                const HemicubeScene::Item& plane = m_scene.items[lo];
+                const double h = glm::dot(plane.normal, plane.v[0] - m_eye);
+                const double a = glm::dot(plane.normal, DT) / h,
+                             b = glm::dot(plane.normal, S) / h;
+                for (; col < N && m_item[row + col] == old; ++col) {
+                    const std::size_t cell = row + col;
+                    const double s = -1.0 + (col + 0.5) * delta;
+                    const double inv_depth = a + b * s;
+                    if (!(inv_depth > 0.0) || !std::isfinite(inv_depth)) {
+                        m_item[cell] = -1;
+                        m_depth[cell] = 0.0;
+                        continue;
+                    }
+                    int best = lo;
+                    if (hi - lo > 1) {
+                        const Vec3 y = m_eye + (DT + s * S) / inv_depth;
+                        double best_min = -std::numeric_limits<double>::infinity();
+                        for (int e = lo; e < hi; ++e) {
+                            const HemicubeScene::Item& it = m_scene.items[e];
+                            const double L2 = glm::dot(it.dual1, y - it.v[0]),
+                                         L3 = glm::dot(it.dual2, y - it.v[0]);
+                            const double m = std::min({1.0 - L2 - L3, L2, L3});
+                            if (m > best_min) {
+                                best_min = m;
+                                best = e;
+                            }
+                            if (m >= 0.0)
+                                break;  // inside
+                        }
+                    }
+                    // The next cell is still compared with `old`: its slot holds it
+                    // until this loop reaches it.
+                    m_item[cell] = best;
+                    m_depth[cell] = inv_depth;
+                }
+            }
+        }
+        base += static_cast<std::size_t>(rows) * N;
+    }
+}
+
 // The ray-cast kernel: the cell-centre ray of every cell (the directions
 // for_each_sample makes, depth component 1), its first hit by the rasterizer's rules
 // (raycast.hpp), the depth stored as 1/t as the z-buffer stores it.

@@ -27,6 +27,7 @@
 #include <cmath>
 #include <limits>
 #include <mutex>
+#include <numeric>
 #include <sstream>
 #include <thread>
 #include <utility>
@@ -119,6 +120,8 @@ Range range_of(JobField f) {
             return {true, 1.0, 3.0};
         case JobField::kAdaptiveTimeBudget:
             return {false, 0.0, kInf};
+        case JobField::kAdaptiveMinGrowth:
+            return {false, 0.0, 1.0};
         default:
             break;
     }
@@ -218,6 +221,8 @@ void check_parameters(const JobSpec& job) {
         check_value(JobField::kAdaptiveIndicatorPoints, std::int64_t{a.indicator_points});
         if (given(a.time_budget))
             check_value(JobField::kAdaptiveTimeBudget, a.time_budget);
+        if (given(a.min_growth))
+            check_value(JobField::kAdaptiveMinGrowth, a.min_growth);
     }
 
     const ErrorSpec& err = job.error;
@@ -1078,9 +1083,10 @@ FormFactorOptions mesh_form_factors(const JobSpec& job, const Mesh& mesh) {
 // counts, solver report and energy, and adds to its timings.
 // On a cluster, each process assembles and keeps the rows of its own nodes
 // (partition_rows, by their hemicubes) and the solver exchanges the radiosity.
+// `views`: hemicube views to replay and keep (adaptive rounds), or none.
 void solve_on_mesh(const JobSpec& job, const std::array<std::vector<double>, 3>* initial,
                    ProgressSink& progress, const CancelToken& cancel, Result& result,
-                   const Cluster* cluster) {
+                   const Cluster* cluster, FormFactorViews* views = nullptr) {
     const Mesh& mesh = result.mesh;
     Clock::time_point t;
     // Form factors and assembly.
@@ -1128,6 +1134,7 @@ void solve_on_mesh(const JobSpec& job, const std::array<std::vector<double>, 3>*
     FormFactorHooks hooks;
     hooks.cancel = cancel.flag();
     hooks.progress = [&](std::size_t done) { progress.hemicubes(done, total_rows); };
+    hooks.views = views;
     progress.phase(Phase::kFormFactors);
     t = Clock::now();
     const RadiositySystem sys =
@@ -1296,6 +1303,133 @@ std::vector<int> strongest(std::vector<int> marked, std::span<const double> eta2
     return marked;
 }
 
+// The bytes of hemicube views an adaptive job keeps from one round for the next (the
+// rows' and the residual points'): at N = 100 a view is about 10–40 KB (docs/adaptive.md,
+// "Reuse"), so tens of thousands of points; points past it render every round.
+constexpr std::size_t kAdaptiveViewBytes = std::size_t{1} << 30;
+
+// The frames of one kind of point (the solve's rows, or the residual's points) by
+// canonical index, the last round's views, and the next unused rotation index.
+struct CarriedViews {
+    std::vector<ViewFrame> frames;
+    std::vector<HemicubeView> views;
+    std::uint64_t next_rotation = 0;
+    std::vector<std::uint8_t> chosen;  // residual points, one a element: the rule's point
+};
+
+// Round 0: every point's frame as form_factor_rows makes it without frames (the eye of
+// its home element, the rotation of its canonical index), so that round 0 is the solve
+// of the start mesh.
+// `rule`: Galerkin's Gauss points (none: collocation's nodes).
+CarriedViews first_row_frames(const Mesh& mesh, const TriangleRule* rule) {
+    CarriedViews c;
+    if (rule) {
+        for (int e = 0; e < static_cast<int>(mesh.elements.size()); ++e)
+            for (const auto& g : rule->points)
+                c.frames.push_back({hemicube_eye(mesh, e, mesh.point(e, g.bary)),
+                                    static_cast<std::uint64_t>(c.frames.size()), -1});
+    } else {
+        for (const FormFactorPoint& p : node_points(mesh))
+            c.frames.push_back({hemicube_eye(mesh, p.element, p.position),
+                                static_cast<std::uint64_t>(c.frames.size()), -1});
+    }
+    c.next_rotation = c.frames.size();
+    return c;
+}
+
+CarriedViews first_indicator_frames(const Mesh& mesh, int points) {
+    CarriedViews c;
+    for (int e = 0; e < static_cast<int>(mesh.elements.size()); ++e) {
+        const auto k = static_cast<std::uint8_t>(e % 3);  // indicator_points, round 0
+        c.chosen.push_back(k);
+        for (const auto& L :
+             points == 1 ? indicator_points(k, 0, 1) : indicator_points(e, 0, points))
+            c.frames.push_back({hemicube_eye(mesh, e, mesh.point(e, L)),
+                                static_cast<std::uint64_t>(c.frames.size()), -1});
+    }
+    c.next_rotation = c.frames.size();
+    return c;
+}
+
+// After a refinement: a kept node keeps its frame and replays its view; a new node
+// sits as form_factor_rows would place it, turned by a fresh rotation index.
+CarriedViews next_node_frames(CarriedViews& last, const Mesh& coarse, const Mesh& fine,
+                              std::span<const int> parent) {
+    CarriedViews c;
+    c.next_rotation = last.next_rotation;
+    const std::vector<int> kept = kept_nodes(coarse, fine, parent);
+    const std::vector<FormFactorPoint> points = node_points(fine);
+    for (std::size_t i = 0; i < points.size(); ++i) {
+        if (kept[i] >= 0) {
+            ViewFrame f = last.frames[static_cast<std::size_t>(kept[i])];
+            f.view = kept[i];
+            c.frames.push_back(f);
+        } else {
+            c.frames.push_back({hemicube_eye(fine, points[i].element, points[i].position),
+                                c.next_rotation++, -1});
+        }
+    }
+    c.views = std::move(last.views);
+    return c;
+}
+
+// After a refinement, for the points of each element (the Gauss points of `rule`, or
+// the residual points of `adaptive`): an element that was not refined keeps its points'
+// frames, a child gets new ones. With one residual point an element takes the next of
+// the rule's points each round (so that over the rounds it samples all three: a point
+// where the residual happens to vanish must not hide an element's error for good, and
+// without the turn the indicator stalls on the perpendicular pair), and a child the
+// point (element + round) mod 3 (indicator_points): those are new points every round,
+// which render.
+CarriedViews next_element_frames(CarriedViews& last, const Mesh& fine,
+                                 std::span<const int> first_child,
+                                 const TriangleRule* rule,
+                                 const AdaptiveOptions* adaptive, int round) {
+    CarriedViews c;
+    c.next_rotation = last.next_rotation;
+    const int points =
+        adaptive ? adaptive->indicator_points : static_cast<int>(rule->points.size());
+    for (std::size_t P = 0; P + 1 < first_child.size(); ++P) {
+        const int lo = first_child[P], hi = first_child[P + 1];
+        for (int e = lo; e < hi; ++e) {
+            if (hi - lo == 1 && adaptive && points == 1) {
+                const auto k = static_cast<std::uint8_t>((last.chosen[P] + 1) % 3);
+                c.chosen.push_back(k);
+                c.frames.push_back(
+                    {hemicube_eye(fine, e, fine.point(e, indicator_points(k, 0, 1)[0])),
+                     c.next_rotation++, -1});
+                continue;
+            }
+            if (hi - lo == 1) {
+                if (adaptive)
+                    c.chosen.push_back(last.chosen[P]);
+                for (int k = 0; k < points; ++k) {
+                    const std::size_t from = P * static_cast<std::size_t>(points) + k;
+                    ViewFrame f = last.frames[from];
+                    f.view = static_cast<std::int64_t>(from);
+                    c.frames.push_back(f);
+                }
+                continue;
+            }
+            std::vector<std::array<double, 3>> Ls;
+            if (adaptive) {
+                const auto k = static_cast<std::uint8_t>((e + round) % 3);
+                c.chosen.push_back(k);
+                Ls = points == 1 ? indicator_points(k, 0, 1)
+                                 : indicator_points(e, round, points);
+            } else {
+                for (const auto& g : rule->points)
+                    Ls.push_back(g.bary);
+            }
+            for (const auto& L : Ls)
+                c.frames.push_back(
+                    {hemicube_eye(fine, e, fine.point(e, L)), c.next_rotation++, -1});
+        }
+    }
+    c.views = std::move(last.views);
+    return c;
+}
+
 // Adaptive refinement (JobSpec::adaptive, femrad/adaptive.hpp) from the start mesh in
 // result.mesh: solve, estimate each element's residual, stop or refine the Dörfler set,
 // carry the solution to the new mesh as the next solve's start, and again. The result
@@ -1330,26 +1464,64 @@ double adapt(const JobSpec& job, Clock::time_point t_start, ProgressSink& progre
     double measuring_s = 0.0;
     FormFactorHooks hooks;
     hooks.cancel = cancel.flag();
+    // The hemicubes of the rows and of the indicator, carried from round to round: a
+    // point that stays (a kept node, a Gauss or residual point of an element that was
+    // not refined) keeps its frame and replays its last view (FormFactorViews).
+    const bool galerkin = job.method == Method::kGalerkin;
+    const TriangleRule* rule =
+        galerkin ? &triangle_rule(galerkin_precision(job)) : nullptr;
+    CarriedViews rows = first_row_frames(result.mesh, rule);
+    CarriedViews residuals = first_indicator_frames(result.mesh, opt.indicator_points);
+    std::vector<int> first_child;  // the last refinement's (first_children)
     for (int round = 0;; ++round) {
         AdaptiveRound r;
         Clock::time_point t = Clock::now();
-        solve_on_mesh(job, warm ? &start : nullptr, progress, cancel, result, cluster);
+        // The views' budget, shared by the rows and the residual points by their count;
+        // a single residual point moves every round, so its views are not kept.
+        const bool keep_residuals = opt.indicator_points > 1;
+        const double points =
+            static_cast<double>(rows.frames.size()) +
+            (keep_residuals ? static_cast<double>(residuals.frames.size()) : 0.0);
+        std::vector<HemicubeView> kept_rows(rows.frames.size());
+        FormFactorViews row_views;
+        row_views.frames = rows.frames;
+        row_views.previous = &rows.views;
+        row_views.first_child = first_child;
+        row_views.kept = opt.reuse ? &kept_rows : nullptr;
+        row_views.budget = static_cast<std::size_t>(
+            static_cast<double>(kAdaptiveViewBytes) * rows.frames.size() / points);
+        solve_on_mesh(job, warm ? &start : nullptr, progress, cancel, result, cluster,
+                      &row_views);
+        rows.views = std::move(kept_rows);
         r.solve_s = seconds_since(t);
         r.elements = static_cast<std::int64_t>(result.mesh.elements.size());
         r.nodes = static_cast<std::int64_t>(result.mesh.nodes.size());
         r.hemicubes = result.counts.hemicubes;
+        r.replayed = row_views.replayed.load();
 
         // The residual at each element's points, with the solve's form factors.
         progress.phase(Phase::kMetrics);
         t = Clock::now();
+        std::vector<HemicubeView> kept_residuals(keep_residuals ? residuals.frames.size()
+                                                                : 0);
+        FormFactorViews residual_views;
+        residual_views.frames = residuals.frames;
+        residual_views.previous = &residuals.views;
+        residual_views.first_child = first_child;
+        residual_views.kept = keep_residuals && opt.reuse ? &kept_residuals : nullptr;
+        residual_views.budget = kAdaptiveViewBytes - row_views.budget;
+        FormFactorHooks residual_hooks = hooks;
+        residual_hooks.views = &residual_views;
         ElementIndicator ind = residual_indicator(
             job.scene, result.mesh, result.nodes, mesh_form_factors(job, result.mesh),
-            opt.indicator_points, round, hooks, cluster);
+            opt.indicator_points, round, residual_hooks, cluster, residuals.chosen);
+        residuals.views = std::move(kept_residuals);
         if (cancel.cancelled())
             throw Cancelled();
         r.indicator_s = seconds_since(t);
         result.timings.adapt_s += r.indicator_s;
         r.indicator_hemicubes = ind.hemicubes;
+        r.indicator_replayed = residual_views.replayed.load();
         r.indicator = ind.rms();
         r.indicator_rel = ind.rms_rel();
 
@@ -1404,6 +1576,13 @@ double adapt(const JobSpec& job, Clock::time_point t_start, ProgressSink& progre
             // and so on, until the mesh fits.
             t = Clock::now();
             marked = dorfler_mark(ind.eta2, opt.fraction);
+            const auto least = static_cast<std::size_t>(
+                std::ceil(opt.min_growth * static_cast<double>(ind.eta2.size())));
+            if (marked.size() < least) {
+                std::vector<int> all(ind.eta2.size());
+                std::iota(all.begin(), all.end(), 0);
+                marked = strongest(std::move(all), ind.eta2, least);
+            }
             fine = refine(result.mesh, marked);
             while (static_cast<std::int64_t>(fine.mesh.nodes.size()) > opt.max_nodes &&
                    marked.size() > 1) {
@@ -1434,9 +1613,16 @@ double adapt(const JobSpec& job, Clock::time_point t_start, ProgressSink& progre
         r.marked = static_cast<std::int64_t>(marked.size());
         report.rounds.push_back(r);
 
-        // The next round starts from this solution, carried to the refined mesh.
+        // The next round starts from this solution, carried to the refined mesh, and
+        // from this round's views of the points that stay.
         start = transfer(result.mesh, result.nodes, fine.mesh, fine.parent);
         warm = true;
+        first_child = first_children(fine.parent, result.mesh.elements.size());
+        rows = galerkin ? next_element_frames(rows, fine.mesh, first_child, rule, nullptr,
+                                              round + 1)
+                        : next_node_frames(rows, result.mesh, fine.mesh, fine.parent);
+        residuals = next_element_frames(residuals, fine.mesh, first_child, nullptr, &opt,
+                                        round + 1);
         result.mesh = std::move(fine.mesh);
         progress.phase(Phase::kMesh);
         progress.meshed(cost(job, counts_of(job.scene, result.mesh)));

@@ -55,11 +55,29 @@ struct ElementIndicator {
 // of elements, each hemicube rotated by its index among all the points, and every
 // process returns the whole indicator: η² of every element is the one process's value
 // exactly, the sums are summed over the processes.
+// With view frames (hooks.views, FormFactorViews) the frames' rotation indices turn the
+// hemicubes and the seed is not mixed with the round: the caller keeps them unique
+// across rounds. `chosen`: per element, which of the rule's points it uses with one
+// point (0–2); empty: (element + round) mod 3 (indicator_points).
 ElementIndicator residual_indicator(const Scene& scene, const Mesh& mesh,
                                     const std::vector<NodeResult>& nodes,
                                     const FormFactorOptions& options, int points,
                                     int round, const FormFactorHooks& hooks = {},
-                                    const Cluster* cluster = nullptr);
+                                    const Cluster* cluster = nullptr,
+                                    std::span<const std::uint8_t> chosen = {});
+
+// Where the elements of `coarse` went in `fine`, a refinement of it whose element e lies
+// in coarse element parent[e] (refine.hpp: children take their parent's place, so each
+// coarse element's children are consecutive): coarse element E's children are fine
+// elements [first[E], first[E + 1]). Size coarse_elements + 1.
+std::vector<int> first_children(std::span<const int> parent, std::size_t coarse_elements);
+
+// For each node of `fine` (as for transfer), the node of `coarse` at its place, or −1
+// for a new node: a node of a fine element matches a node of the element's parent
+// within 1e-9 of the parent's longest edge. Across a duplicated (C−1) edge each side's
+// node matches its own side's, since each side's elements have their own parents.
+std::vector<int> kept_nodes(const Mesh& coarse, const Mesh& fine,
+                            std::span<const int> parent);
 
 // Bulk marking [Dör96]: the fewest elements, largest η² first, whose η² sum to at least
 // `fraction` of the total (ties broken by element index). Sorted ascending.

@@ -56,10 +56,41 @@ struct FormFactorRows {
     std::vector<SparseRow> element;  // F_e(x_i) over elements e (when asked for)
 };
 
+// A point's hemicube as the rounds of an adaptive solve carry it from mesh to mesh: where
+// it sits, how it is turned, and the view of the previous round that it replays.
+struct ViewFrame {
+    Vec3 eye{0.0};
+    std::uint64_t rotation = 0;  // the index its rotation is drawn from (with the seed)
+    std::int64_t view = -1;      // into FormFactorViews::previous; −1: render afresh
+};
+
+// Hemicube views kept from one call of form_factor_rows for the next on a refinement of
+// the mesh (adaptive rounds, docs/adaptive.md "Reuse"). A point whose frame names a kept
+// view replays it (Hemicube::replay) instead of rendering: the same row, to rounding,
+// as rendering that frame on the new mesh, at the cost of the cells instead of the
+// elements. A point's canonical index is FormFactorPoint::index, or its place in the
+// list when that is −1.
+struct FormFactorViews {
+    // Per canonical index: the point's frame. Empty: every point as without views.
+    std::span<const ViewFrame> frames;
+    // The previous call's views, and where its mesh's element E went in this mesh:
+    // elements [first_child[E], first_child[E + 1]) (refine.hpp's order).
+    const std::vector<HemicubeView>* previous = nullptr;
+    std::span<const int> first_child;
+    // Out: each point's view at its canonical index (the caller sizes it to `frames`),
+    // as long as the views kept stay within `budget` bytes; a point past it keeps an
+    // empty view and renders next time.
+    std::vector<HemicubeView>* kept = nullptr;
+    std::size_t budget = 0;
+    std::atomic<std::int64_t> replayed{0};  // points that replayed a view
+    std::atomic<std::size_t> kept_bytes{0};
+};
+
 struct FormFactorHooks {
     // Called with the number of points finished so far (from any thread).
     std::function<void(std::size_t)> progress;
     const std::atomic<bool>* cancel = nullptr;
+    FormFactorViews* views = nullptr;  // hemicube kernel only
 };
 
 // Called with each point's rows in the order of the points, from one thread at a time:

@@ -112,6 +112,18 @@ struct HemicubeSample {
     double delta_form_factor;
 };
 
+// A run of covered cells along one row of one face that all saw one element, for callers
+// that sum over cells: cell k of the run has delta form factor delta_form_factor[k]
+// and barycentric coordinates (1 − b2[k] − b3[k], b2[k], b3[k]) (as HemicubeSample).
+// The arrays are the renderer's, valid until the visit returns.
+struct HemicubeRun {
+    int element;
+    int n;
+    const double* delta_form_factor;
+    const double* b2;
+    const double* b3;
+};
+
 namespace detail {
 // Face f: depth axis d, screen axes s, t, as indices and signs into the local frame
 // (u, v, n). Face 0 is the top; faces 1..4 the sides (t is the height above the
@@ -123,6 +135,20 @@ struct FaceAxes {
 inline constexpr FaceAxes kHemicubeFaces[5] = {
     {2, 0, 1, 1.0}, {0, 1, 2, 1.0}, {0, 1, 2, -1.0}, {1, 0, 2, 1.0}, {1, 0, 2, -1.0}};
 }  // namespace detail
+
+// A rendered hemicube kept so that it can be replayed on a refinement of its mesh
+// (Hemicube::replay; adaptive rounds, FormFactorViews): the frame, and the item buffer
+// as runs of cells that saw one element, in the cells' order (face, row, column).
+struct HemicubeView {
+    Vec3 eye{0.0}, u{0.0}, v{0.0}, n{0.0};
+    std::vector<std::int32_t> element;  // per run: the element; −1 empty, −2 a back face
+    std::vector<std::uint16_t> length;  // per run: its cells, 1 to 65,535
+    bool empty() const { return element.empty(); }
+    std::size_t bytes() const {
+        return sizeof(HemicubeView) + element.capacity() * sizeof(std::int32_t) +
+               length.capacity() * sizeof(std::uint16_t);
+    }
+};
 
 // A hemicube renderer with its own buffers: one per thread.
 class Hemicube {
@@ -137,11 +163,33 @@ class Hemicube {
     void render(const Vec3& eye, const Vec3& normal, double rotation,
                 int exclude_plane_group);
 
+    // The last render (or replay) as a view, into `view` (its memory reused).
+    void record(HemicubeView& view) const;
+
+    // Fills the buffers as render() from the view's frame would on this scene's mesh,
+    // without drawing: `view` was recorded on a mesh that this one refines, so that each
+    // of its elements E is tiled, in E's plane, by this mesh's elements
+    // [first_child[E], first_child[E + 1]) (refine.hpp: children take their parent's
+    // place); empty first_child: the same mesh. What a cell saw is then unchanged but
+    // for which child holds the point: the one whose barycentric coordinates are
+    // largest in their minimum, so a point on a shared edge goes to one of its two
+    // elements, as rasterizing would. The depth is the exact ray–plane intersection at
+    // the cell centre, as the ray caster stores it. A cell whose ray meets the child's
+    // plane at no positive distance (possible only by rounding, at grazing incidence) is
+    // left empty. Cost: the cells, not the elements.
+    void replay(const HemicubeView& view, std::span<const int> first_child);
+
     // Calls visit(const HemicubeSample&) for every covered cell of the last render, in
     // a fixed order (face, row, column). Samples are made on the fly, never stored: at
     // N = 314 a stored list would be 12 MB per hemicube.
     template <typename Visit>
     void for_each_sample(Visit&& visit) const;
+
+    // The same cells as for_each_sample, in the same order, a run at a time:
+    // visit(const HemicubeRun&) for every run of consecutive cells of a row that saw one
+    // element.
+    template <typename Visit>
+    void for_each_run(Visit&& visit) const;
 
     int resolution() const { return m_cells->resolution; }
 
@@ -163,6 +211,9 @@ class Hemicube {
         return local.x * m_u + local.y * m_v + local.z * m_n;
     }
 
+    // The local frame's axis i (u, v, n).
+    const Vec3& axis(int i) const { return i == 0 ? m_u : (i == 1 ? m_v : m_n); }
+
     const HemicubeScene& m_scene;
     std::shared_ptr<const HemicubeCells> m_cells;
     std::vector<double>
@@ -170,37 +221,73 @@ class Hemicube {
     std::vector<int> m_item;  // element per cell, −1 = empty
     Vec3 m_eye{0.0}, m_u{0.0}, m_v{0.0}, m_n{0.0};
     double m_near = 0.0;
+    // A run's barycentric coordinates (for_each_run), N cells at most.
+    mutable std::vector<double> m_run_b2, m_run_b3;
 };
 
 template <typename Visit>
-void Hemicube::for_each_sample(Visit&& visit) const {
+void Hemicube::for_each_run(Visit&& visit) const {
     const int N = m_cells->resolution;
     const double delta = 2.0 / N;
+    m_run_b2.resize(static_cast<size_t>(N));
+    m_run_b3.resize(static_cast<size_t>(N));
     size_t base = 0;
     for (int f = 0; f < 5; ++f) {
         const int rows = f == 0 ? N : N / 2;
         const double t0 = f == 0 ? -1.0 : 0.0;
         const std::vector<double>& dF = f == 0 ? m_cells->top : m_cells->side;
         const detail::FaceAxes& ax = detail::kHemicubeFaces[f];
-        for (int r = 0; r < rows; ++r)
-            for (int c = 0; c < N; ++c) {
-                const size_t cell = base + static_cast<size_t>(r) * N + c;
-                const int e = m_item[cell];
-                if (e < 0)
+        // The centre ray of cell (r, c), as cell_ray makes it: D + s_c S + t_r T, with
+        // unit depth.
+        const Vec3 D = ax.d_sign * axis(ax.d), S = axis(ax.s), T = axis(ax.t);
+        for (int r = 0; r < rows; ++r) {
+            const double t = t0 + (r + 0.5) * delta;
+            const Vec3 DT = D + t * T;
+            const size_t row = base + static_cast<size_t>(r) * N;
+            for (int c = 0; c < N;) {
+                const int e = m_item[row + c];
+                if (e < 0) {
+                    ++c;
                     continue;
-                // The cell-centre ray, in world coordinates, with unit depth.
-                const Vec3 dir = cell_ray(ax, delta, t0, r, c);
+                }
+                // The point seen is y = eye + dir / depth, so L = dual·(y − v0) is
+                // dual·(eye − v0) + (dual·DT + s dual·S) / depth: three dot products a
+                // run, two multiply–adds a cell.
                 const HemicubeScene::Item& it = m_scene.items[e];
-                const Vec3 y = m_eye + dir / m_depth[cell] - it.v[0];
-                const double L2 = glm::dot(it.dual1, y), L3 = glm::dot(it.dual2, y);
-                // Clamp rounding at element edges into the element.
-                const double b2 = L2 < 0.0 ? 0.0 : (L2 > 1.0 ? 1.0 : L2);
-                const double b3 = L3 < 0.0 ? 0.0 : (L3 > 1.0 - b2 ? 1.0 - b2 : L3);
-                visit(HemicubeSample{
-                    e, {1.0 - b2 - b3, b2, b3}, dF[static_cast<size_t>(r) * N + c]});
+                const Vec3 w = m_eye - it.v[0];
+                const double k2 = glm::dot(it.dual1, w), p2 = glm::dot(it.dual1, DT),
+                             q2 = glm::dot(it.dual1, S);
+                const double k3 = glm::dot(it.dual2, w), p3 = glm::dot(it.dual2, DT),
+                             q3 = glm::dot(it.dual2, S);
+                const int first = c;
+                for (; c < N && m_item[row + c] == e; ++c) {
+                    const double s = -1.0 + (c + 0.5) * delta;
+                    const double inv = 1.0 / m_depth[row + c];
+                    const double L2 = k2 + (p2 + s * q2) * inv,
+                                 L3 = k3 + (p3 + s * q3) * inv;
+                    // Clamp rounding at element edges into the element.
+                    const double b2 = L2 < 0.0 ? 0.0 : (L2 > 1.0 ? 1.0 : L2);
+                    const double b3 = L3 < 0.0 ? 0.0 : (L3 > 1.0 - b2 ? 1.0 - b2 : L3);
+                    m_run_b2[static_cast<size_t>(c - first)] = b2;
+                    m_run_b3[static_cast<size_t>(c - first)] = b3;
+                }
+                visit(HemicubeRun{e, c - first,
+                                  dF.data() + static_cast<size_t>(r) * N + first,
+                                  m_run_b2.data(), m_run_b3.data()});
             }
+        }
         base += static_cast<size_t>(rows) * N;
     }
+}
+
+template <typename Visit>
+void Hemicube::for_each_sample(Visit&& visit) const {
+    for_each_run([&](const HemicubeRun& run) {
+        for (int k = 0; k < run.n; ++k)
+            visit(HemicubeSample{run.element,
+                                 {1.0 - run.b2[k] - run.b3[k], run.b2[k], run.b3[k]},
+                                 run.delta_form_factor[k]});
+    });
 }
 
 // A rotation angle in [0, 2π) drawn from (seed, index) by a fixed generator

@@ -49,6 +49,13 @@ struct AdaptiveOptions {
     double fraction = 0.5;     // Dörfler's θ in (0, 1]
     int indicator_points = 1;  // residual points per element: 1 or 3
     double time_budget = 0.0;  // seconds; 0: none
+    // At least this fraction of the elements is marked each round (the largest η² first)
+    // when Dörfler's set is smaller: concentrated error otherwise grows the mesh by a
+    // few per cent a round, each round paying a whole solve.
+    double min_growth = 0.0;
+    // Points that stay from one round to the next replay their last hemicube view
+    // (FormFactorViews) instead of rendering it again.
+    bool reuse = true;
 };
 constexpr int kMaxAdaptiveRounds = 64;
 constexpr std::int64_t kMaxAdaptiveNodes = 50'000'000;
@@ -370,6 +377,9 @@ struct AdaptiveRound {
     std::int64_t nodes = 0;
     std::int64_t hemicubes = 0;            // the solve's rows
     std::int64_t indicator_hemicubes = 0;  // the residual's points
+    // Of those, the ones that replayed the last round's view of their point instead of
+    // rendering it (FormFactorViews).
+    std::int64_t replayed = 0, indicator_replayed = 0;
     double indicator = 0.0;
     double indicator_rel = 0.0;
     std::int64_t marked = 0;

@@ -65,9 +65,11 @@ enum class JobField {
     kAdaptiveFraction,         // AdaptiveOptions::fraction
     kAdaptiveIndicatorPoints,  // AdaptiveOptions::indicator_points
     kAdaptiveTimeBudget,       // AdaptiveOptions::time_budget
+    kAdaptiveMinGrowth,        // AdaptiveOptions::min_growth
+    kAdaptiveReuse,            // AdaptiveOptions::reuse
 };
 // One past the last field, for tables that cover every field.
-constexpr int kJobFieldCount = static_cast<int>(JobField::kAdaptiveTimeBudget) + 1;
+constexpr int kJobFieldCount = static_cast<int>(JobField::kAdaptiveReuse) + 1;
 
 // The field's name in the engine's terms: the member of JobSpec that holds it
 // ("form_factors.resolution", "error.recipe.degree").
@@ -183,6 +185,10 @@ constexpr std::string_view name(JobField f) {
             return "adaptive.indicator_points";
         case JobField::kAdaptiveTimeBudget:
             return "adaptive.time_budget";
+        case JobField::kAdaptiveMinGrowth:
+            return "adaptive.min_growth";
+        case JobField::kAdaptiveReuse:
+            return "adaptive.reuse";
     }
     return "job";
 }

@@ -307,7 +307,7 @@ MonteCarloOptions& monte_carlo(JobSpec& job) {
     return job.error.monte_carlo->options;
 }
 bool is_adaptive_field(JobField f) {
-    return f >= JobField::kAdaptiveStart && f <= JobField::kAdaptiveTimeBudget;
+    return f >= JobField::kAdaptiveStart && f <= JobField::kAdaptiveReuse;
 }
 bool adaptive(const JobSpec& job) {
     return job.mesh_type == MeshType::kAdaptive;
@@ -428,6 +428,25 @@ const FieldRow
                      return adaptive(s) && s.adaptive.time_budget > 0.0
                                 ? json(s.adaptive.time_budget)
                                 : json(nullptr);
+                 }},
+                {"/mesh/min_growth", JobField::kAdaptiveMinGrowth,
+                 [](J j, P p, JobSpec& s) {
+                     s.adaptive.min_growth =
+                         read_real(j, p, JobField::kAdaptiveMinGrowth);
+                 },
+                 [](S s) -> json {
+                     return adaptive(s) && s.adaptive.min_growth > 0.0
+                                ? json(s.adaptive.min_growth)
+                                : json(nullptr);
+                 }},
+                {"/mesh/reuse", JobField::kAdaptiveReuse,
+                 [](J j, P p, JobSpec& s) {
+                     if (!j.is_boolean())
+                         kReader.fail(p, "expected true or false, got " + what(j));
+                     s.adaptive.reuse = j.get<bool>();
+                 },
+                 [](S s) -> json {
+                     return adaptive(s) ? json(s.adaptive.reuse) : json(nullptr);
                  }},
                 {"/basis", std::nullopt, nullptr, none},
                 {"/basis/degree", JobField::kDegree,
@@ -1105,6 +1124,8 @@ json adaptive_to_json(const AdaptiveReport& a, bool include_mesh) {
                           {"nodes", r.nodes},
                           {"hemicubes", r.hemicubes},
                           {"indicator_hemicubes", r.indicator_hemicubes},
+                          {"replayed", r.replayed},
+                          {"indicator_replayed", r.indicator_replayed},
                           {"indicator", num(r.indicator)},
                           {"indicator_rel", num(r.indicator_rel)},
                           {"log10_indicator_rel", log10_or_null(r.indicator_rel)},
