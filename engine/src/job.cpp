@@ -746,6 +746,21 @@ constexpr double kImageBytesPerPixel = 40.0;
 // A Monte Carlo point's memory: its sample and estimate.
 constexpr double kMonteCarloPointBytes = sizeof(SurfaceSample) + sizeof(PointEstimate);
 
+// The bytes of hemicube views an adaptive job keeps from one round for the next (the
+// rows' and the residual points'; while a round replays the last round's it keeps its
+// own, so twice this at most). Measured on the Cornell box (2,700 elements): about
+// 11 KB a view at N = 50, 26 KB at N = 100, 55 KB at N = 200 (docs/jobs.md, "Reuse of
+// hemicubes between rounds"): some 20,000 points at N = 100; points past it render.
+constexpr std::size_t kAdaptiveViewBytes = std::size_t{512} << 20;
+
+// An upper estimate of one view's bytes at resolution N: 6 bytes a run, the runs of
+// 3N rows of cells, each crossing up to 32 elements (the Cornell box's views cross 14),
+// and never more runs than cells.
+double view_bytes(int resolution) {
+    const double N = resolution;
+    return 6.0 * std::min(3.0 * N * N, 3.0 * N * 32.0);
+}
+
 JobEstimate estimate_local(const JobSpec& job, std::int64_t mesh_limit) {
     (void)check(job);
     MeshCounts counts = mesh_counts(job);
@@ -765,6 +780,16 @@ JobEstimate estimate_local(const JobSpec& job, std::int64_t mesh_limit) {
                                  job.adaptive.indicator_points *
                                  static_cast<double>(est.cells_per_hemicube);
         est.cell_visits = rounds * (est.cell_visits + indicator);
+        // The views kept between rounds, two rounds' at once.
+        if (job.adaptive.reuse &&
+            job.form_factors.kernel == FormFactorKernel::kHemicube) {
+            const double points =
+                static_cast<double>(est.hemicubes) +
+                (job.adaptive.indicator_points > 1 ? indicator / est.cells_per_hemicube
+                                                   : 0.0);
+            memory += 2.0 * std::min(static_cast<double>(kAdaptiveViewBytes),
+                                     points * view_bytes(job.form_factors.resolution));
+        }
     }
 
     // The reference (computed, not found in a cache): `solves` solves of its recipe on
@@ -1303,11 +1328,6 @@ std::vector<int> strongest(std::vector<int> marked, std::span<const double> eta2
     return marked;
 }
 
-// The bytes of hemicube views an adaptive job keeps from one round for the next (the
-// rows' and the residual points'): at N = 100 a view is about 10–40 KB (docs/adaptive.md,
-// "Reuse"), so tens of thousands of points; points past it render every round.
-constexpr std::size_t kAdaptiveViewBytes = std::size_t{1} << 30;
-
 // The frames of one kind of point (the solve's rows, or the residual's points) by
 // canonical index, the last round's views, and the next unused rotation index.
 struct CarriedViews {
@@ -1475,6 +1495,7 @@ double adapt(const JobSpec& job, Clock::time_point t_start, ProgressSink& progre
     std::vector<int> first_child;  // the last refinement's (first_children)
     for (int round = 0;; ++round) {
         AdaptiveRound r;
+        progress.round(round, opt.max_rounds);
         Clock::time_point t = Clock::now();
         // The views' budget, shared by the rows and the residual points by their count;
         // a single residual point moves every round, so its views are not kept.

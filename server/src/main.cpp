@@ -337,6 +337,13 @@ class TerminalProgress : public femrad::ProgressSink {
         m_last_percent = -1;  // a new phase counts from the start (a reference solve)
         std::fprintf(stderr, "femrad: %s\n", femrad::to_string(p).c_str());
     }
+    void round(int k, int rounds) override {
+        std::lock_guard lock(m_mutex);
+        if (m_tty && m_bar_shown)
+            std::fputs("\n", stderr);
+        m_bar_shown = false;
+        std::fprintf(stderr, "femrad: round %d of at most %d\n", k + 1, rounds);
+    }
     void hemicubes(std::size_t done, std::size_t total) override {
         if (total == 0)
             return;
@@ -370,7 +377,8 @@ class TerminalProgress : public femrad::ProgressSink {
 };
 
 // Progress for another program (--progress-json): one JSON object a line on stdout,
-// {"phase": NAME}, {"hemicubes": [DONE, TOTAL]} (at most every hundredth), {"meshed":
+// {"phase": NAME}, {"hemicubes": [DONE, TOTAL]} (at most every hundredth), {"round":
+// [K, ROUNDS]} (an adaptive job's round K from 0, of at most ROUNDS), {"meshed":
 // ESTIMATE} with the real mesh's cost (the status document's estimate, which a server
 // holds to its limits), and {"problem": {...}} for a
 // refused job (the service's problem document). The service reads them from a job it
@@ -391,6 +399,11 @@ class JsonProgress : public femrad::ProgressSink {
             return;
         m_last_percent = percent;
         say({{"hemicubes", {done, total}}});
+    }
+    void round(int k, int rounds) override {
+        std::lock_guard lock(m_mutex);
+        m_last_percent = -1;
+        say({{"round", {k, rounds}}});
     }
     void meshed(const femrad::JobEstimate& e) override {
         std::lock_guard lock(m_mutex);

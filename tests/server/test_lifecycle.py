@@ -157,6 +157,37 @@ class Lifecycle(ServiceTest):
 
     # ---- a job from start to end -------------------------------------------------
 
+    def test_adaptive_progress_counts_its_rounds(self):
+        """An adaptive job's status shows its round of at most max_rounds; the phases and
+        hemicube counts start again each round while the fraction keeps growing, a round
+        k at least k / rounds of it."""
+        s = self.server
+        job = {"scene": "cornell",
+               "mesh": {"type": "adaptive", "start": "uniform", "max_edge": 90,
+                        "max_rounds": 3, "target_error": 1e-6, "fraction": 0.5},
+               "hemicube": {"resolution": 32}}
+        jid = s.submit(job).body["id"]
+        seen = []
+        final = s.wait(jid, "succeeded", timeout=120, interval=0.01, on_status=seen.append)
+        result = s.result(jid, mesh=False).body
+        rounds_run = len(result["adaptive"]["rounds"])
+        self.assertEqual(rounds_run, 3, result["adaptive"]["stop"])
+        running = [x["progress"] for x in seen if x["status"] == "running"]
+        for a, b in zip(seen, seen[1:]):
+            self.assertLessEqual(a["progress"]["fraction"], b["progress"]["fraction"])
+        with_round = [p for p in running if p["round"] is not None]
+        self.assertTrue(with_round, running)
+        for p in with_round:
+            self.assertEqual(p["rounds"], 3)
+            self.assertGreaterEqual(p["fraction"], p["round"] / 3 - 1e-12, p)
+            self.assertLess(p["round"], 3)
+        rounds = [p["round"] for p in with_round]
+        self.assertEqual(rounds, sorted(rounds))
+        self.assertGreaterEqual(max(rounds), 1, "no later round was seen")
+        self.assertEqual(final["progress"]["fraction"], 1)
+        self.assertEqual(final["progress"]["round"], 2)
+        self.assertEqual(final["progress"]["rounds"], 3)
+
     def test_full_lifecycle(self):
         s = self.server
         r = s.submit(PROGRESS_JOB)
@@ -188,6 +219,8 @@ class Lifecycle(ServiceTest):
                             for x in seen), "no progress was seen while the job ran")
         self.assertEqual(final["progress"]["phase"], "done")
         self.assertEqual(final["progress"]["fraction"], 1)
+        self.assertIsNone(final["progress"]["round"])
+        self.assertIsNone(final["progress"]["rounds"])
         self.assertIsNotNone(final["started"])
         self.assertIsNotNone(final["finished"])
         self.assertLessEqual(final["created"], final["started"])

@@ -41,6 +41,9 @@ class Progress:
         eta = p.get("eta_seconds")
         eta_text = f"ETA {eta:5.1f} s" if isinstance(eta, (int, float)) else "ETA   -  "
         done, total = p.get("hemicubes_done", 0), p.get("hemicubes_total", 0)
+        # An adaptive job's round, of at most `rounds`.
+        if isinstance(p.get("round"), int) and p.get("rounds"):
+            phase = f"{phase} {p['round'] + 1}/{p['rounds']}"
         if self.tty:
             width = 30
             filled = int(round(width * frac))

@@ -309,7 +309,9 @@ function progressText(s) {
   const eta = Number.isFinite(p.eta_seconds) ? ` · ETA ${seconds(p.eta_seconds)}` : '';
   const hc = p.hemicubes_total ? ` · ${integer(p.hemicubes_done)}/${integer(p.hemicubes_total)} hemicubes` : '';
   const cancel = s.cancel_requested ? ' · cancelling' : '';
-  return `${p.phase || s.status} ${pct}${hc}${eta}${cancel}`;
+  // An adaptive job's round, of at most `rounds`.
+  const round = Number.isInteger(p.round) && p.rounds ? ` · round ${p.round + 1}/${p.rounds}` : '';
+  return `${p.phase || s.status} ${pct}${round}${hc}${eta}${cancel}`;
 }
 
 function hasResult(s) {

@@ -65,11 +65,11 @@ struct ViewFrame {
 };
 
 // Hemicube views kept from one call of form_factor_rows for the next on a refinement of
-// the mesh (adaptive rounds, docs/adaptive.md "Reuse"). A point whose frame names a kept
-// view replays it (Hemicube::replay) instead of rendering: the same row, to rounding,
-// as rendering that frame on the new mesh, at the cost of the cells instead of the
-// elements. A point's canonical index is FormFactorPoint::index, or its place in the
-// list when that is −1.
+// the mesh (adaptive rounds, docs/jobs.md "Reuse of hemicubes between rounds"). A point
+// whose frame names a kept view replays it (Hemicube::replay) instead of rendering: the
+// same row, to rounding, as rendering that frame on the new mesh, at the cost of the
+// cells instead of the elements. A point's canonical index is FormFactorPoint::index, or
+// its place in the list when that is −1.
 struct FormFactorViews {
     // Per canonical index: the point's frame. Empty: every point as without views.
     std::span<const ViewFrame> frames;

@@ -250,6 +250,9 @@ class ProgressSink {
     // theirs as the reference's share: counts in the reference_* fields, no elements of
     // the job's own, cell_visits over all its solves.
     virtual void meshed(const JobEstimate& /*cost*/) {}
+    // An adaptive job starts its round k (from 0) of at most `rounds`; the phases and
+    // the hemicube counts that follow are that round's.
+    virtual void round(int /*k*/, int /*rounds*/) {}
 };
 
 class CancelToken {

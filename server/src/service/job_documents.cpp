@@ -13,9 +13,9 @@ namespace {
 
 using nlohmann::json;
 
-// The fraction of a job's work that is done, from its phase: the hemicubes are nearly
-// all of it (docs/service.md).
-double phase_fraction(const Job& job) {
+// A round's (or a job's) fraction from its phase: the hemicubes are nearly all of it
+// (docs/service.md).
+double phase_fraction_within(const Job& job) {
     // The share of the phase's hemicubes done.
     const auto hemicubes = [&job] {
         const double total = static_cast<double>(job.hemicubes_total.load());
@@ -35,6 +35,18 @@ double phase_fraction(const Job& job) {
     if (job.phase == "metrics")
         return 0.98;
     return 1.0;
+}
+
+// The fraction of a job's work that is done. An adaptive job's rounds are equal shares
+// of at most `rounds`, each with its phases' fractions within it: the fraction jumps to
+// 1 when the job stops early, and a later round, on a larger mesh, takes longer than its
+// share.
+double phase_fraction(const Job& job) {
+    const int rounds = job.rounds.load(), round = job.round.load();
+    const double within = phase_fraction_within(job);
+    if (rounds > 0 && round >= 0 && job.phase != "done")
+        return std::min(1.0, (std::min(round, rounds - 1) + within) / rounds);
+    return within;
 }
 
 }  // namespace
@@ -146,6 +158,8 @@ json JobManager::status_locked(const Job& job) const {
               {"fraction", job.fraction},
               {"hemicubes_done", job.hemicubes_done.load()},
               {"hemicubes_total", job.hemicubes_total.load()},
+              {"round", job.rounds.load() > 0 ? json(job.round.load()) : json()},
+              {"rounds", job.rounds.load() > 0 ? json(job.rounds.load()) : json()},
               {"eta_seconds", eta}}},
             {"estimate", estimate_to_json(job.estimate, job.reference_cached,
                                           job.monte_carlo_cached)},

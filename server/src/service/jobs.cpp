@@ -76,6 +76,14 @@ class JobProgress : public ProgressSink {
             m_job.hemicubes_total = 0;
         }
     }
+    void round(int k, int rounds) override {
+        std::lock_guard lock(m_mutex);
+        m_job.rounds = rounds;
+        m_job.round = k;
+        // Each round counts its own hemicubes from zero.
+        m_job.hemicubes_done = 0;
+        m_job.hemicubes_total = 0;
+    }
     void hemicubes(std::size_t done, std::size_t total) override {
         m_job.hemicubes_total.store(total, std::memory_order_relaxed);
         // Several threads report; keep the largest count.
@@ -385,6 +393,8 @@ json JobManager::run_launched(const std::shared_ptr<Job>& job, JobProgress& prog
             } else if (j.contains("hemicubes") && j["hemicubes"].size() == 2) {
                 progress.hemicubes(j["hemicubes"][0].get<std::size_t>(),
                                    j["hemicubes"][1].get<std::size_t>());
+            } else if (j.contains("round") && j["round"].size() == 2) {
+                progress.round(j["round"][0].get<int>(), j["round"][1].get<int>());
             } else if (j.contains("meshed")) {
                 // The real mesh's cost, held to this server's limits (check_meshed):
                 // a refusal ends the launch.

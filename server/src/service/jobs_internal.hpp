@@ -60,6 +60,8 @@ struct Job {
     // Progress.
     std::string phase = "queued";
     std::atomic<std::size_t> hemicubes_done{0}, hemicubes_total{0};
+    // An adaptive job's round (from 0) and its most rounds; −1 and 0 for other jobs.
+    std::atomic<int> round{-1}, rounds{0};
     mutable double fraction = 0.0;  // the largest fraction reported: never goes back
     Clock::time_point run_start{};
     Clock::time_point phase_start{};
