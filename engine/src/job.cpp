@@ -1508,7 +1508,9 @@ double adapt(const JobSpec& job, Clock::time_point t_start, ProgressSink& progre
         row_views.frames = rows.frames;
         row_views.previous = &rows.views;
         row_views.first_child = first_child;
-        row_views.kept = opt.reuse ? &kept_rows : nullptr;
+        // The last round possible keeps nothing.
+        const bool keep = opt.reuse && round + 1 < opt.max_rounds;
+        row_views.kept = keep ? &kept_rows : nullptr;
         row_views.budget = static_cast<std::size_t>(
             static_cast<double>(kAdaptiveViewBytes) * rows.frames.size() / points);
         solve_on_mesh(job, warm ? &start : nullptr, progress, cancel, result, cluster,
@@ -1529,7 +1531,7 @@ double adapt(const JobSpec& job, Clock::time_point t_start, ProgressSink& progre
         residual_views.frames = residuals.frames;
         residual_views.previous = &residuals.views;
         residual_views.first_child = first_child;
-        residual_views.kept = keep_residuals && opt.reuse ? &kept_residuals : nullptr;
+        residual_views.kept = keep_residuals && keep ? &kept_residuals : nullptr;
         residual_views.budget = kAdaptiveViewBytes - row_views.budget;
         FormFactorHooks residual_hooks = hooks;
         residual_hooks.views = &residual_views;

@@ -79,7 +79,23 @@ REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 # The configurations
 
 SCENES = ("fig1", "cornell")
-MESH_TYPES = ("uniform", "discontinuity")
+MESH_TYPES = ("uniform", "discontinuity", "adaptive")
+# Adaptive jobs (--mesh-types adaptive; docs/jobs.md "Adaptive meshes"): one job per
+# scene, degree 1-3, weighting (collocation, Galerkin at the default precision), N in
+# --adaptive-resolutions and start mesh: the coarsest uniform mesh of the degree's
+# densities ("adaptive-uniform") and the discontinuity mesh of its third-coarsest edge
+# length ("adaptive-discontinuity"). Every round is a point, its time the job's up to
+# and including that round.
+ADAPTIVE_DEGREES = (1, 2, 3)
+ADAPTIVE_VARIANTS = ("collocation", "galerkin")
+ADAPTIVE_STARTS = {"uniform": 0, "discontinuity": 2}  # start: index into DENSITIES
+ADAPTIVE_MAX_NODES = {"fig1": 8000, "cornell": 12000}
+ADAPTIVE_OPTIONS = {"max_rounds": 12, "fraction": 0.7, "target_error": 1e-4}
+
+
+def adaptive_start(mesh_type):
+    """The start mesh of an adaptive point's mesh type ("adaptive-uniform"), or None."""
+    return mesh_type[len("adaptive-"):] if mesh_type.startswith("adaptive-") else None
 DEGREES = (0, 1, 2, 3)
 RESOLUTIONS = (100, 50)
 
@@ -257,6 +273,23 @@ def make_plan(args):
     for scene in args.scenes:
         table = QUICK_DENSITIES[scene] if args.quick else DENSITIES[scene]
         for mesh_type in args.mesh_types:
+            if mesh_type == "adaptive":
+                for start, at in ADAPTIVE_STARTS.items():
+                    for degree in args.degrees:
+                        if degree not in ADAPTIVE_DEGREES or degree not in table:
+                            continue
+                        h = table[degree][min(at, len(table[degree]) - 1)]
+                        for variant in ADAPTIVE_VARIANTS:
+                            method, precision = variant_method(variant, degree)
+                            for n in args.adaptive_resolutions:
+                                points.append({
+                                    "scene": scene, "mesh_type": "adaptive-" + start,
+                                    "max_edge": h, "degree": degree, "method": method,
+                                    "precision": precision, "variant": variant,
+                                    "hemicube_n": n, "seed": args.seed,
+                                    "threads": args.threads,
+                                })
+                continue
             for degree in args.degrees:
                 if degree not in table:
                     continue
@@ -277,9 +310,14 @@ def make_plan(args):
 
 
 def make_job(p, args):
+    mesh = {"type": p["mesh_type"], "max_edge": p["max_edge"]}
+    if adaptive_start(p["mesh_type"]):
+        mesh.update({"type": "adaptive", "start": adaptive_start(p["mesh_type"]),
+                     "max_nodes": ADAPTIVE_MAX_NODES.get(p["scene"], 10000)})
+        mesh.update(ADAPTIVE_OPTIONS)
     job = {
         "scene": p["scene"],
-        "mesh": {"type": p["mesh_type"], "max_edge": p["max_edge"]},
+        "mesh": mesh,
         "basis": {"degree": p["degree"]},
         "method": p["method"],
         "hemicube": {"resolution": p["hemicube_n"]},
@@ -345,6 +383,10 @@ def predict(p, counts):
     else:
         hemicubes = elements * RULE_POINTS.get(p["precision"], 12)
     per = MODEL_A_US * p["hemicube_n"] ** 2 + MODEL_B_US * elements
+    if adaptive_start(p["mesh_type"]):
+        # The rounds: about 4 times the start mesh's solve (its mesh grows a third a
+        # round, the residual a hemicube an element), as femrad's admission counts them.
+        hemicubes *= 4
     return hemicubes, hemicubes * per * 1e-6 + MODEL_POINT_S
 
 
@@ -660,6 +702,7 @@ CSV_COLUMNS = [
     "squared_abs_lum_mc", "squared_abs_lum_stderr_mc", "noise_lum_mc", "noise_rel_lum_mc",
     "max_abs_mc", "max_abs_surface_mc", "mc_points", "mc_skipped", "mc_paths",
     "mc_mean_samples", "mc_seconds", "mc_cache", "log10_mc_minus_fe", "mc_fe_verdict",
+    "round", "rounds", "adaptive_stop", "replayed", "indicator_rel",
 ]
 
 
@@ -975,6 +1018,13 @@ def run_points(plan, args, workdir, predicted):
             rec, result = run_point(p, args, workdir)
         if result is not None and not args.keep_results:
             shutil.rmtree(os.path.join(workdir, f"{p['index']:04d}"), ignore_errors=True)
+        if adaptive_start(p["mesh_type"]) and result is not None:
+            rounds = adaptive_rounds(rec, result)
+            with lock:
+                done["i"] += 1
+                PARTIAL.extend(rounds)
+                log(progress_line(done["i"], n, rounds[-1], None))
+            return rounds
         surfaces = dig(result, "metrics", "surfaces")
         if isinstance(surfaces, list):
             rec["surfaces"] = surfaces
@@ -1006,7 +1056,47 @@ def run_points(plan, args, workdir, predicted):
     else:
         with concurrent.futures.ThreadPoolExecutor(max_workers=args.jobs) as pool:
             records = list(pool.map(one, plan))
-    return sorted(records, key=lambda r: r["index"])
+    # An adaptive job is a list of its rounds.
+    flat = []
+    for r in records:
+        flat.extend(r if isinstance(r, list) else [r])
+    return sorted(flat, key=lambda r: (r["index"], r.get("round") or 0))
+
+
+def adaptive_rounds(rec, result):
+    """The records of an adaptive job's rounds: the job's record (its last round's
+    metrics) for the last, and for every round its mesh's counts, the time up to and
+    including it (the rounds' solve_s and indicator_s, and the job's mesh_s, which is
+    mostly its start mesh's, in the first) and its errors against both references."""
+    rounds = dig(result, "adaptive", "rounds") or []
+    out = []
+    elapsed = num(dig(result, "timings", "mesh_s")) or 0.0
+    for k, a in enumerate(rounds):
+        elapsed += (num(a.get("solve_s")) or 0.0) + (num(a.get("indicator_s")) or 0.0)
+        last = k == len(rounds) - 1
+        r = dict(rec) if last else {key: rec.get(key) for key in (
+            "index", "scene", "mesh_type", "max_edge", "degree", "method", "precision",
+            "variant", "hemicube_n", "seed", "threads", "status", "exit_code", "message",
+            "load_1m", "ref_cache", "ref_key", "ref_unc_rms_rel_lum",
+            "ref_unc_log10_rel_lum", "mc_points", "mc_cache")}
+        r["round"] = k
+        r["rounds"] = len(rounds)
+        r["adaptive_stop"] = dig(result, "adaptive", "stop")
+        for key in ("elements", "nodes", "hemicubes"):
+            r[key] = a.get(key)
+        r["replayed"] = a.get("replayed")
+        r["indicator_rel"] = num(a.get("indicator_rel"))
+        r["total_s"] = elapsed
+        e = num(a.get("error_rel_luminance"))
+        r["rms_rel_lum"] = e
+        r["log10_rel_lum"] = log10_or_none(e)
+        m, u = num(a.get("monte_carlo_rel_luminance")), num(
+            a.get("monte_carlo_uncertainty_rel_luminance"))
+        r["rms_rel_lum_mc"] = m
+        r["uncertainty_rel_lum_mc"] = u
+        r["log10_rel_lum_mc"] = log10_or_none(m) if m is not None and m > 0 else None
+        out.append(r)
+    return out or [rec]
 
 
 def print_plan(plan, predicted, counts):
@@ -1068,7 +1158,8 @@ def group_configs(records):
 
 
 DEGREE_COLOURS = {0: "#7f7f7f", 1: "#1f77b4", 2: "#d62728", 3: "#2ca02c"}
-MESH_STYLES = {"uniform": "-", "discontinuity": "--"}
+MESH_STYLES = {"uniform": "-", "discontinuity": "--", "adaptive-uniform": ":",
+               "adaptive-discontinuity": (0, (1, 3))}
 
 
 def mc_plot_point(r):
@@ -2085,6 +2176,10 @@ def main(argv=None):
     ap.add_argument("--resolutions", default=",".join(map(str, RESOLUTIONS)),
                     type=lambda s: parse_list(s, int, None, "hemicube resolution"),
                     help="hemicube resolutions N (default 100,50)")
+    ap.add_argument("--adaptive-resolutions", default="50",
+                    type=lambda s: parse_list(s, int, None, "hemicube resolution"),
+                    help="hemicube resolutions N of the adaptive jobs (mesh type "
+                         "\"adaptive\"; default 50)")
     ap.add_argument("--quick", action="store_true",
                     help="smoke run: 2 densities, degrees 1-2, N = 50 only")
     ap.add_argument("--jobs", type=int, default=1,
