@@ -122,6 +122,8 @@ Range range_of(JobField f) {
             return {false, 0.0, kInf};
         case JobField::kAdaptiveMinGrowth:
             return {false, 0.0, 1.0};
+        case JobField::kAdaptiveIndicatorResolution:
+            return resolution;
         default:
             break;
     }
@@ -223,6 +225,9 @@ void check_parameters(const JobSpec& job) {
             check_value(JobField::kAdaptiveTimeBudget, a.time_budget);
         if (given(a.min_growth))
             check_value(JobField::kAdaptiveMinGrowth, a.min_growth);
+        if (a.indicator_resolution != 0)
+            check_value(JobField::kAdaptiveIndicatorResolution,
+                        std::int64_t{a.indicator_resolution});
     }
 
     const ErrorSpec& err = job.error;
@@ -776,19 +781,28 @@ JobEstimate estimate_local(const JobSpec& job, std::int64_t mesh_limit) {
         constexpr double kAdaptiveRoundsCost = 4.0;
         const double rounds =
             std::min(static_cast<double>(job.adaptive.max_rounds), kAdaptiveRoundsCost);
-        const double indicator = static_cast<double>(est.elements) *
-                                 job.adaptive.indicator_points *
-                                 static_cast<double>(est.cells_per_hemicube);
+        const double indicator_n = job.adaptive.indicator_resolution > 0
+                                       ? job.adaptive.indicator_resolution
+                                       : job.form_factors.resolution;
+        // Cells of the residual's hemicubes (none with the analytic kernel).
+        const double indicator = est.cells_per_hemicube > 0
+                                     ? static_cast<double>(est.elements) *
+                                           job.adaptive.indicator_points * 3.0 *
+                                           indicator_n * indicator_n
+                                     : 0.0;
         est.cell_visits = rounds * (est.cell_visits + indicator);
         // The views kept between rounds, two rounds' at once.
         if (job.adaptive.reuse &&
             job.form_factors.kernel == FormFactorKernel::kHemicube) {
-            const double points =
-                static_cast<double>(est.hemicubes) +
-                (job.adaptive.indicator_points > 1 ? indicator / est.cells_per_hemicube
-                                                   : 0.0);
+            const double residual_points =
+                job.adaptive.indicator_points > 1
+                    ? static_cast<double>(est.elements) * job.adaptive.indicator_points
+                    : 0.0;
             memory += 2.0 * std::min(static_cast<double>(kAdaptiveViewBytes),
-                                     points * view_bytes(job.form_factors.resolution));
+                                     static_cast<double>(est.hemicubes) *
+                                             view_bytes(job.form_factors.resolution) +
+                                         residual_points *
+                                             view_bytes(static_cast<int>(indicator_n)));
         }
     }
 
@@ -1535,9 +1549,17 @@ double adapt(const JobSpec& job, Clock::time_point t_start, ProgressSink& progre
         residual_views.budget = kAdaptiveViewBytes - row_views.budget;
         FormFactorHooks residual_hooks = hooks;
         residual_hooks.views = &residual_views;
+        FormFactorOptions residual_ff = mesh_form_factors(job, result.mesh);
+        if (opt.indicator_resolution > 0 &&
+            residual_ff.kernel == FormFactorKernel::kHemicube) {
+            residual_ff.resolution = opt.indicator_resolution;
+            residual_ff.hemicube_kernel = choose_hemicube_kernel(
+                job.form_factors.hemicube_kernel, result.mesh.elements.size(),
+                residual_ff.resolution);
+        }
         ElementIndicator ind = residual_indicator(
-            job.scene, result.mesh, result.nodes, mesh_form_factors(job, result.mesh),
-            opt.indicator_points, round, residual_hooks, cluster, residuals.chosen);
+            job.scene, result.mesh, result.nodes, residual_ff, opt.indicator_points,
+            round, residual_hooks, cluster, residuals.chosen);
         residuals.views = std::move(kept_residuals);
         if (cancel.cancelled())
             throw Cancelled();

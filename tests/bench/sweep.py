@@ -1159,7 +1159,7 @@ def group_configs(records):
 
 DEGREE_COLOURS = {0: "#7f7f7f", 1: "#1f77b4", 2: "#d62728", 3: "#2ca02c"}
 MESH_STYLES = {"uniform": "-", "discontinuity": "--", "adaptive-uniform": ":",
-               "adaptive-discontinuity": (0, (1, 3))}
+               "adaptive-discontinuity": "-."}
 
 
 def mc_plot_point(r):

@@ -400,6 +400,18 @@ TEST(Adaptive, RefusesBadOptionsAtTheirFields) {
     bad.adaptive.max_rounds = kMaxAdaptiveRounds + 1;
     EXPECT_EQ(field_of(bad), JobField::kAdaptiveMaxRounds);
     bad = job;
+    bad.adaptive.min_growth = 1.0;
+    EXPECT_EQ(field_of(bad), JobField::kAdaptiveMinGrowth);
+    bad.adaptive.min_growth = -0.1;
+    EXPECT_EQ(field_of(bad), JobField::kAdaptiveMinGrowth);
+    bad = job;
+    bad.adaptive.indicator_resolution = 33;
+    EXPECT_EQ(field_of(bad), JobField::kAdaptiveIndicatorResolution);
+    bad.adaptive.indicator_resolution = 4096;
+    EXPECT_EQ(field_of(bad), JobField::kAdaptiveIndicatorResolution);
+    bad.adaptive.indicator_resolution = 16;
+    EXPECT_EQ(field_of(bad), std::nullopt);
+    bad = job;
     bad.error = ErrorSpec::measuring();
     bad.error.reference = ErrorSpec::Reference::kRecipe;
     bad.error.recipe.mesh_type = MeshType::kAdaptive;

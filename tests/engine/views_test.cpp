@@ -309,6 +309,27 @@ TEST(Views, AdaptiveReuseSolvesTheSameSystem) {
     }
 }
 
+// The residual's own resolution: the job's N by default (the same rounds as naming it),
+// another N gives another indicator, and admission counts the indicator's cells at it.
+TEST(Views, IndicatorResolutionIsTheResidualsHemicube) {
+    JobSpec job = adaptive_job(Method::kCollocation, 1, 1);
+    job.adaptive.max_rounds = 2;
+    JobSpec same = job, coarse = job;
+    same.adaptive.indicator_resolution = job.form_factors.resolution;
+    coarse.adaptive.indicator_resolution = 8;
+    const Result a = test::run(job), b = test::run(same), c = test::run(coarse);
+    ASSERT_TRUE(a.adaptive && b.adaptive && c.adaptive);
+    ASSERT_EQ(a.adaptive->rounds.size(), b.adaptive->rounds.size());
+    for (std::size_t k = 0; k < a.adaptive->rounds.size(); ++k)
+        EXPECT_EQ(a.adaptive->rounds[k].indicator_rel,
+                  b.adaptive->rounds[k].indicator_rel);
+    EXPECT_EQ(a.adaptive->rounds[0].nodes, c.adaptive->rounds[0].nodes);
+    EXPECT_NE(a.adaptive->rounds[0].indicator_rel, c.adaptive->rounds[0].indicator_rel);
+    const JobEstimate ea = estimate(job, 1'000'000), ec = estimate(coarse, 1'000'000);
+    EXPECT_LT(ec.cell_visits, ea.cell_visits);
+    EXPECT_EQ(ec.hemicubes, ea.hemicubes);
+}
+
 // A minimum growth marks at least its share of the elements every round.
 TEST(Views, MinGrowthMarksAtLeastItsShare) {
     JobSpec job = adaptive_job(Method::kCollocation, 1, 1);

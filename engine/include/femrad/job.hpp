@@ -56,6 +56,10 @@ struct AdaptiveOptions {
     // Points that stay from one round to the next replay their last hemicube view
     // (FormFactorViews) instead of rendering it again.
     bool reuse = true;
+    // The residual's hemicube resolution N; 0: the job's (form_factors.resolution). The
+    // indicator only ranks elements, and its hemicube is a third of an adaptive job's
+    // time at the job's N.
+    int indicator_resolution = 0;
 };
 constexpr int kMaxAdaptiveRounds = 64;
 constexpr std::int64_t kMaxAdaptiveNodes = 50'000'000;

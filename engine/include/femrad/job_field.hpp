@@ -41,35 +41,37 @@ enum class JobField {
     kReferenceResolution,
     kReferenceSolves,
     kReferenceSeed,
-    kSampleSpacing,            // SampleOptions::spacing
-    kSamplePattern,            // SampleOptions::pattern
-    kResidualPoints,           // ErrorSpec::residual_points
-    kResidualResolution,       // ErrorSpec::residual_resolution
-    kMonteCarlo,               // ErrorSpec::monte_carlo as a whole
-    kMonteCarloPoints,         // MonteCarloSpec::points
-    kMonteCarloSamples,        // MonteCarloOptions::samples
-    kMonteCarloTargetStderr,   // MonteCarloOptions::target_stderr
-    kMonteCarloMaxSamples,     // MonteCarloOptions::max_samples
-    kMonteCarloSeed,           // MonteCarloOptions::seed
-    kProbes,                   // JobSpec::probes as a whole
-    kProbePoints,              // ProbeSpec::points
-    kProbeMonteCarlo,          // ProbeSpec::monte_carlo as a whole
-    kProbeSamples,             // ... its samples
-    kProbeTargetStderr,        // ... its target_stderr
-    kProbeMaxSamples,          // ... its max_samples
-    kProbeSeed,                // ... its seed
-    kAdaptiveStart,            // AdaptiveOptions::start
-    kAdaptiveTargetError,      // AdaptiveOptions::target_error
-    kAdaptiveMaxNodes,         // AdaptiveOptions::max_nodes
-    kAdaptiveMaxRounds,        // AdaptiveOptions::max_rounds
-    kAdaptiveFraction,         // AdaptiveOptions::fraction
-    kAdaptiveIndicatorPoints,  // AdaptiveOptions::indicator_points
-    kAdaptiveTimeBudget,       // AdaptiveOptions::time_budget
-    kAdaptiveMinGrowth,        // AdaptiveOptions::min_growth
-    kAdaptiveReuse,            // AdaptiveOptions::reuse
+    kSampleSpacing,                // SampleOptions::spacing
+    kSamplePattern,                // SampleOptions::pattern
+    kResidualPoints,               // ErrorSpec::residual_points
+    kResidualResolution,           // ErrorSpec::residual_resolution
+    kMonteCarlo,                   // ErrorSpec::monte_carlo as a whole
+    kMonteCarloPoints,             // MonteCarloSpec::points
+    kMonteCarloSamples,            // MonteCarloOptions::samples
+    kMonteCarloTargetStderr,       // MonteCarloOptions::target_stderr
+    kMonteCarloMaxSamples,         // MonteCarloOptions::max_samples
+    kMonteCarloSeed,               // MonteCarloOptions::seed
+    kProbes,                       // JobSpec::probes as a whole
+    kProbePoints,                  // ProbeSpec::points
+    kProbeMonteCarlo,              // ProbeSpec::monte_carlo as a whole
+    kProbeSamples,                 // ... its samples
+    kProbeTargetStderr,            // ... its target_stderr
+    kProbeMaxSamples,              // ... its max_samples
+    kProbeSeed,                    // ... its seed
+    kAdaptiveStart,                // AdaptiveOptions::start
+    kAdaptiveTargetError,          // AdaptiveOptions::target_error
+    kAdaptiveMaxNodes,             // AdaptiveOptions::max_nodes
+    kAdaptiveMaxRounds,            // AdaptiveOptions::max_rounds
+    kAdaptiveFraction,             // AdaptiveOptions::fraction
+    kAdaptiveIndicatorPoints,      // AdaptiveOptions::indicator_points
+    kAdaptiveTimeBudget,           // AdaptiveOptions::time_budget
+    kAdaptiveMinGrowth,            // AdaptiveOptions::min_growth
+    kAdaptiveReuse,                // AdaptiveOptions::reuse
+    kAdaptiveIndicatorResolution,  // AdaptiveOptions::indicator_resolution
 };
 // One past the last field, for tables that cover every field.
-constexpr int kJobFieldCount = static_cast<int>(JobField::kAdaptiveReuse) + 1;
+constexpr int kJobFieldCount =
+    static_cast<int>(JobField::kAdaptiveIndicatorResolution) + 1;
 
 // The field's name in the engine's terms: the member of JobSpec that holds it
 // ("form_factors.resolution", "error.recipe.degree").
@@ -189,6 +191,8 @@ constexpr std::string_view name(JobField f) {
             return "adaptive.min_growth";
         case JobField::kAdaptiveReuse:
             return "adaptive.reuse";
+        case JobField::kAdaptiveIndicatorResolution:
+            return "adaptive.indicator_resolution";
     }
     return "job";
 }

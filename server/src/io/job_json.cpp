@@ -307,7 +307,7 @@ MonteCarloOptions& monte_carlo(JobSpec& job) {
     return job.error.monte_carlo->options;
 }
 bool is_adaptive_field(JobField f) {
-    return f >= JobField::kAdaptiveStart && f <= JobField::kAdaptiveReuse;
+    return f >= JobField::kAdaptiveStart && f <= JobField::kAdaptiveIndicatorResolution;
 }
 bool adaptive(const JobSpec& job) {
     return job.mesh_type == MeshType::kAdaptive;
@@ -437,6 +437,16 @@ const FieldRow
                  [](S s) -> json {
                      return adaptive(s) && s.adaptive.min_growth > 0.0
                                 ? json(s.adaptive.min_growth)
+                                : json(nullptr);
+                 }},
+                {"/mesh/indicator_resolution", JobField::kAdaptiveIndicatorResolution,
+                 [](J j, P p, JobSpec& s) {
+                     s.adaptive.indicator_resolution =
+                         read_int(j, p, JobField::kAdaptiveIndicatorResolution);
+                 },
+                 [](S s) -> json {
+                     return adaptive(s) && s.adaptive.indicator_resolution > 0
+                                ? json(s.adaptive.indicator_resolution)
                                 : json(nullptr);
                  }},
                 {"/mesh/reuse", JobField::kAdaptiveReuse,
