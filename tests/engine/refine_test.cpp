@@ -96,17 +96,7 @@ const char* to_string(Mesher m) {
 
 // The mesh of a scene at edge length `relative` × the scene's diagonal.
 Mesh mesh_of(const Scene& scene, Mesher mesher, int p, double relative) {
-    const double h = relative * scene_diagonal(scene);
-    if (mesher == Mesher::kUniform) {
-        UniformMeshOptions o;
-        o.degree = p;
-        o.max_edge = h;
-        return uniform_mesh(scene, o);
-    }
-    DiscontinuityOptions o;
-    o.degree = p;
-    o.max_edge = h;
-    return discontinuity_mesh(scene, o);
+    return test::mesh_at(scene, mesher == Mesher::kDiscontinuity, p, relative);
 }
 
 // A random subset of about `fraction` of the elements, shuffled, with a few

@@ -2,7 +2,10 @@
 // closed furnace with a chosen reflectance.
 #pragma once
 
+#include <femrad/discontinuity.hpp>
 #include <femrad/job.hpp>
+#include <femrad/mesher.hpp>
+#include <femrad/scene.hpp>
 
 #include <algorithm>
 #include <cstdlib>
@@ -25,6 +28,22 @@ inline ProgressSink& no_progress() {
 inline Result run(const JobSpec& job) {
     CancelToken cancel;
     return solve(job, no_progress(), cancel);
+}
+
+// The scene meshed at edge length `relative` × its bounding-box diagonal, by the uniform
+// mesher or the discontinuity mesher, at degree p.
+inline Mesh mesh_at(const Scene& scene, bool discontinuity, int p, double relative) {
+    const double h = relative * scene_diagonal(scene);
+    if (!discontinuity) {
+        UniformMeshOptions o;
+        o.degree = p;
+        o.max_edge = h;
+        return uniform_mesh(scene, o);
+    }
+    DiscontinuityOptions o;
+    o.degree = p;
+    o.max_edge = h;
+    return discontinuity_mesh(scene, o);
 }
 
 // The built-in furnace (a closed unit cube, E = 1 on every face) with reflectance ρ on

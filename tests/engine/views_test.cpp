@@ -25,20 +25,6 @@
 namespace femrad {
 namespace {
 
-Mesh mesh_of(const Scene& scene, bool discontinuity, int p, double relative) {
-    const double h = relative * scene_diagonal(scene);
-    if (!discontinuity) {
-        UniformMeshOptions o;
-        o.degree = p;
-        o.max_edge = h;
-        return uniform_mesh(scene, o);
-    }
-    DiscontinuityOptions o;
-    o.degree = p;
-    o.max_edge = h;
-    return discontinuity_mesh(scene, o);
-}
-
 std::vector<int> random_marks(const Mesh& mesh, double fraction, std::mt19937_64& rng) {
     std::bernoulli_distribution pick(fraction);
     std::vector<int> marked;
@@ -149,7 +135,7 @@ TEST(Views, ReplayOnARefinementIsTheRenderedRow) {
                     o.resolution = 32;
                     o.hemicube_kernel = kernel;
                     o.seed = rng();
-                    Mesh coarse = mesh_of(scene, discontinuity, p, 0.35);
+                    Mesh coarse = test::mesh_at(scene, discontinuity, p, 0.35);
                     const Probe probe = random_points(coarse, 24, rng);
                     std::vector<HemicubeView> views, again;
                     const std::vector<SparseRow> rendered =
@@ -198,7 +184,7 @@ TEST(Views, KeptNodesAreTheCoarseNodesAtTheirPlaces) {
         for (bool discontinuity : {false, true})
             for (int p = 0; p <= 3; ++p) {
                 const Scene scene = builtin_scene(name);
-                const Mesh coarse = mesh_of(scene, discontinuity, p, 0.3);
+                const Mesh coarse = test::mesh_at(scene, discontinuity, p, 0.3);
                 const RefinedMesh fine = refine(coarse, random_marks(coarse, 0.3, rng));
                 const std::vector<int> first =
                     first_children(fine.parent, coarse.elements.size());
