@@ -87,6 +87,29 @@ class Mpi(ServiceTest):
                     if p.name.startswith(".tmp")]
             self.assertEqual(left, [])
 
+    def test_adaptive_rounds_in_the_progress(self):
+        """An adaptive job launched through MPI reports its rounds ({"round": [k, R]}
+        lines) as a local one does, and its result has every round."""
+        job = {"scene": "cornell",
+               "mesh": {"type": "adaptive", "start": "uniform", "max_edge": 90,
+                        "max_rounds": 3, "target_error": 1e-6, "fraction": 0.5},
+               "hemicube": {"resolution": 32}}
+        with self.server() as s:
+            seen = []
+            jid = s.submit(job).body["id"]
+            final = s.wait(jid, "succeeded", timeout=120, interval=0.01,
+                           on_status=lambda st: seen.append(st["progress"]))
+            result = s.result(jid, mesh=False).body
+        self.assertEqual(len(result["adaptive"]["rounds"]), 3)
+        self.assertEqual(result["cluster"]["processes"], 2)
+        rounds = [p["round"] for p in seen if p["round"] is not None]
+        self.assertTrue(rounds, seen)
+        self.assertEqual(rounds, sorted(rounds))
+        self.assertTrue(all(p["rounds"] == 3 for p in seen if p["round"] is not None))
+        self.assertEqual(final["progress"]["round"], 2)
+        fractions = [p["fraction"] for p in seen]
+        self.assertEqual(fractions, sorted(fractions))
+
     def test_refused_at_its_field(self):
         with self.server() as s:
             # Valid for admission, refused by the engine on more than one process.
