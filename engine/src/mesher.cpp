@@ -122,9 +122,29 @@ void mesh_surface(const Surface& surface, int surface_index, const CoarseSurface
 
     if (p == 0) {
         // One node per element at its centroid [TM93, §4.1: classic hemicube patch].
+        // A point of a coarse edge is computed from the edge alone, as for p ≥ 1
+        // (edge_node below), so that the two coarse triangles sharing the edge give
+        // their elements the same vertex, not two a rounding apart.
+        auto on_edge = [&](int u, int w, int k) {
+            const int lo = std::min(u, w), hi = std::max(u, w);
+            const int from_lo = u < w ? k : n - k;
+            return V[lo] + (static_cast<double>(from_lo) / n) * (V[hi] - V[lo]);
+        };
         for (const auto& t : coarse.triangles) {
             const Vec3 &A = V[t[0]], &B = V[t[1]], &C = V[t[2]];
             auto at = [&](int i, int j) {
+                if (i == 0 && j == 0)
+                    return A;
+                if (i == n)
+                    return B;
+                if (j == n)
+                    return C;
+                if (j == 0)
+                    return on_edge(t[0], t[1], i);
+                if (i == 0)
+                    return on_edge(t[0], t[2], j);
+                if (i + j == n)
+                    return on_edge(t[1], t[2], j);
                 return A + (static_cast<double>(i) / n) * (B - A) +
                        (static_cast<double>(j) / n) * (C - A);
             };

@@ -571,11 +571,10 @@ std::string name_of(const Case& c, int p) {
 // ---- Tests ------------------------------------------------------------------------
 
 // The neighbour rule's premise: a vertex that elements of one surface share is one
-// exact position wherever a mesher computes it once: every mesh of degree ≥ 1. The
-// uniform mesher's degree-0 elements compute a point of a coarse triangle's edge from
-// each coarse triangle (so do the discontinuity mesher's receivers without segments,
-// meshed uniformly): there a shared vertex may be two positions, a rounding apart,
-// within the 1e-12 of the largest coordinate magnitude that refine merges.
+// exact position, at every degree (the uniform mesher computes a point of a coarse edge
+// from the edge alone, also at degree 0, and so do the discontinuity mesher's receivers
+// without segments, meshed uniformly). Nothing is left for the 1e-12 of the largest
+// coordinate magnitude within which refine merges positions.
 TEST(Refine, MeshersGiveSharedVerticesOneExactPosition) {
     for (const Case& c : kCases)
         for (int p = 0; p <= kMaxDegree; ++p) {
@@ -622,9 +621,7 @@ TEST(Refine, MeshersGiveSharedVerticesOneExactPosition) {
                                 }
                             }
             }
-            if (p >= 1) {
-                EXPECT_EQ(split, 0) << "a shared vertex at two positions";
-            }
+            EXPECT_EQ(split, 0) << "a shared vertex at two positions";
             EXPECT_LE(worst, 1e-12) << split << " positions a rounding apart";
         }
 }

@@ -34,10 +34,10 @@ struct RefinedMesh {
 // halves of such an edge stay C−1.
 //
 // Neighbours: two elements of one surface are neighbours across an edge when they
-// share both of its endpoints. A shared vertex is one position: the meshers compute it
-// once, except the uniform mesher's degree-0 elements, which compute a point of a
-// coarse triangle's edge from each coarse triangle, a few ulps apart; so positions of
-// one surface within 1e-12 of its largest coordinate magnitude count as one vertex.
+// share both of its endpoints. A shared vertex is one position where femrad's meshers
+// make it (they compute a point of a coarse edge from the edge alone); a mesh from
+// elsewhere may give it a few ulps apart, so positions of one surface within 1e-12 of
+// its largest coordinate magnitude count as one vertex.
 // Elements of different surfaces are never neighbours, so refinement stops at a
 // surface's boundary. It does cross C−1 edges (the geometry conforms there too; only
 // the nodes are duplicated). An edge is C−1 when its two sides' nodes along it differ;
