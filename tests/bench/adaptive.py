@@ -89,6 +89,8 @@ def sweep_fastest(path, scene):
         for r in csv.DictReader(f):
             if r["scene"] != scene or r["status"] != "ok" or not r["total_s"]:
                 continue
+            if r["mesh_type"].startswith("adaptive"):
+                continue  # the sweep's own adaptive jobs (sweep.py --mesh-types adaptive)
             t = float(r["total_s"])
             name = (f"{r['mesh_type']} h={float(r['max_edge']):g} p{r['degree']} "
                     f"{r['variant']} N={r['hemicube_n']}")
