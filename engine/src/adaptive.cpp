@@ -241,7 +241,6 @@ std::vector<int> kept_nodes(const Mesh& coarse, const Mesh& fine,
     FEMRAD_CHECK_EQ(parent.size(), fine.elements.size());
     FEMRAD_CHECK_EQ(coarse.degree, fine.degree);
     std::vector<int> kept(fine.nodes.size(), -1);
-    std::vector<bool> done(fine.nodes.size(), false);
     const int per = fine.nodes_per_element();
     for (std::size_t e = 0; e < fine.elements.size(); ++e) {
         const auto P = static_cast<std::size_t>(parent[e]);
@@ -253,8 +252,8 @@ std::vector<int> kept_nodes(const Mesh& coarse, const Mesh& fine,
         const auto coarse_ids = coarse.element_nodes(static_cast<int>(P));
         for (int k = 0; k < per; ++k) {
             const auto i = static_cast<std::size_t>(fine.elements[e].nodes[k]);
-            if (done[i])
-                continue;
+            if (kept[i] >= 0)
+                continue;  // matched through another element already
             const Vec3& x = fine.nodes[i].position;
             for (int j : coarse_ids) {
                 const Vec3 d = coarse.nodes[static_cast<std::size_t>(j)].position - x;
@@ -263,7 +262,6 @@ std::vector<int> kept_nodes(const Mesh& coarse, const Mesh& fine,
                     break;
                 }
             }
-            done[i] = kept[i] >= 0;
         }
     }
     return kept;

@@ -1426,15 +1426,8 @@ CarriedViews next_element_frames(CarriedViews& last, const Mesh& fine,
     for (std::size_t P = 0; P + 1 < first_child.size(); ++P) {
         const int lo = first_child[P], hi = first_child[P + 1];
         for (int e = lo; e < hi; ++e) {
-            if (hi - lo == 1 && adaptive && points == 1) {
-                const auto k = static_cast<std::uint8_t>((last.chosen[P] + 1) % 3);
-                c.chosen.push_back(k);
-                c.frames.push_back(
-                    {hemicube_eye(fine, e, fine.point(e, indicator_points(k, 0, 1)[0])),
-                     c.next_rotation++, -1});
-                continue;
-            }
-            if (hi - lo == 1) {
+            const bool stays = hi - lo == 1;
+            if (stays && !(adaptive && points == 1)) {
                 if (adaptive)
                     c.chosen.push_back(last.chosen[P]);
                 for (int k = 0; k < points; ++k) {
@@ -1445,9 +1438,11 @@ CarriedViews next_element_frames(CarriedViews& last, const Mesh& fine,
                 }
                 continue;
             }
+            // New points: a child's, or a lone residual point that moves on.
             std::vector<std::array<double, 3>> Ls;
             if (adaptive) {
-                const auto k = static_cast<std::uint8_t>((e + round) % 3);
+                const auto k = static_cast<std::uint8_t>(stays ? (last.chosen[P] + 1) % 3
+                                                               : (e + round) % 3);
                 c.chosen.push_back(k);
                 Ls = points == 1 ? indicator_points(k, 0, 1)
                                  : indicator_points(e, round, points);
